@@ -1,0 +1,25 @@
+# A 3x3 grid at 150 mm pitch on molds/dome.yaml, the ply centre
+# placed at the mold's centre (0.3, 0.3) m; paper Table 4 settings, seed chosen automatically.
+name: dome-3x3
+description: "3x3 grid on the dome mold"
+dimensions:
+  size_x: 0.35        # [m] 25 mm margins around the grid
+  size_y: 0.35        # [m]
+material:
+  EI: 9.0e-5           # [N m^2]
+  mg: 12.26            # [N/m]
+grippers:
+  nx: 3
+  ny: 3
+  pitch_x: 0.15
+  pitch_y: 0.15
+start:
+  anchor: seed
+  height: 0.050
+seed: auto
+targets:
+  method: kinematic
+  origin: centre
+  at: [0.3, 0.3]
+optimization:
+  preset: paper-3d
