@@ -41,10 +41,6 @@ BLEND_DEVIATION_TOL = 2e-4
 #: covers the float round-off of the analytic corner-deviation bound.
 BLEND_TOL_FRACTION = 0.999
 
-#: Largest share of a segment that one corner blend may take from each of its legs [-]; two
-#: blends then never overlap and the straight part between them keeps room to change speed.
-BLEND_SEGMENT_SHARE = 0.45
-
 #: Rounding of a stored setpoint position [m]: half a unit of the 12th decimal in metres,
 #: the resolution the setpoint files are written with (``%.12f``; also above the float64
 #: resolution of 2.2e-16 m on a 1 m coordinate). The verifier's finite-difference tolerances

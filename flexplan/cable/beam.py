@@ -1,0 +1,1008 @@
+"""The planar cable with bending stiffness of Eq. (1), vectorised over n cables.
+
+Krogh, Sherwood & Jakobsen (2019), Sec. 3.1 and 3.5; DESIGN.md §5. Each cable solves
+
+    H z''(x) - EI z''''(x) = q,    0 <= x <= L,    z(0) = 0,  z(L) = rise,
+
+with, at each end, either a prescribed slope z' = s ("fixed" in Table 1) or zero moment
+z'' = 0 ("free", a pinned end). Conventions used throughout:
+
+- x [m] is the local horizontal coordinate along the span from the first end, z [m] the
+  height above the first end (upward positive), L = ``span`` [m] the horizontal span.
+- q [N/m] is the load per horizontal length, downward positive; the paper's
+  q = mg / cos(theta) with theta the chord tilt is the caller's business.
+- H [N] is the horizontal force, H > 0 tension. EI [N m^2] the flexural rigidity.
+- The moment is M = EI z'' [N m] (positive when sagging). The vertical force that the part
+  of the cable right of x exerts on the part left of it is F(x) = H z' - EI z''' [N], with
+  F' = q by Eq. (1).
+
+Closed forms (u = x - L/2, a = L/2, lambda = H/EI, k = sqrt(|lambda|)); z is always
+A + B u + c1 e(u) + c2 o(u) + particular, with a regime chosen per cable by |k a|:
+
+- |k a| <= 1 ("series"): e = phi2, o = phi3, particular -(q/EI) phi4, where
+  phi_j(u) = sum_i lambda^i u^(2i+j) / (2i+j)! are entire in lambda (phi2 = (cosh ku - 1)/k^2,
+  ...). Exact and continuous through H = 0, where they are the beam under self-weight.
+- lambda a^2 < -1 ("compression"): e = cos(k u), o = sin(k u), particular q u^2 / (2H).
+  Centred on the midspan, so both ends are equally well conditioned.
+- lambda a^2 > 1 ("tension"): e = exp(-k x), o = exp(-k (L - x)) (scaled exponentials,
+  at most 1, no overflow for any kL), particular q u^2 / (2H).
+
+The four coefficients follow from two position conditions (solved in closed form) and a
+2x2 system for the end conditions, by Cramer's rule. Cables whose scaled determinant is
+below ``CRITICAL_LOAD_RTOL`` sit on a critical load; they get NaN rather than an exception.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from flexplan.constants import (
+    BRANCH_MARGIN,
+    CRITICAL_LOAD_RTOL,
+    LENGTH_RTOL,
+    LENGTH_SOLVE_RTOL,
+    TAUT_H,
+)
+from flexplan.errors import CableError, InputError, SolverError
+
+logger = logging.getLogger(__name__)
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.int_]
+Index = slice | NDArray[np.intp]
+
+SERIES, COMPRESSION, TENSION = 0, 1, 2
+
+#: |k a| at and below which the series basis is used (|H| <= 4 EI / L^2). There the series
+#: converge fast (|lambda u^2| <= 1); above it the closed forms lose less than a factor
+#: 12 / (k a)^2 <= 12 to cancellation (the particular q u^2 / 2H against the beam-like
+#: shape ~ q a^4 / 24 EI): shapes and slopes stay good to ~1e-15 of their scale.
+_SERIES_KA = 1.0
+#: Terms of the phi3 / phi4 series: the first omitted term is below 1/21! ~ 2e-20.
+_SERIES_TERMS = 9
+_SERIES_COEF = np.array(
+    [[1.0 / math.factorial(2 * i + j) for i in range(_SERIES_TERMS)] for j in (3, 4)]
+)
+
+#: Gauss-Legendre points per quadrature panel of ``CableShape.length``.
+_GAUSS_POINTS = 10
+#: Largest panel width times curvature |z''|: sqrt(1 + z'^2) has its nearest complex
+#: singularity about 1 / |z''| off the real axis (exactly so for a parabola), which makes
+#: the 10-point rule good to ~1e-13 (measured, see ``CableShape.length``).
+_PANEL_CURVATURE = 1.5
+_MIN_PANELS = 2
+#: End panels shrink to (_LAYER_WIDTH + ln(1 / slope jump)) / k: the singularity of a
+#: tension boundary layer with slope jump ds sits ~1/k off the axis, ln(1/ds)/k beyond x=0.
+_LAYER_WIDTH = 0.5
+#: Cap on uniform panels; reached only by shapes within ~1e-6 of a critical load.
+_MAX_PANELS = 1024
+#: Cables needing at most this many uniform panels share the batch's grid.
+_SHARED_PANELS = 16
+#: Complex step [relative to |H| + EI/L^2] for exact H derivatives (Squire & Trapp 1998).
+_COMPLEX_STEP = 1e-20
+#: Panel cap for the branch tests of ``solve_length``: they only compare a length with
+#: the fabric, and shapes next to a critical load are far longer than any fabric.
+_BRANCH_TEST_PANELS = 64
+_MAX_NEWTON = 60
+
+_TABLE1_ALPHA_BETA = {  # (free-free, fixed-fixed, free-fixed) -> (mode 1, mode 2) alpha*beta
+    0: (1.0, 4.0),
+    2: (4.0, 16.0),
+    1: (2.046, 2.72 * 2.046),
+}
+
+_TAN_X_EQ_X = (4.493409457909064, 7.725251836937707)  # first roots of tan x = x
+#: (k L)^2 of the two lowest critical loads of Eq. (1) that a load case can excite, by the
+#: number of fixed (prescribed-slope) ends. Pinned-pinned: only symmetric modes are ever
+#: excited (its antisymmetric ones have zero load vector), so pi^2 and 9 pi^2.
+#: Clamped-clamped: 4 pi^2 (symmetric) and the antisymmetric 8.18 pi^2 = (2 * 4.4934)^2.
+#: Pinned-clamped: tan(kL) = kL.
+_BRANCH_KL2 = {
+    0: (math.pi**2, 9.0 * math.pi**2),
+    2: (4.0 * math.pi**2, (2.0 * _TAN_X_EQ_X[0]) ** 2),
+    1: (_TAN_X_EQ_X[0] ** 2, _TAN_X_EQ_X[1] ** 2),
+}
+
+
+# ----------------------------------------------------------------------------- results
+
+
+class CableSample(NamedTuple):
+    """Points along each cable: ``x`` and ``z`` both ``(n, m)`` float [m] (local frame)."""
+
+    x: FloatArray
+    z: FloatArray
+
+
+@dataclass(frozen=True, eq=False)
+class ShapeSensitivities:
+    """Exact partial derivatives of a cable's length and end moments, each ``(n,)``.
+
+    ``d<quantity>_d<variable>`` with quantity one of ``length`` [m], ``moment0`` and
+    ``moment1`` (EI z'' at x = 0 and x = L [N m]) and variable one of ``H`` [N],
+    ``slope0`` and ``slope1`` [-]. The slope derivatives are zero at a free end.
+    """
+
+    dlength_dH: FloatArray  # noqa: N815 (H is the paper's symbol)
+    dlength_dslope0: FloatArray
+    dlength_dslope1: FloatArray
+    dmoment0_dH: FloatArray  # noqa: N815
+    dmoment0_dslope0: FloatArray
+    dmoment0_dslope1: FloatArray
+    dmoment1_dH: FloatArray  # noqa: N815
+    dmoment1_dslope0: FloatArray
+    dmoment1_dslope1: FloatArray
+
+
+@dataclass(frozen=True, eq=False)
+class CableShape:
+    """Closed-form shapes of n cables of Eq. (1); built by ``solve_shape``.
+
+    The inputs are kept, each ``(n,)``: ``span`` L [m], ``rise`` [m], ``q`` [N/m], ``EI``
+    [N m^2], ``H`` [N], ``slope0``, ``slope1`` [-] and ``free0``, ``free1`` (bool). The
+    coefficients ``A`` [m], ``B`` [-], ``c1``, ``c2`` and ``P`` = q / (2H) [1/m] have the
+    per-regime meaning given in the module docstring (``regime`` (n,) int: 0 series,
+    1 compression, 2 tension); ``k`` = sqrt(|H| / EI) [1/m]. Cables on a critical load
+    have NaN coefficients. Arrays may be complex inside the complex-step derivatives.
+    """
+
+    span: FloatArray
+    rise: FloatArray
+    q: FloatArray
+    EI: FloatArray
+    H: FloatArray
+    slope0: FloatArray
+    slope1: FloatArray
+    free0: BoolArray
+    free1: BoolArray
+    regime: IntArray
+    k: FloatArray
+    A: FloatArray
+    B: FloatArray
+    c1: FloatArray
+    c2: FloatArray
+    P: FloatArray
+    groups: tuple[tuple[int, Index], ...]
+
+    @property
+    def n(self) -> int:
+        """Number of cables."""
+        return self.span.shape[0]
+
+    @property
+    def singular(self) -> BoolArray:
+        """``(n,)`` bool: the cable sits on a critical load (NaN shape)."""
+        return np.isnan(self.A.real)
+
+    # -- evaluation ---------------------------------------------------------------
+
+    def z(self, t: ArrayLike) -> FloatArray:
+        """Height z [m] at local x = ``t`` ((n, m) or (m,) [m]) -> ``(n, m)``."""
+        return self.dz(t, 0)
+
+    def dz(self, t: ArrayLike, order: int) -> FloatArray:
+        """d^order z / dx^order at local x = ``t`` ((n, m) or (m,) [m]) -> ``(n, m)``.
+
+        ``order`` 0..4; units [m^(1-order)]. Meant for 0 <= t <= L: outside the span the
+        tension basis grows like exp(k * distance) and may overflow.
+        """
+        if order not in (0, 1, 2, 3, 4):
+            raise InputError(f"derivative order must be 0..4, got {order}", field="order")
+        t = np.asarray(t)
+        if t.ndim == 1:
+            t = np.broadcast_to(t, (self.n, t.shape[0]))
+        if len(self.groups) == 1:
+            reg, idx = self.groups[0]
+            return _EVAL[reg](self, idx, t, order)
+        out = np.empty(t.shape, dtype=np.result_type(self.A, t))
+        for reg, idx in self.groups:
+            out[idx] = _EVAL[reg](self, idx, t[idx], order)
+        return out
+
+    def residual(self, t: ArrayLike) -> FloatArray:
+        """Residual H z'' - EI z'''' - q of Eq. (1) at local x = ``t`` -> ``(n, m)`` [N/m]."""
+        h, ei, q = self.H[:, None], self.EI[:, None], self.q[:, None]
+        return h * self.dz(t, 2) - ei * self.dz(t, 4) - q
+
+    def sample(self, m: int) -> CableSample:
+        """``m`` equally spaced points on each cable, both ends included: ``(n, m)`` x, z [m]."""
+        x = self.span[:, None] * np.linspace(0.0, 1.0, m)
+        return CableSample(x, self.z(x))
+
+    def _ends(self, order: int) -> FloatArray:
+        return self.dz(self.span[:, None] * np.array([0.0, 1.0]), order)
+
+    def end_slopes(self) -> FloatArray:
+        """z' at x = 0 and x = L: ``(n, 2)`` [-]."""
+        return self._ends(1)
+
+    def end_moments(self) -> FloatArray:
+        """Bending moment EI z'' at x = 0 and x = L: ``(n, 2)`` [N m] (positive sagging)."""
+        return self.EI[:, None] * self._ends(2)
+
+    def end_shears(self) -> FloatArray:
+        """Upward vertical force each support exerts on the cable: ``(n, 2)`` [N].
+
+        From F(x) = H z' - EI z''' (module docstring): R0 = -F(0), R1 = F(L). By Eq. (1)
+        F(u) is linear, H B + q u (H B - EI c2 + q u in the series basis), so
+        R0 + R1 = q L exactly: the supports carry the weight on the horizontal span.
+        """
+        a = 0.5 * self.span
+        f_mid = self.H * self.B
+        series = self.regime == SERIES
+        if series.any():
+            f_mid = f_mid - np.where(series, self.EI * self.c2, 0.0)
+        return np.stack([self.q * a - f_mid, self.q * a + f_mid], axis=1)
+
+    # -- arc length ---------------------------------------------------------------
+
+    def _panel_needs(self, max_panels: int) -> tuple[NDArray, NDArray]:
+        """Per cable: uniform panels needed (curvature bound, capped) and k L / c_l of its
+        tension boundary layers (0 without), both ``(n,)`` float; NaN cables need 0."""
+        if len(self.groups) == 1:
+            curv, layer = _QUAD_NEEDS[self.groups[0][0]](self, self.groups[0][1])
+        else:
+            curv, layer = np.zeros(self.n), np.zeros(self.n)
+            for reg, idx in self.groups:
+                curv[idx], layer[idx] = _QUAD_NEEDS[reg](self, idx)
+        m = curv * (1.0 / _PANEL_CURVATURE)
+        return np.where(m >= 0.0, np.minimum(m, max_panels), 0.0), layer  # NaN -> 0
+
+    def length(self) -> FloatArray:
+        """Arc length int_0^L sqrt(1 + z'^2) dx of each cable: ``(n,)`` [m].
+
+        Composite 10-point Gauss-Legendre on M uniform panels (M from a bound on the
+        curvature, so that each panel is narrower than the distance 1/|z''| of the
+        integrand's nearest complex singularity), the two end panels split geometrically
+        (ratio 2) down to the width of a tension boundary layer, ~1/k. Cables share one
+        grid, except strongly curved ones (M > 16), which get their own.
+
+        Accuracy, measured against a very fine composite quadrature on 300 seeded random
+        cables (kL up to 1e4, slopes up to the 40 deg limit, buckled shapes up to 3 times
+        the span long, H near 0): relative error below 2e-12, typically 1e-15; tested
+        against adaptive quadrature in
+        tests/cable/test_beam.py::test_length_quadrature_accuracy.
+        """
+        return self._length(_MAX_PANELS)
+
+    def _length(self, max_panels: int) -> FloatArray:
+        m, layer = self._panel_needs(max_panels)
+        m_max = float(np.maximum.reduce(m))
+        if m_max <= _SHARED_PANELS:
+            return self._length_on_grid(m_max, float(np.maximum.reduce(layer)))
+        # strongly curved cables, in classes of powers of two, get their own grids
+        level = np.where(m <= _SHARED_PANELS, 0, np.ceil(np.log2(np.maximum(m, 1.0))))
+        out = np.empty(self.n, dtype=self.A.dtype)
+        for lev in np.unique(level):
+            idx = (level == lev).nonzero()[0]
+            sub = self._subset(idx)
+            out[idx] = sub._length_on_grid(float(np.maximum.reduce(m[idx])),
+                                           float(np.maximum.reduce(layer[idx])))
+        return out
+
+    def _length_on_grid(self, m_need: float, layer: float) -> FloatArray:
+        m = max(_MIN_PANELS, math.ceil(m_need))
+        worst = layer / m
+        j = math.ceil(math.log2(worst)) if 1.0 < worst < 1e18 else 0
+        grid = _quadrature(m, j)
+        if np.iscomplexobj(self.A):
+            return self._length_dual(grid)
+        if len(self.groups) == 1:
+            reg, idx = self.groups[0]
+            zp = _SLOPE_AT[reg](self, idx, grid)
+        else:
+            zp = np.empty((self.n, grid.tau.shape[0]))
+            for reg, idx in self.groups:
+                zp[idx] = _SLOPE_AT[reg](self, idx, grid)
+        return self.span * (np.sqrt(1.0 + zp * zp) @ grid.w)
+
+    def _subset(self, idx: NDArray[np.intp]) -> CableShape:
+        """The cables ``idx`` as a shape of their own."""
+        fields = {f: getattr(self, f)[idx] for f in _SHAPE_ARRAYS}
+        lam_re = (self.H.real / self.EI)[idx]
+        _, groups = _regimes(lam_re * (0.25 * fields["span"] ** 2))
+        return CableShape(**fields, groups=groups)
+
+    def _length_dual(self, grid: _Grid) -> NDArray:
+        """Length of a complex-step shape, its tiny imaginary part propagated to first
+        order in real arithmetic at the nodes (complex transcendentals are ~20x slower)."""
+        zp0 = np.empty((self.n, grid.tau.shape[0]))
+        zp1 = np.empty_like(zp0)
+        for reg, idx in self.groups:
+            zp0[idx], zp1[idx] = _SLOPE_DUAL[reg](self, idx, grid)
+        s = np.sqrt(1.0 + zp0 * zp0)
+        return self.span * ((s @ grid.w) + 1j * ((zp0 * zp1 / s) @ grid.w))
+
+    @functools.cached_property
+    def _slope_coef(self) -> NDArray:
+        """(5, n): alpha, beta, gamma, delta, k L of z'(L tau) in the closed-form regimes
+        (alpha = B - P L, beta = 2 P L, gamma = k c2, delta = k c1)."""
+        pl = self.P * self.span
+        return np.array([self.B - pl, 2.0 * pl, self.k * self.c2, self.k * self.c1,
+                         self.k * self.span])
+
+    # -- derivatives --------------------------------------------------------------
+
+    def sensitivities(self) -> ShapeSensitivities:
+        """Partial derivatives of length and end moments w.r.t. H, slope0 and slope1.
+
+        All nine by complex steps (one batched solve of 3n complex cables): exact to
+        round-off, since the shape is analytic in H and linear in the slopes.
+        """
+        n = self.n
+        zero = np.zeros(n)
+        h_H = _COMPLEX_STEP * (np.abs(self.H.real) + self.EI / self.span**2)
+        h_s = np.full(n, _COMPLEX_STEP)
+        hh = np.concatenate([h_H, h_s, h_s])
+
+        def tile(v: NDArray) -> NDArray:
+            return np.concatenate([v, v, v])
+
+        shape = _solve(
+            tile(self.span), tile(self.rise), tile(self.q), tile(self.EI),
+            tile(self.H) + 1j * np.concatenate([h_H, zero, zero]),
+            tile(self.slope0) + 1j * np.concatenate([zero, h_s, zero]),
+            tile(self.slope1) + 1j * np.concatenate([zero, zero, h_s]),
+            tile(self.free0), tile(self.free1),
+        )
+        dlen = (shape.length().imag / hh).reshape(3, n)
+        dmom = (shape.end_moments().imag / hh[:, None]).reshape(3, n, 2)
+        return ShapeSensitivities(
+            dlength_dH=dlen[0], dlength_dslope0=dlen[1], dlength_dslope1=dlen[2],
+            dmoment0_dH=dmom[0, :, 0], dmoment0_dslope0=dmom[1, :, 0],
+            dmoment0_dslope1=dmom[2, :, 0],
+            dmoment1_dH=dmom[0, :, 1], dmoment1_dslope0=dmom[1, :, 1],
+            dmoment1_dslope1=dmom[2, :, 1],
+        )
+
+
+_SHAPE_ARRAYS = ("span", "rise", "q", "EI", "H", "slope0", "slope1", "free0", "free1",
+                 "regime", "k", "A", "B", "c1", "c2", "P")
+
+
+@dataclass(frozen=True, eq=False)
+class LengthSolution:
+    """Result of ``solve_length`` for n cables.
+
+    Attributes
+    ----------
+    H : (n,) float [N], horizontal force giving arc length == fabric length; ``TAUT_H``
+        for taut cables.
+    shape : the ``CableShape`` at ``H``; for taut cables the weightless straight chord
+        (zero H, q and moments in the shape: its forces mean nothing there).
+    ok : (n,) bool, the length equation was solved to ``LENGTH_SOLVE_RTOL`` (False for
+        taut cables and for failures, which are logged).
+    taut : (n,) bool, chord >= fabric length (relative ``LENGTH_RTOL``): no slack solution.
+    iterations : (n,) int, Newton iterations (length evaluations) used, excluding the
+        one or three evaluations of the branch test.
+    branch : (n,) int, 1 if H lies above the first critical load, 2 if between the first
+        and second (paper Sec. 3.5), 0 for taut cables.
+    fabric_length : (n,) float [m], the prescribed lengths.
+    """
+
+    H: FloatArray
+    shape: CableShape
+    ok: BoolArray
+    taut: BoolArray
+    iterations: IntArray
+    branch: IntArray
+    fabric_length: FloatArray
+
+    def residual(self) -> FloatArray:
+        """Relative length error (arc length - fabric) / fabric: ``(n,)`` [-]."""
+        return self.shape.length() / self.fabric_length - 1.0
+
+
+# ------------------------------------------------------------------------ regimes
+
+
+def _series34(w: NDArray) -> tuple[NDArray, NDArray]:
+    """sum_i w^i / (2i+3)! and sum_i w^i / (2i+4)! by Horner, elementwise on ``w``."""
+    coef = _SERIES_COEF.reshape(_SERIES_COEF.shape + (1,) * w.ndim)
+    s = coef[:, -1] * np.ones_like(w)
+    for i in range(_SERIES_TERMS - 2, -1, -1):
+        s = s * w + coef[:, i]
+    return s[0], s[1]
+
+
+def _phis(lam: NDArray, u: NDArray) -> tuple[NDArray, ...]:
+    """phi0..phi4 (module docstring) at ``u`` for ``lam`` (both broadcastable)."""
+    u2 = u * u
+    s3, s4 = _series34(lam * u2)
+    phi3 = u2 * u * s3
+    phi4 = u2 * u2 * s4
+    phi2 = 0.5 * u2 + lam * phi4
+    phi1 = u + lam * phi3
+    phi0 = 1.0 + lam * phi2
+    return phi0, phi1, phi2, phi3, phi4
+
+
+# End values: E(a), E'(a), E''(a), O(a), O'(a) - O(a)/a, O''(a), r(a), r'(a), r''(a) of
+# the even basis E, odd basis O and even particular r, all in the centred coordinate u.
+# E and O are made dimensionless so that each row of the 2x2 system has one unit.
+
+
+def _ends_series(a: NDArray, lam: NDArray, k: NDArray, q: NDArray, EI: NDArray,
+                 H: NDArray) -> tuple[NDArray, ...]:
+    p = q / EI
+    phi0, phi1, phi2, phi3, phi4 = _phis(lam, a)
+    ia2 = 1.0 / (a * a)
+    ia3 = ia2 / a
+    return (phi2 * ia2, phi1 * ia2, phi0 * ia2,
+            phi3 * ia3, (phi2 - phi3 / a) * ia3, phi1 * ia3,
+            -p * phi4, -p * phi3, -p * phi2)
+
+
+def _ends_compression(a: NDArray, lam: NDArray, k: NDArray, q: NDArray, EI: NDArray,
+                      H: NDArray) -> tuple[NDArray, ...]:
+    pp = q / (2.0 * H)
+    c, sn = np.cos(k * a), np.sin(k * a)
+    k2 = k * k
+    return (c, -k * sn, -k2 * c,
+            sn, k * c - sn / a, -k2 * sn,
+            pp * a * a, 2.0 * pp * a, 2.0 * pp)
+
+
+def _ends_tension(a: NDArray, lam: NDArray, k: NDArray, q: NDArray, EI: NDArray,
+                  H: NDArray) -> tuple[NDArray, ...]:
+    pp = q / (2.0 * H)
+    e = np.exp(-2.0 * k * a)
+    ep, em = 0.5 * (1.0 + e), 0.5 * (1.0 - e)
+    k2 = k * k
+    return (ep, k * em, k2 * ep,
+            em, k * ep - em / a, k2 * em,
+            pp * a * a, 2.0 * pp * a, 2.0 * pp)
+
+
+def _coef_series(a: NDArray, C: NDArray, D: NDArray) -> tuple[NDArray, NDArray]:
+    return C / (a * a), D / (a * a * a)
+
+
+def _coef_compression(a: NDArray, C: NDArray, D: NDArray) -> tuple[NDArray, NDArray]:
+    return C, D
+
+
+def _coef_tension(a: NDArray, C: NDArray, D: NDArray) -> tuple[NDArray, NDArray]:
+    # C cosh-like + D sinh-like = (C - D)/2 exp(-k x) + (C + D)/2 exp(-k (L - x))
+    return 0.5 * (C - D), 0.5 * (C + D)
+
+
+def _poly(sh: CableShape, idx: Index, u: NDArray, d: int) -> NDArray:
+    """d-th derivative of A + B u + P u^2 (compression and tension regimes)."""
+    A, B, P = sh.A[idx, None], sh.B[idx, None], sh.P[idx, None]
+    if d == 0:
+        return A + u * (B + P * u)
+    if d == 1:
+        return B + 2.0 * P * u
+    if d == 2:
+        return 2.0 * P + 0.0 * u
+    return 0.0 * u
+
+
+def _eval_series(sh: CableShape, idx: Index, t: NDArray, d: int) -> NDArray:
+    a = 0.5 * sh.span[idx, None]
+    lam = (sh.H[idx] / sh.EI[idx])[:, None]
+    p = (sh.q[idx] / sh.EI[idx])[:, None]
+    c1, c2 = sh.c1[idx, None], sh.c2[idx, None]
+    phi0, phi1, phi2, phi3, phi4 = _phis(lam, t - a)
+    if d == 0:
+        return sh.A[idx, None] + sh.B[idx, None] * (t - a) + c1 * phi2 + c2 * phi3 - p * phi4
+    if d == 1:
+        return sh.B[idx, None] + c1 * phi1 + c2 * phi2 - p * phi3
+    if d == 2:
+        return c1 * phi0 + c2 * phi1 - p * phi2
+    if d == 3:
+        return (c1 * lam - p) * phi1 + c2 * phi0
+    return (c1 * lam - p) * phi0 + c2 * lam * phi1
+
+
+def _eval_compression(sh: CableShape, idx: Index, t: NDArray, d: int) -> NDArray:
+    k = sh.k[idx, None]
+    u = t - 0.5 * sh.span[idx, None]
+    c1, c2 = sh.c1[idx, None], sh.c2[idx, None]
+    for _ in range(d):  # (c1 cos + c2 sin)' = k (c2 cos - c1 sin)
+        c1, c2 = c2, -c1
+    th = k * u
+    hom = c1 * np.cos(th) + c2 * np.sin(th)
+    return _poly(sh, idx, u, d) + (k**d * hom if d else hom)
+
+
+def _eval_tension(sh: CableShape, idx: Index, t: NDArray, d: int) -> NDArray:
+    k = sh.k[idx, None]
+    span = sh.span[idx, None]
+    f = np.exp(-k * t)
+    g = np.exp(-k * (span - t))
+    c1 = sh.c1[idx, None]
+    hom = sh.c2[idx, None] * g + (c1 if d % 2 == 0 else -c1) * f
+    return _poly(sh, idx, t - 0.5 * span, d) + (k**d * hom if d else hom)
+
+
+def _slope_series(sh: CableShape, idx: Index, grid: _Grid) -> NDArray:
+    return _eval_series(sh, idx, sh.span[idx, None] * grid.tau, 1)
+
+
+def _slope_compression(sh: CableShape, idx: Index, grid: _Grid) -> NDArray:
+    """z' at x = L tau: alpha + beta tau + gamma cos(theta) - delta sin(theta), with
+    theta = k L (tau - 1/2) (coefficients in ``CableShape._slope_coef``)."""
+    al, be, ga, de, kl = sh._slope_coef[:, idx, None]
+    th = kl * grid.tau_c
+    return al + be * grid.tau + ga * np.cos(th) - de * np.sin(th)
+
+
+def _slope_tension(sh: CableShape, idx: Index, grid: _Grid) -> NDArray:
+    """z' at x = L tau: alpha + beta tau + gamma exp(-kL (1 - tau)) - delta exp(-kL tau)."""
+    al, be, ga, de, kl = sh._slope_coef[:, idx, None]
+    return (al + be * grid.tau + ga * np.exp(kl * grid.tau_m1)
+            - de * np.exp(kl * grid.tau_neg))
+
+
+def _slope_dual_series(sh: CableShape, idx: Index, grid: _Grid) -> tuple[NDArray, NDArray]:
+    zp = _slope_series(sh, idx, grid)  # polynomial arithmetic only: complex is cheap here
+    return zp.real, zp.imag
+
+
+def _dual_coef(sh: CableShape, idx: Index) -> tuple[NDArray, NDArray]:
+    """Value and (complex-step) perturbation of the slope coefficients, ``(5, n, 1)``."""
+    c = sh._slope_coef[:, idx, None]
+    return c.real, c.imag
+
+
+def _slope_dual_compression(sh: CableShape, idx: Index, grid: _Grid
+                            ) -> tuple[NDArray, NDArray]:
+    (a0, b0, g0, d0, k0), (a1, b1, g1, d1, k1) = _dual_coef(sh, idx)
+    th1 = k1 * grid.tau_c
+    th = k0 * grid.tau_c
+    cs, sn = np.cos(th), np.sin(th)
+    zp0 = a0 + b0 * grid.tau + g0 * cs - d0 * sn
+    zp1 = a1 + b1 * grid.tau + (g1 - d0 * th1) * cs - (d1 + g0 * th1) * sn
+    return zp0, zp1
+
+
+def _slope_dual_tension(sh: CableShape, idx: Index, grid: _Grid
+                        ) -> tuple[NDArray, NDArray]:
+    (a0, b0, g0, d0, k0), (a1, b1, g1, d1, k1) = _dual_coef(sh, idx)
+    eg, ef = np.exp(k0 * grid.tau_m1), np.exp(k0 * grid.tau_neg)
+    zp0 = a0 + b0 * grid.tau + g0 * eg - d0 * ef
+    zp1 = (a1 + b1 * grid.tau + (g1 + (g0 * k1) * grid.tau_m1) * eg
+           - (d1 + (d0 * k1) * grid.tau_neg) * ef)
+    return zp0, zp1
+
+
+def _needs_series(sh: CableShape, idx: Index) -> tuple[NDArray, NDArray]:
+    a = 0.5 * sh.span[idx]
+    p = sh.q[idx] / sh.EI[idx]
+    # |phi0| <= cosh 1, |phi1| <= sinh(1) a, |phi2| <= (cosh 1 - 1) a^2 for |k a| <= 1
+    curv = 1.55 * np.abs(sh.c1[idx]) + 1.18 * a * np.abs(sh.c2[idx]) + 0.55 * np.abs(p) * a * a
+    return 2.0 * a * curv, np.zeros_like(a)
+
+
+def _needs_compression(sh: CableShape, idx: Index) -> tuple[NDArray, NDArray]:
+    k = sh.k[idx].real
+    curv = k * k * (np.abs(sh.c1[idx]) + np.abs(sh.c2[idx])) + 2.0 * np.abs(sh.P[idx])
+    return curv * sh.span[idx], np.zeros_like(k)
+
+
+def _needs_tension(sh: CableShape, idx: Index) -> tuple[NDArray, NDArray]:
+    """Outer curvature times L, and k L / c_l: end panels must shrink to c_l / k, where c_l grows
+    as the boundary layer's slope jump ds shrinks (its singularity moves off the end)."""
+    k = sh.k[idx].real
+    jump = k * np.maximum(np.abs(sh.c1[idx]), np.abs(sh.c2[idx]))
+    c_l = _LAYER_WIDTH + np.log(1.0 / np.maximum(jump, 1e-300)).clip(0.0, 30.0)
+    kl = k * sh.span[idx]
+    return 2.0 * np.abs(sh.P[idx]) * sh.span[idx], kl / c_l
+
+
+_EVAL: dict[int, Callable[..., NDArray]] = {
+    SERIES: _eval_series, COMPRESSION: _eval_compression, TENSION: _eval_tension,
+}
+_SLOPE_AT: dict[int, Callable[..., NDArray]] = {
+    SERIES: _slope_series, COMPRESSION: _slope_compression, TENSION: _slope_tension,
+}
+_SLOPE_DUAL: dict[int, Callable[..., tuple[NDArray, NDArray]]] = {
+    SERIES: _slope_dual_series, COMPRESSION: _slope_dual_compression,
+    TENSION: _slope_dual_tension,
+}
+_QUAD_NEEDS: dict[int, Callable[..., tuple[NDArray, NDArray]]] = {
+    SERIES: _needs_series, COMPRESSION: _needs_compression, TENSION: _needs_tension,
+}
+
+
+class _Grid(NamedTuple):
+    """Quadrature nodes ``tau`` in [0, 1] with weights ``w`` (sum 1), and tau - 1/2,
+    tau - 1, -tau for the slope formulas; all ``(N,)``."""
+
+    tau: FloatArray
+    w: FloatArray
+    tau_c: FloatArray
+    tau_m1: FloatArray
+    tau_neg: FloatArray
+
+
+@functools.lru_cache(maxsize=256)
+def _quadrature(m: int, j: int) -> _Grid:
+    """m uniform panels on [0, 1], the end panels split j times (ratio 2)."""
+    h = 1.0 / m
+    geo = h * 2.0 ** -np.arange(j, 0, -1)  # h/2^j, ..., h/2
+    breaks = np.concatenate([[0.0], geo, h * np.arange(1, m), 1.0 - geo[::-1], [1.0]])
+    xi, wi = np.polynomial.legendre.leggauss(_GAUSS_POINTS)
+    lo, width = breaks[:-1, None], np.diff(breaks)[:, None]
+    tau = (lo + 0.5 * width * (xi + 1.0)).ravel()
+    grid = _Grid(tau, (0.5 * width * wi).ravel(), tau - 0.5, tau - 1.0, -tau)
+    for v in grid:
+        v.setflags(write=False)
+    return grid
+
+
+# ------------------------------------------------------------------------ solving
+
+
+_ENDS: dict[int, Callable[..., tuple[NDArray, ...]]] = {
+    SERIES: _ends_series, COMPRESSION: _ends_compression, TENSION: _ends_tension,
+}
+_COEF: dict[int, Callable[..., tuple[NDArray, NDArray]]] = {
+    SERIES: _coef_series, COMPRESSION: _coef_compression, TENSION: _coef_tension,
+}
+
+
+def _regimes(x: FloatArray) -> tuple[IntArray, tuple[tuple[int, Index], ...]]:
+    """Regime per cable from x = Re(lambda) a^2, and the cables of each regime."""
+    lim = _SERIES_KA**2
+    lo, hi = np.minimum.reduce(x), np.maximum.reduce(x)
+    for reg, alone in ((TENSION, lo > lim), (COMPRESSION, hi < -lim),
+                       (SERIES, lo >= -lim and hi <= lim)):
+        if alone:
+            return np.full(x.shape[0], reg), ((reg, slice(None)),)
+    tension, compression = x > lim, x < -lim
+    regime = tension * TENSION + compression * COMPRESSION
+    groups = []
+    for reg, mask in ((SERIES, ~(tension | compression)), (COMPRESSION, compression),
+                      (TENSION, tension)):
+        idx = mask.nonzero()[0]
+        if idx.shape[0]:
+            groups.append((reg, idx))
+    return regime, tuple(groups)
+
+
+def _solve(span, rise, q, EI, H, slope0, slope1, free0, free1) -> CableShape:
+    """``solve_shape`` on validated ``(n,)`` arrays (H and slopes may be complex)."""
+    a = 0.5 * span
+    lam = H / EI
+    lam_re = lam.real
+    regime, groups = _regimes(lam_re * (a * a))
+    n = span.shape[0]
+    if len(groups) == 1 and groups[0][0] != SERIES:
+        k = np.sqrt(-lam if groups[0][0] == COMPRESSION else lam)
+    else:  # analytic in lambda on each side (complex steps), sqrt|lambda| for real lambda
+        k = np.sqrt(np.where(lam_re < 0.0, -lam, lam))
+
+    if len(groups) == 1:
+        ends = _ENDS[groups[0][0]](a, lam, k, q, EI, H)
+        P = ends[8] * 0.5 if groups[0][0] != SERIES else np.zeros(n)
+    else:  # every regime's formulas on all cables, then select: cheaper than gathers
+        series = regime == SERIES
+        h_safe = np.where(series, 1.0, H)  # q / 2H is not used for series cables
+        stack = None
+        for reg, _ in groups:  # (the series of a stiff cable could overflow: lambda -> 0)
+            lam_r = np.where(series, lam, 0.0) if reg == SERIES else lam
+            vals = np.array(_ENDS[reg](a, lam_r, k, q, EI, h_safe))
+            stack = vals if stack is None else np.where(regime == reg, vals, stack)
+        ends = tuple(stack)
+        P = np.where(series, 0.0, 0.5 * ends[8])
+    Ea, E1, E2, Oa, Oh1, O2, ra, r1, r2 = ends
+
+    chord_slope = rise / span
+    m00 = np.where(free0, E2, -E1)
+    m01 = np.where(free0, -O2, Oh1)
+    b0 = np.where(free0, -r2, slope0 + r1 - chord_slope)
+    m10 = np.where(free1, E2, E1)
+    m11 = np.where(free1, O2, Oh1)
+    b1 = np.where(free1, -r2, slope1 - r1 - chord_slope)
+    det = m00 * m11 - m01 * m10
+    if any(reg == COMPRESSION for reg, _ in groups):  # the only regime with critical loads
+        scale = np.maximum(np.abs(m00), np.abs(m01)) * np.maximum(np.abs(m10), np.abs(m11))
+        singular = ~(np.abs(det.real) > CRITICAL_LOAD_RTOL * scale)
+        if singular.any():
+            det = np.where(singular, np.nan, det)
+    inv = 1.0 / det
+    C = (b0 * m11 - m01 * b1) * inv
+    D = (m00 * b1 - m10 * b0) * inv
+    A = 0.5 * rise - ra - Ea * C
+    B = (0.5 * rise - Oa * D) / a
+
+    if len(groups) == 1:
+        c1, c2 = _COEF[groups[0][0]](a, C, D)
+    else:
+        c1, c2 = np.empty_like(C), np.empty_like(D)
+        for reg, idx in groups:
+            c1[idx], c2[idx] = _COEF[reg](a[idx], C[idx], D[idx])
+    return CableShape(
+        span=span, rise=rise, q=q, EI=EI, H=H, slope0=slope0, slope1=slope1,
+        free0=free0, free1=free1, regime=regime, k=k, A=A, B=B, c1=c1, c2=c2,
+        P=P, groups=groups,
+    )
+
+
+def _as_cables(*args: ArrayLike) -> list[NDArray]:
+    """Broadcast the arguments to one ``(n,)`` shape (scalars give n = 1)."""
+    arrs = [v if isinstance(v, np.ndarray) else np.asarray(v) for v in args]
+    shape = arrs[0].shape
+    if len(shape) == 1 and all(v.shape == shape for v in arrs):
+        return arrs
+    shape = np.broadcast_shapes(*(v.shape for v in arrs))
+    if len(shape) == 0:
+        shape = (1,)
+    if len(shape) != 1:
+        raise InputError(f"cable arguments must broadcast to (n,), got shape {shape}")
+    return [v if v.shape == shape else np.broadcast_to(v, shape) for v in arrs]
+
+
+def _check_positive(span: NDArray, EI: NDArray, length: NDArray | None = None) -> None:
+    """Raise ``InputError`` naming the first of span, EI, length not finite and > 0."""
+    v = np.minimum(span, EI)
+    w = np.maximum(span, EI)
+    if length is not None:
+        v, w = np.minimum(v, length), np.maximum(w, length)
+    if np.minimum.reduce(v) > 0.0 and np.maximum.reduce(w) < np.inf:
+        return
+    for name, x, unit in (("span", span, "m"), ("EI", EI, "N m^2"), ("length", length, "m")):
+        bad = None if x is None else x[~((x > 0.0) & np.isfinite(x))]
+        if bad is not None and bad.size:
+            raise InputError(f"must be finite and > 0 {unit}, got {bad[0]}", field=name)
+
+
+def _as(v: NDArray, dtype: type) -> NDArray:
+    return v if v.dtype == dtype else v.astype(dtype)
+
+
+def solve_shape(
+    span: ArrayLike, rise: ArrayLike, q: ArrayLike, EI: ArrayLike, H: ArrayLike,
+    slope0: ArrayLike, slope1: ArrayLike, free0: ArrayLike, free1: ArrayLike,
+) -> CableShape:
+    """Closed-form shapes of n cables of Eq. (1) for given horizontal forces.
+
+    Parameters (all broadcastable to ``(n,)``)
+    ----------
+    span : horizontal span L [m], > 0
+    rise : height of the second end above the first [m]
+    q : load per horizontal length, downward positive [N/m] (paper: mg / cos(theta))
+    EI : flexural rigidity [N m^2], > 0
+    H : horizontal force [N], tension positive; any sign, including 0
+    slope0, slope1 : prescribed end slopes dz/dx [-]; ignored at a free end
+    free0, free1 : bool, zero-moment (pinned) end instead of a prescribed slope
+
+    Returns
+    -------
+    CableShape with per-cable coefficients. Cables exactly on a critical load come back
+    with NaN coefficients (``CableShape.singular``); nothing is raised for them.
+    """
+    span, rise, q, EI, H, slope0, slope1, free0, free1 = _as_cables(
+        span, rise, q, EI, H, slope0, slope1, free0, free1
+    )
+    _check_positive(span, EI)
+    fdt = np.result_type(H, slope0, slope1, float).type
+    return _solve(
+        _as(span, np.float64), _as(rise, np.float64), _as(q, np.float64),
+        _as(EI, np.float64), _as(H, fdt), _as(slope0, fdt), _as(slope1, fdt),
+        _as(free0, np.bool_), _as(free1, np.bool_),
+    )
+
+
+# ------------------------------------------------------------------ critical loads
+
+
+def _n_fixed(end0_fixed: NDArray, end1_fixed: NDArray) -> IntArray:
+    return end0_fixed.astype(int) + end1_fixed.astype(int)
+
+
+def critical_load(
+    span: ArrayLike, EI: ArrayLike, end0_fixed: ArrayLike, end1_fixed: ArrayLike,
+    mode: ArrayLike,
+) -> FloatArray:
+    """Euler critical horizontal force of Eq. (2), H_cr = -alpha beta pi^2 EI / L^2 [N].
+
+    Paper Table 1: free-free alpha beta = 1 and 4, fixed-fixed 4 and 16, free-fixed 2.046
+    and 2.72 * 2.046 for modes 1 and 2 ("fixed" = prescribed slope, "free" = zero
+    moment). Negative (compression). All arguments broadcast to ``(n,)``; ``mode`` 1 or 2.
+
+    The second-mode entries are the paper's, not the exact second eigenvalues of Eq. (1):
+    fixed-fixed 16 is the second *symmetric* mode (the antisymmetric one, 8.18, lies
+    below it) and free-fixed 2.72 * 2.046 = 5.57 differs from the exact 6.05.
+    ``solve_length`` therefore brackets with ``singular_loads`` instead.
+    """
+    span, EI, end0_fixed, end1_fixed, mode = _as_cables(span, EI, end0_fixed, end1_fixed, mode)
+    if not np.all((mode == 1) | (mode == 2)):
+        raise InputError(f"must be 1 or 2, got {mode[(mode != 1) & (mode != 2)][0]}",
+                         field="mode")
+    table = np.array([_TABLE1_ALPHA_BETA[i] for i in range(3)])
+    ab = table[_n_fixed(np.asarray(end0_fixed, bool), np.asarray(end1_fixed, bool)),
+               np.asarray(mode, int) - 1]
+    return -ab * math.pi**2 * EI / span**2
+
+
+def singular_loads(
+    span: ArrayLike, EI: ArrayLike, free0: ArrayLike, free1: ArrayLike,
+) -> FloatArray:
+    """The two highest (least compressive) critical loads of Eq. (1) that a load case can
+    excite, exact: ``(n, 2)`` [N], negative.
+
+    Pinned-pinned -pi^2 and -9 pi^2 EI/L^2 (its antisymmetric modes never appear in the
+    shape); clamped-clamped -4 pi^2 and -80.76 EI/L^2 (antisymmetric); pinned-clamped
+    -20.19 and -59.68 EI/L^2 (tan kL = kL). These are the poles of the length-H curve
+    that bound the branches ``solve_length`` searches.
+    """
+    span, EI, free0, free1 = _as_cables(span, EI, free0, free1)
+    table = np.array([_BRANCH_KL2[i] for i in range(3)])
+    kl2 = table[_n_fixed(~np.asarray(free0, bool), ~np.asarray(free1, bool))]
+    return -kl2 * (EI / span**2)[:, None]
+
+
+# ---------------------------------------------------------------- length equation
+
+
+def _length_and_derivative(
+    span, rise, q, EI, H, s0, s1, f0, f1
+) -> tuple[FloatArray, FloatArray]:
+    """Arc length [m] and d length / dH [m/N] by one complex-step solve."""
+    h = _COMPLEX_STEP * (np.abs(H) + EI / span**2)
+    lc = _solve(span, rise, q, EI, H + 1j * h, s0, s1, f0, f1).length()
+    return lc.real, lc.imag / h
+
+
+def solve_length(
+    span: ArrayLike, rise: ArrayLike, q: ArrayLike, EI: ArrayLike, length: ArrayLike,
+    slope0: ArrayLike, slope1: ArrayLike, free0: ArrayLike, free1: ArrayLike,
+    H_guess: ArrayLike | None = None,
+) -> LengthSolution:
+    """Horizontal force H per cable such that its arc length equals its fabric length.
+
+    Arguments as ``solve_shape`` (all broadcastable to ``(n,)``) with ``length`` the
+    fabric length [m] instead of H, and an optional warm start ``H_guess`` [N].
+
+    Paper Sec. 3.5: H is searched above the first critical load (branch 1). Where the
+    length just above it (``BRANCH_MARGIN``) is still shorter than the fabric, the first
+    mode is not excited (e.g. equal end slopes, Fig. 12 right) and H is searched between
+    the second and the first critical load (branch 2). The critical loads are the exact
+    poles of ``singular_loads`` (Table 1's second-mode values are not poles of every set-up,
+    see ``critical_load``). On branch 1 the length falls from infinity at the pole to the
+    chord as H grows, roughly like (H - H_pole)^-2 at both ends, so Newton's method on
+    log(length - chord) over log(H - H_pole), safeguarded by bisection inside the bracket,
+    converges in a few steps from anywhere (branch 2 alike, between its poles); the
+    derivative is exact (complex step). Converged means |length - fabric| <=
+    ``LENGTH_SOLVE_RTOL`` * fabric.
+
+    Cables whose chord is not shorter than the fabric (``taut``) get ``H = TAUT_H`` and the
+    straight chord, and failures get ``ok = False``; nothing is raised here (see
+    ``solve_length_single``).
+    """
+    args = _as_cables(span, rise, q, EI, length, slope0, slope1, free0, free1,
+                      np.nan if H_guess is None else H_guess)
+    span, rise, q, EI, fabric, s0, s1 = (np.asarray(v, float) for v in args[:7])
+    f0, f1 = (np.asarray(v, bool) for v in args[7:9])
+    guess = np.asarray(args[9], float)
+    _check_positive(span, EI, fabric)
+    n = span.shape[0]
+
+    chord = np.hypot(span, rise)
+    taut = chord >= fabric * (1.0 - LENGTH_RTOL)
+    H = np.full(n, TAUT_H)
+    ok = np.zeros(n, bool)
+    its = np.zeros(n, int)
+    branch = np.zeros(n, int)
+
+    act = np.flatnonzero(~taut)
+    if act.size:
+        res = _newton_length(span[act], rise[act], q[act], EI[act], fabric[act], s0[act],
+                             s1[act], f0[act], f1[act], guess[act], chord[act])
+        H[act], ok[act], its[act], branch[act] = res
+        if not ok[act].all():
+            logger.warning("solve_length: %d of %d cables did not converge",
+                           int((~ok[act]).sum()), act.size)
+    h_shape = np.where(taut, 0.0, H)
+    shape = _solve(span, rise, np.where(taut, 0.0, q), EI, h_shape, s0, s1,
+                   f0 | taut, f1 | taut)
+    return LengthSolution(H=H, shape=shape, ok=ok, taut=taut, iterations=its,
+                          branch=branch, fabric_length=fabric)
+
+
+def _newton_length(span, rise, q, EI, fabric, s0, s1, f0, f1, guess, chord):
+    """Branch selection and safeguarded Newton for slack cables; all ``(n,)``."""
+    n = span.shape[0]
+    poles = singular_loads(span, EI, f0, f1)
+    p1, p2 = poles[:, 0], poles[:, 1]
+    cab = (span, rise, q, EI)
+
+    def length_at(h: NDArray, sel: Index) -> NDArray:
+        shape = _solve(span[sel], rise[sel], q[sel], EI[sel], h, s0[sel], s1[sel],
+                       f0[sel], f1[sel])
+        return shape._length(_BRANCH_TEST_PANELS)
+
+    test_h = p1 * (1.0 - BRANCH_MARGIN)
+    second = length_at(test_h, slice(None)) < fabric
+    pole = np.where(second, p2, p1)
+    w_lo = np.log(np.abs(pole) * BRANCH_MARGIN)  # H = pole (1 - margin)
+    w_hi = np.where(second, np.log(p1 * (1.0 + BRANCH_MARGIN) - p2), np.inf)
+    ok = np.ones(n, bool)
+    if second.any():  # branch 2 needs a sign change between its two ends
+        sel = np.flatnonzero(second)
+        lo_len = length_at(p2[sel] * (1.0 - BRANCH_MARGIN), sel)
+        hi_len = length_at(p1[sel] * (1.0 + BRANCH_MARGIN), sel)
+        ok[sel] = (lo_len > fabric[sel]) & (hi_len < fabric[sel])
+
+    # start: the guess if it lies in the branch, else a parabolic-cable estimate
+    excess = fabric - chord
+    m2 = (rise / span) ** 2
+    h_par = np.abs(q) * span**1.5 / np.sqrt(24.0 * excess * (1.0 + m2) ** 1.5)
+    w_default = np.where(second, w_hi - 1.0, np.log(np.maximum(h_par, 0.0) - pole))
+    w_default = np.where(np.isfinite(w_default), w_default, w_lo + 1.0)
+    with np.errstate(invalid="ignore"):
+        w_guess = np.log(guess - pole)
+    use_guess = np.isfinite(w_guess) & (w_guess > w_lo) & (w_guess < w_hi)
+    w = np.where(use_guess, w_guess, w_default)
+    w = np.minimum(np.maximum(w, w_lo + 1e-3), np.where(second, w_hi - 1e-3, np.inf))
+
+    H = pole + np.exp(w)
+    done = ~ok
+    its = np.zeros(n, int)
+    for _ in range(_MAX_NEWTON):
+        act = np.flatnonzero(~done)
+        if act.size == 0:
+            break
+        wa = w[act]
+        ha = pole[act] + np.exp(wa)
+        la, dla = _length_and_derivative(*(v[act] for v in cab), ha, s0[act], s1[act],
+                                         f0[act], f1[act])
+        its[act] += 1
+        H[act] = ha
+        f = la - fabric[act]
+        conv = np.abs(f) <= LENGTH_SOLVE_RTOL * fabric[act]
+        lo = np.where(f > 0.0, wa, w_lo[act])
+        hi = np.where(f < 0.0, wa, w_hi[act])
+        w_lo[act], w_hi[act] = lo, hi
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.log((la - chord[act]) / excess[act])
+            dr = dla * np.exp(wa) / (la - chord[act])
+            step = -r / dr
+        step = np.clip(step, -10.0, 10.0)
+        w_new = wa + step
+        bad = ~np.isfinite(w_new) | (w_new <= lo) | (w_new >= hi)
+        bisect = np.where(np.isfinite(hi), 0.5 * (lo + hi), np.maximum(wa, lo) + 2.0)
+        w_new = np.where(bad, bisect, w_new)
+        stalled = (hi - lo) <= 1e-15 * np.maximum(1.0, np.abs(wa))
+        w[act] = w_new
+        newly = conv | stalled | ~np.isfinite(f)
+        ok[act] = np.where(newly, conv, ok[act])
+        done[act] = newly
+    ok &= done & np.isfinite(H)
+    branch = np.where(second, 2, 1)
+    return H, ok, its, branch
+
+
+def solve_length_single(
+    span: float, rise: float, q: float, EI: float, length: float,
+    slope0: float = 0.0, slope1: float = 0.0, free0: bool = False, free1: bool = False,
+    H_guess: float | None = None,
+) -> LengthSolution:
+    """``solve_length`` for one cable (n = 1) that raises instead of flagging.
+
+    Raises ``CableError`` when the chord is not shorter than the fabric, ``SolverError``
+    when no H on the searched branch gives the length.
+    """
+    sol = solve_length(span, rise, q, EI, length, slope0, slope1, free0, free1, H_guess)
+    if sol.taut[0]:
+        chord = math.hypot(float(span), float(rise))
+        raise CableError(f"chord {chord:.6g} m is longer than the fabric {float(length):.6g} m")
+    if not sol.ok[0]:
+        raise SolverError(
+            f"no horizontal force gives arc length {float(length):.6g} m on branch "
+            f"{int(sol.branch[0])} (span {float(span):.6g} m, rise {float(rise):.6g} m)"
+        )
+    return sol
