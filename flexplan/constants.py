@@ -18,7 +18,7 @@ PROJECTION_ITERATIONS = 12
 
 #: Relative margin by which ``parametrize`` shrinks every v/a/j limit before planning [-].
 #: Absorbs Ruckig's own tolerances (its position precision is 1e-8 of the planned unit; the
-#: end-point correction of a profile rescales it by at most that) so that the stream meets the
+#: end-point correction of a profile rescales it by at most 1e-7) so that the stream meets the
 #: limits exactly, and keeps target velocities strictly inside +-v_max, which Ruckig 0.19
 #: rejects when a value lands exactly on the limit after rounding.
 TIMING_LIMIT_MARGIN = 1e-6
@@ -30,7 +30,8 @@ DUPLICATE_WAYPOINT_TOL = 1e-12
 
 #: How far a sample of a straight-mode stream may lie off its waypoint segment [m]. The
 #: samples are exactly on the segment by construction; 1e-9 m leaves room for the float
-#: round-off of p0 + s (p1 - p0) and for a setpoint file's last printed digit.
+#: round-off of p0 + s (p1 - p0) and for a setpoint file's last printed digit. Blended mode
+#: also treats waypoints this close to a chord (every gripper) as collinear.
 STRAIGHT_PATH_TOL = 1e-9
 
 #: Default deviation tolerance of the blended mode [m]: 0.2 mm (issue 5), below the 0.3 mm
@@ -45,7 +46,7 @@ BLEND_TOL_FRACTION = 0.999
 #: the resolution the setpoint files are written with (``%.12f``; also above the float64
 #: resolution of 2.2e-16 m on a 1 m coordinate). The verifier's finite-difference tolerances
 #: follow from it: 2 e / dt on velocity, 4 e / dt^2 on acceleration, 8 e / dt^3 on jerk
-#: (1.5e-4 m/s^3 at 250 Hz, 6e-5 of the default jerk limit).
+#: (6.3e-5 m/s^3 at 250 Hz, 2.5e-5 of the default jerk limit).
 SETPOINT_POSITION_ROUNDING = 5e-13
 
 #: Relative slack on every limit in the verifier [-]: the planner's own margin
