@@ -43,3 +43,22 @@ class InfeasibleDrapeError(FlexplanError):
 
 class TrajectoryError(FlexplanError):
     """A time-parametrized stream failed its independent verification."""
+
+
+#: Exit codes of the command line (``flexplan.cli`` documents them; tests keep both in step).
+EXIT_OK = 0
+EXIT_INTERNAL = 1
+EXIT_INPUT = 2
+EXIT_INFEASIBLE = 3
+EXIT_INTERRUPTED = 130
+
+
+def exit_code_for(exc: BaseException) -> int:
+    """The documented exit code of an exception: 2 input, 3 infeasible, 130 interrupt, else 1."""
+    if isinstance(exc, InputError):
+        return EXIT_INPUT
+    if isinstance(exc, InfeasibleDrapeError):
+        return EXIT_INFEASIBLE
+    if isinstance(exc, KeyboardInterrupt):
+        return EXIT_INTERRUPTED
+    return EXIT_INTERNAL

@@ -15,6 +15,7 @@ grippers:
   nx: 3
   ny: 1
   pitch_x: 0.080       # [m] fabric between neighbouring grippers
+  max_tilt_deg: 55     # the mold is 51 deg steep at x = 5 mm, where gripper (1,1) lands
 start:
   spacing: 0.075       # [m] start x = 5, 80, 155 mm
   anchor: g1_1         # gripper (1,1) starts straight above its target

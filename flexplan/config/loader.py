@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 from typing import Any, TypeVar
 
+import numpy as np
 import yaml
 from pydantic import BaseModel, ValidationError
 
@@ -29,6 +30,14 @@ M = TypeVar("M", bound=BaseModel)
 DEFAULT_START_RATIO = 148.0 / 150.0
 #: Paper Sec. 5.3/5.4: the seed gripper starts 50 mm above its target.
 DEFAULT_START_HEIGHT = 0.050
+#: Largest fishnet built for kinematic targets: a 5 x 5 m ply at the default 5 mm step,
+#: about 8 s and 300 MB; the paper's plies need 10^4 nodes.
+MAX_NET_NODES = 1_000_000
+#: Largest |z| a mold may reach over its domain [m]: molds are at most a few metres tall,
+#: so beyond this a coefficient or the domain is wrong (and squares would overflow).
+MAX_MOLD_HEIGHT = 100.0
+#: Samples per axis of the domain grid on which the mold's heights are checked [-].
+HEIGHT_CHECK_SAMPLES = 21
 
 
 def read_bytes(path: str | Path) -> tuple[str, bytes]:
@@ -49,6 +58,14 @@ def read_bytes(path: str | Path) -> tuple[str, bytes]:
         raise InputError(f"cannot be read ({exc.strerror or exc})", file=name) from None
 
 
+def check_one_stdin(**paths: str | Path | None) -> None:
+    """Standard input (``-``) can feed one input only; the second read would be empty."""
+    users = [role for role, p in paths.items() if p is not None and str(p) == "-"]
+    if len(users) > 1:
+        raise InputError(f"'-' (standard input) is given for {' and '.join(users)}; it can "
+                         "feed only one of them", file="<stdin>")
+
+
 def parse_yaml(name: str, data: bytes) -> dict[str, Any]:
     """Parse YAML bytes into a mapping, with one-line errors naming ``name``."""
     try:
@@ -65,6 +82,10 @@ def parse_yaml(name: str, data: bytes) -> dict[str, Any]:
         raise InputError(f"YAML syntax error{where}: {exc.problem}", file=name) from None
     except yaml.YAMLError as exc:
         raise InputError(f"YAML error: {exc}".splitlines()[0], file=name) from None
+    except RecursionError:
+        raise InputError("YAML nested too deeply", file=name) from None
+    if doc is None:
+        raise InputError("file has no content (only comments or blank lines)", file=name)
     if not isinstance(doc, dict):
         raise InputError(f"top level must be a mapping, got {type(doc).__name__}", file=name)
     return doc
@@ -180,6 +201,16 @@ def _start_spec(m: PlyFile, ply: Ply, name: str) -> StartSpec:
                      positions=positions)
 
 
+def _check_net_size(ply: Ply, step: float, name: str) -> None:
+    """Refuse a fishnet too large to build in reasonable time and memory."""
+    nodes = (ply.size_x / step + 2) * (ply.size_y / step + 2 if not ply.is_2d else 1)
+    if nodes > MAX_NET_NODES:
+        raise InputError(f"the fishnet of a {ply.size_x:g} x {ply.size_y:g} m ply at this step "
+                         f"would have {nodes:.3g} nodes, more than {MAX_NET_NODES:.0e}: use a "
+                         "larger step (or check the ply's dimensions)", file=name,
+                         field="targets.step")
+
+
 def _target_spec(m: PlyFile, ply: Ply, name: str) -> TargetSpec:
     t = m.targets
     points = None
@@ -196,6 +227,10 @@ def _target_spec(m: PlyFile, ply: Ply, name: str) -> TargetSpec:
             raise InputError(f"origin {list(origin)} m is not on the ply "
                              f"(u in [{u0:g}, {u1:g}], v in [{v0:g}, {v1:g}] m)", file=name,
                              field="targets.origin")
+        # on the ply within round-off: clamp, so an origin on the ply's edge is accepted
+        origin = (min(max(origin[0], u0), u1), min(max(origin[1], v0), v1))
+    if t.method == "kinematic":
+        _check_net_size(ply, t.step, name)
     at = (float(t.at[0]), float(t.at[1])) if t.at is not None else None
     return TargetSpec(method=t.method, origin_uv=origin, at=at,
                       drape_angle=math.radians(t.drape_angle_deg), step=t.step,
@@ -212,6 +247,7 @@ def _settings(m: PlyFile, extra: SettingsFile | None, is_2d: bool) -> tuple[
     settings = DrapeSettings(**overrides)
     q_over = {**m.quality.overrides(),
               **(extra.quality.overrides() if extra and extra.quality else {})}
+    q_over.setdefault("max_tilt", math.radians(m.grippers.max_tilt_deg))
     quality = QualityThresholds(**q_over)
     motion = m.motion.model_dump(exclude_none=True)
     if extra and extra.motion:
@@ -233,7 +269,26 @@ def load_mold(path: str | Path) -> tuple[str, bytes, MoldFile, Surface]:
         surface = build_surface(model)
     except ValueError as exc:
         raise InputError(str(exc), file=name, field="surface") from None
+    _check_heights(surface, name)
     return name, data, model, surface
+
+
+def _check_heights(surface: Surface, name: str) -> None:
+    """The mold stays finite and within ``MAX_MOLD_HEIGHT`` over a grid on its domain."""
+    xs = np.linspace(*surface.x_range, HEIGHT_CHECK_SAMPLES)
+    ys = (np.linspace(*surface.y_range, HEIGHT_CHECK_SAMPLES) if surface.dim == 3
+          else np.zeros(1))
+    xy = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+    with np.errstate(all="ignore"):
+        values = np.concatenate([surface.height(xy), surface.gradient(xy).ravel(),
+                                 surface.hessian(xy).ravel()])
+        z = np.abs(surface.height(xy))
+    if not np.all(np.isfinite(values)) or np.max(z) > MAX_MOLD_HEIGHT:
+        worst = float(np.nanmax(np.where(np.isfinite(z), z, np.inf)))
+        raise InputError(f"the mold reaches |z| = {worst:.3g} m or a non-finite slope over "
+                         f"its domain ({surface.domain_text()}); heights must stay within "
+                         f"+-{MAX_MOLD_HEIGHT:g} m (a coefficient or the domain is off)",
+                         file=name, field="surface.terms")
 
 
 def load_ply(path: str | Path) -> tuple[str, bytes, PlyFile]:
@@ -251,6 +306,7 @@ def load_settings(path: str | Path) -> tuple[str, bytes, SettingsFile]:
 def load_problem(mold_path: str | Path, ply_path: str | Path,
                  settings_path: str | Path | None = None) -> Problem:
     """Read, validate and combine the input files into a ``Problem``."""
+    check_one_stdin(mold=mold_path, ply=ply_path, settings=settings_path)
     mold_name, mold_bytes, mold, surface = load_mold(mold_path)
     ply_name, ply_bytes, plym = load_ply(ply_path)
     extra = None

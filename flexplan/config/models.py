@@ -227,10 +227,16 @@ class OptimizationModel(Strict):
     w_alignment: float | None = Field(None, ge=0.0, description="alignment weight [1/m]")
     w_shear: float | None = Field(None, ge=0.0, description="shear penalty weight [1/rad]")
     w_diag_sag: float | None = Field(None, ge=0.0, description="diagonal-sag weight [1/m]")
-    max_iterations: int | None = Field(None, ge=1, le=100000, description="iteration budget")
+    w_target: float | None = Field(None, ge=0.0, description="gripper-target distance weight "
+                                   "in the drape phase [1/m]")
+    keep_height_near_target: bool | None = Field(
+        None, description="keep constraint (a) within L_tol of the target (default true)")
+    linear_step: Length | None = Field(None, description="step of the linear strategy [m]")
+    max_iterations: int | None = Field(None, ge=1, le=100000, description="iteration budget [-]")
     max_wall_time: float | None = Field(None, gt=0.0, description="wall-clock budget [s]")
-    max_backtracks: int | None = Field(None, ge=0, le=100, description="recoveries allowed")
-    backtrack_steps: int | None = Field(None, ge=1, le=50, description="iterations stepped back")
+    max_backtracks: int | None = Field(None, ge=0, le=100, description="recoveries allowed [-]")
+    backtrack_steps: int | None = Field(None, ge=1, le=50,
+                                        description="iterations stepped back [-]")
 
     @model_validator(mode="after")
     def _segments(self) -> OptimizationModel:

@@ -1,0 +1,1 @@
+"""The incremental draping optimizer (paper Sec. 4) and its settings."""

@@ -1,0 +1,174 @@
+"""Constraints (a)-(d) of the incremental optimization (paper Eqs. 3-6, Fig. 14).
+
+They act on gripper positions (and fixed contact fronts) only, so they are cheap; each
+comes with its exact Jacobian. The design vector ``x`` holds the coordinates of the free
+grippers, ``(n_free * n_axes,)`` [m], with ``n_axes`` 2 ([x, z]) in 2D and 3 in 3D.
+All constraint values are ``>= 0`` when satisfied (scipy's ``ineq`` convention) [m or m^2].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from flexplan.drape.settings import DrapeSettings
+from flexplan.geometry.surface import FloatArray, Surface
+
+#: Smoothing length [m] of |d| in the cone constraint: keeps its gradient finite on the
+#: cone axis; 1 µm is far below every tolerance of Table 2.
+CONE_EPS = 1e-6
+
+
+@dataclass(frozen=True)
+class EdgeSegment:
+    """An edge cable segment of constraint (c)/(d): a free gripper and another end."""
+
+    a: int  #: free gripper (storage position)
+    b: int  #: the other gripper, or -1 for a fixed point
+    point: FloatArray  #: (3,) the fixed other end when ``b`` is -1 (front or placed gripper)
+    length: float  #: fabric length of the segment L_seg [m]
+    relaxed: bool  #: L_tol rule: only the upper bound, relaxed to the fabric length
+
+
+@dataclass(frozen=True)
+class ConstraintSet:
+    """Constraints (a)-(d) for one iteration, plus physical bounds (not below the mold)."""
+
+    surface: Surface
+    free: np.ndarray  #: (n_free,) storage positions of the free grippers
+    axes: tuple[int, ...]  #: coordinates in x: (0, 2) in 2D, (0, 1, 2) in 3D
+    base: FloatArray  #: (N, 3) positions at the start of the iteration [m]
+    targets: FloatArray  #: (N, 3) [m]
+    near_front: FloatArray  #: (n_free, 3) nearest contact front of each free gripper [m]
+    active: np.ndarray  #: (n_free,) bool: gripper farther than L_tol from its target
+    segments: tuple[EdgeSegment, ...]
+    settings: DrapeSettings
+
+    def positions(self, x: FloatArray) -> FloatArray:
+        """All gripper positions ``(N, 3)`` [m] for design vector ``x``."""
+        P = self.base.copy()
+        P[np.ix_(self.free, self.axes)] = np.asarray(x).reshape(len(self.free), len(self.axes))
+        return P
+
+    def x0(self) -> FloatArray:
+        """Design vector of the iteration's start."""
+        return self.base[np.ix_(self.free, self.axes)].ravel()
+
+    # ---- (a) height above the mold, Eq. (3a) and (4); plus z >= mold for every gripper
+    def _height(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        s = self.settings
+        P = self.positions(x)[self.free]
+        h = self.surface.height(P[:, :2])
+        grad_h = self.surface.gradient(P[:, :2])
+        d = P - self.near_front
+        dist = np.linalg.norm(d, axis=1)
+        sat = s.c_dist_mold * dist >= s.c_sat_mold
+        dmin = np.where(sat, s.c_sat_mold, s.c_dist_mold * dist)
+        keep = self.active | self.settings.keep_height_near_target
+        dmin = np.where(keep, dmin, 0.0)
+        val = P[:, 2] - h - dmin
+        nf, na = len(self.free), len(self.axes)
+        jac = np.zeros((nf, nf * na))
+        ddmin = np.where((keep & ~sat)[:, None],
+                         s.c_dist_mold * d / np.maximum(dist, 1e-12)[:, None], 0.0)
+        full = np.column_stack([-grad_h[:, 0], -grad_h[:, 1], np.ones(nf)]) - ddmin
+        for k, ax in enumerate(self.axes):
+            jac[np.arange(nf), np.arange(nf) * na + k] = full[:, ax]
+        return val, jac
+
+    # ---- (b) the target cone, Eq. (3b)
+    def _cone(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        P = self.positions(x)[self.free]
+        T = self.targets[self.free]
+        tb = np.tan(0.5 * self.settings.beta)
+        dxy = P[:, :2] - T[:, :2]
+        r = np.sqrt(np.sum(dxy**2, axis=1) + CONE_EPS**2)
+        val = (P[:, 2] - T[:, 2]) * tb - r
+        nf, na = len(self.free), len(self.axes)
+        full = np.column_stack([-dxy[:, 0] / r, -dxy[:, 1] / r, np.full(nf, tb)])
+        jac = np.zeros((nf, nf * na))
+        for k, ax in enumerate(self.axes):
+            jac[np.arange(nf), np.arange(nf) * na + k] = full[:, ax]
+        keep = self.active
+        return val[keep], jac[keep]
+
+    # ---- (c) segment lengths, Eqs. (3c), (5), (6); (d) inclination, Eq. (3d)
+    def _segments(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        s = self.settings
+        P = self.positions(x)
+        col = {int(g): k for k, g in enumerate(self.free)}
+        na = len(self.axes)
+        vals: list[float] = []
+        rows: list[FloatArray] = []
+        tg2 = np.tan(s.gamma) ** 2
+        for seg in self.segments:
+            pb = P[seg.b] if seg.b >= 0 else seg.point
+            d = P[seg.a] - pb
+            dist = float(np.linalg.norm(d))
+            u = d / max(dist, 1e-12)
+            cmax = 1.0 if seg.relaxed else s.c_max_seg
+
+            vals.append(cmax * seg.length - dist)
+            rows.append(self._pair_row(seg, col, -u))
+            if not seg.relaxed:
+                vals.append(dist - s.c_min_seg * seg.length)
+                rows.append(self._pair_row(seg, col, u))
+                horiz2 = d[0] ** 2 + d[1] ** 2
+                vals.append(tg2 * horiz2 - d[2] ** 2)
+                rows.append(self._pair_row(
+                    seg, col, np.array([2 * tg2 * d[0], 2 * tg2 * d[1], -2 * d[2]])))
+        if not vals:
+            return np.zeros(0), np.zeros((0, len(self.free) * na))
+        return np.array(vals), np.array(rows)
+
+    def _pair_row(self, seg: EdgeSegment, col: dict[int, int], vec: FloatArray) -> FloatArray:
+        """Jacobian row of a function of ``P[a] - P[b]`` whose gradient there is ``vec``."""
+        na = len(self.axes)
+        r = np.zeros(len(self.free) * na)
+        for k, ax in enumerate(self.axes):
+            r[col[seg.a] * na + k] += vec[ax]
+            if seg.b >= 0 and seg.b in col:
+                r[col[seg.b] * na + k] -= vec[ax]
+        return r
+
+    def _floor(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Every free gripper stays on or above the mold (it cannot enter it) [m]."""
+        P = self.positions(x)[self.free]
+        val = P[:, 2] - self.surface.height(P[:, :2])
+        g = self.surface.gradient(P[:, :2])
+        nf, na = len(self.free), len(self.axes)
+        full = np.column_stack([-g[:, 0], -g[:, 1], np.ones(nf)])
+        jac = np.zeros((nf, nf * na))
+        for k, ax in enumerate(self.axes):
+            jac[np.arange(nf), np.arange(nf) * na + k] = full[:, ax]
+        return val, jac
+
+    @cached_property
+    def scale(self) -> FloatArray:
+        """Per-constraint scale ``(m,)``: values divided by it are lengths in units of the
+        move limit (the inclination family, in m^2, is divided by dG times the segment
+        length)."""
+        dg = self.settings.move_limit
+        parts = [np.full(len(self.free), dg), np.full(int(np.sum(self.active)), dg)]
+        for seg in self.segments:
+            parts.append(np.array([dg] if seg.relaxed else [dg, dg, dg * seg.length]))
+        parts.append(np.full(len(self.free), dg))
+        return np.concatenate(parts)
+
+    def evaluate(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """All constraint values ``(m,)`` and their Jacobian ``(m, n)``."""
+        parts = [self._height(x), self._cone(x), self._segments(x), self._floor(x)]
+        return (np.concatenate([p[0] for p in parts]),
+                np.concatenate([p[1].reshape(-1, len(x)) for p in parts]))
+
+    def violation(self, x: FloatArray) -> float:
+        """Largest violation of any constraint [m or m^2]; 0 when feasible."""
+        val, _ = self.evaluate(x)
+        return float(max(0.0, -np.min(val, initial=0.0)))
+
+    def named_values(self, x: FloatArray) -> dict[str, FloatArray]:
+        """Values of each family, for diagnostics and independent checks."""
+        return {"a": self._height(x)[0], "b": self._cone(x)[0], "cd": self._segments(x)[0],
+                "floor": self._floor(x)[0]}

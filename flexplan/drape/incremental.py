@@ -1,0 +1,450 @@
+"""The incremental draping scheme (paper Sec. 4, Figs. 5, 6, 14) and the linear strategy.
+
+Each iteration solves one small constrained optimization (SLSQP) of the free grippers'
+positions inside the move limit ±ΔG, with the contact state of the previous iteration
+held fixed; then what touched the mold is committed (``commit_contact``) and the next
+iteration starts from there. Phases (Sec. 4.1):
+
+- ``seed``: bring the ply's seed point to the mold's seed point. 2D: the highest mold
+  point and the ply point with the same arc length from the first target. 3D: the seed
+  gripper to its target, plus the alignment term (alignment grippers to the lines from
+  the seed point to their own targets) and a shear penalty.
+- ``drape``: minimise the sum of the ply-mold angles at the contact fronts, the
+  penetration penalty Phi and (3D) the diagonal-sag penalty.
+
+Beyond the paper (its Sec. 6): when a second contact segment appears, or an iteration
+finds no feasible step, or the drape stalls, the scheme steps back a few iterations,
+adapts the settings and continues; every such event is recorded in the plan.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+from scipy.optimize import minimize
+
+from flexplan.cable.advance import commit_contact
+from flexplan.cable.contact import ContactState
+from flexplan.cable.ply_model import PlyEvaluation, PlyModel
+from flexplan.drape.constraints import ConstraintSet, EdgeSegment
+from flexplan.drape.plan import DrapePlan, IterationInfo, RecoveryEvent, Waypoint, assess
+from flexplan.drape.settings import DrapeSettings
+from flexplan.geometry.cells import cell_shear
+from flexplan.geometry.surface import FloatArray
+from flexplan.problem import Problem
+from flexplan.targets import TargetSet, choose_seed, compute_targets, seed_2d, start_positions
+
+log = logging.getLogger(__name__)
+
+#: Forward-difference step of the objective gradient [m]: the cable model is converged
+#: to ~1e-10 relative, so 1e-6 m leaves ~1e-4 relative gradient error at most.
+FD_STEP = 1e-6
+#: A step that moves no coordinate more than this is no progress [m].
+STALL_STEP = 2e-5
+#: Iterations without progress before a stall is declared.
+STALL_ITERATIONS = 4
+#: Constraint violation accepted from SLSQP [m or m^2].
+FEASIBILITY_TOL = 1e-7
+
+#: Deepest penetration [m] an accepted step may cause; half the quality threshold of
+#: 1 mm, so that the contact commit of the next iteration can absorb it.
+PENETRATION_STEP_LIMIT = 0.5e-3
+#: Objective added for an evaluation whose moment balance did not converge [-]: far
+#: above any objective of a sound state, so the optimizer steps away from it.
+UNCONVERGED_PENALTY = 10.0
+
+Progress = Callable[[dict[str, Any]], None]
+
+
+@dataclass
+class _Snapshot:
+    positions: FloatArray
+    state: ContactState
+    phase: str
+    segments: int
+
+
+def ev_placed(ev: PlyEvaluation, g: int) -> bool:
+    """True when gripper ``g`` is a placed (fixed) end in the evaluation's layout."""
+    return g not in ev.layout.free_grippers
+
+
+class _Objective:
+    """Phase objective of one iteration with a forward-difference gradient (cached)."""
+
+    def __init__(self, drape: _Drape, cs: ConstraintSet, state: ContactState, phase: str):
+        self.d = drape
+        self.cs = cs
+        self.state = state
+        self.phase = phase
+        self._x: FloatArray | None = None
+        self._f = 0.0
+        self._g: FloatArray | None = None
+
+    def _value(self, x: FloatArray) -> float:
+        P = self.cs.positions(x)
+        ev = self.d.model.evaluate(P, self.state)
+        return self.d.objective(P, ev, self.phase)
+
+    def value(self, x: FloatArray) -> float:
+        if self._x is None or not np.array_equal(x, self._x):
+            self._x = np.array(x, dtype=float)
+            self._f = self._value(self._x)
+            self._g = None
+        return self._f
+
+    def grad(self, x: FloatArray) -> FloatArray:
+        f0 = self.value(x)
+        if self._g is None:
+            g = np.empty(len(x))
+            for i in range(len(x)):
+                xp = self._x.copy()
+                xp[i] += FD_STEP
+                g[i] = (self._value(xp) - f0) / FD_STEP
+            self._g = g
+        return self._g
+
+
+class _Drape:
+    """One planning run."""
+
+    def __init__(self, problem: Problem, targets: TargetSet, progress: Progress | None):
+        self.problem = problem
+        self.surface = problem.surface
+        self.ply = problem.ply
+        self.grid = problem.ply.grid
+        self.is_2d = problem.surface.dim == 2
+        self.axes: tuple[int, ...] = (0, 2) if self.is_2d else (0, 1, 2)
+        self.targets = targets
+        self.T = targets.points
+        self.seed = choose_seed(problem, targets)
+        self.start = start_positions(problem, targets, self.seed)
+        self.model = PlyModel(problem.ply, problem.surface)
+        self.settings: DrapeSettings = problem.settings
+        self.progress = progress
+        if self.is_2d:
+            s2 = seed_2d(problem, targets)
+            self.seed_point = s2.mold_point
+            self.seed_u = s2.fabric_u
+        else:
+            self.seed_point = self.T[self.seed].copy()
+            self.seed_u = 0.0
+        self.alignment = [] if self.is_2d else list(self.grid.neighbours[self.seed])
+
+    # ------------------------------------------------------------------ objective
+
+    def ply_point(self, ev: PlyEvaluation, u: float) -> FloatArray:
+        """Point of a 2D strip at fabric coordinate ``u`` from gripper (1,1) [m]."""
+        pitch = self.grid.pitch_x
+        cable = min(int(u // pitch), self.grid.nx - 2)
+        s = u - cable * pitch
+        lay = ev.layout
+        for i in np.flatnonzero(lay.cable == cable):
+            if ev.s[i, 0] - 1e-12 <= s <= ev.s[i, -1] + 1e-12:
+                return np.array([np.interp(s, ev.s[i], ev.points[i, :, k]) for k in range(3)])
+        return self.seed_point.copy()  # the seed is already in contact
+
+    def objective(self, P: FloatArray, ev: PlyEvaluation, phase: str) -> float:
+        """Objective of ``phase`` at positions ``P`` with evaluation ``ev`` [-]."""
+        s = self.settings
+        f = s.w_penetration * ev.penetration
+        if not ev.converged:
+            f += UNCONVERGED_PENALTY
+        if phase == "seed":
+            if self.is_2d:
+                gap = self.ply_point(ev, self.seed_u) - self.seed_point
+                f += np.linalg.norm(gap) / s.move_limit
+            else:
+                f += np.linalg.norm(P[self.seed] - self.seed_point) / s.move_limit
+                f += s.w_alignment * sum(self._line_distance(P, a) for a in self.alignment)
+                if self.grid.cells:
+                    f += s.w_shear * float(np.sum(np.abs(cell_shear(P, self.grid.cells))))
+        else:
+            f += ev.front_angle_sum
+            if s.w_compression:
+                H = ev.H[: len(ev.layout.edge)][ev.layout.edge & ~ev.taut[: len(ev.layout.edge)]]
+                f += s.w_compression * float(np.sum(np.maximum(-H, 0.0)))
+            free = [g for g in range(self.grid.count) if not ev_placed(ev, g)]
+            f += s.w_target * float(np.sum(np.linalg.norm(P[free] - self.T[free], axis=1)))
+            if not self.is_2d:
+                gaps = ev.crossover_gap[np.isfinite(ev.crossover_gap)]
+                f += s.w_diag_sag * float(np.sum(np.maximum(s.c_diag_sag - gaps, 0.0)))
+        return float(f)
+
+    def _line_distance(self, P: FloatArray, a: int) -> float:
+        """Plan-view distance of alignment gripper ``a`` to the line from the seed point
+        to its own target [m] (paper Sec. 4.1)."""
+        o = self.seed_point[:2]
+        d = self.T[a, :2] - o
+        d = d / max(np.linalg.norm(d), 1e-12)
+        r = P[a, :2] - o
+        return float(abs(r[0] * d[1] - r[1] * d[0]))
+
+    # ------------------------------------------------------------------ constraints
+
+    def constraints(self, P: FloatArray, state: ContactState) -> ConstraintSet:
+        s = self.settings
+        free = np.array([g for g in range(self.grid.count) if not state.is_placed(g)], dtype=int)
+        fronts = self.front_points(state)
+        d = np.linalg.norm(P[free, None, :] - fronts[None, :, :], axis=2)
+        near = fronts[np.argmin(d, axis=1)]
+        if not self.is_2d:
+            # the seed gripper's own contact is the one wanted: it keeps its distance to
+            # its target (the seed point), not to a front its own sag may have made
+            near[free == self.seed] = self.seed_point
+        active = np.linalg.norm(P[free] - self.T[free], axis=1) > s.L_tol
+        lay = self.model.layout(state)
+        segs: list[EdgeSegment] = []
+        near_target = np.linalg.norm(P - self.T, axis=1) <= s.L_tol
+        for i in np.flatnonzero(lay.edge):
+            ga, gb = lay.grip[i]
+            fa, fb = lay.is_fixed[i]
+            ends = [(ga, fa, 0), (gb, fb, 1)]
+            movable = [(g, e) for g, fx, e in ends if not fx and g >= 0]
+            if not movable:
+                continue
+            a, ea = movable[0]
+            if len(movable) == 2:
+                b, point = movable[1][0], np.zeros(3)
+            else:
+                other = 1 - ea
+                b = -1
+                point = lay.fixed[i, other]
+            s1 = lay.s1[i] if np.isfinite(lay.s1[i]) else self.model.cables[lay.cable[i]].length
+            length = float(s1 - lay.s0[i])
+            relaxed = bool(length < s.L_tol or near_target[a] or (b >= 0 and near_target[b]))
+            segs.append(EdgeSegment(a=int(a), b=int(b), point=np.asarray(point, dtype=float),
+                                    length=length, relaxed=relaxed))
+        return ConstraintSet(surface=self.surface, free=free, axes=self.axes, base=P.copy(),
+                             targets=self.T, near_front=near, active=active,
+                             segments=tuple(segs), settings=s)
+
+    def front_points(self, state: ContactState) -> FloatArray:
+        """Contact fronts of a state ``(n, 3)`` [m]; before contact the seed point."""
+        pts = [np.asarray(p) for p in state.placed_at]
+        for iv in state.intervals:
+            pts += [np.asarray(iv.p0), np.asarray(iv.p1)]
+        return np.array(pts) if pts else self.seed_point[None, :].copy()
+
+    # ------------------------------------------------------------------ iterations
+
+    def _waypoint(self, k: int, phase: str, P: FloatArray, state: ContactState,
+                  ev: PlyEvaluation, segments: int, objective: float) -> Waypoint:
+        return Waypoint(k=k, phase=phase, positions=P.copy(), placed=tuple(sorted(state.placed)),
+                        contact_segments=segments, objective=objective,
+                        fronts=len(ev.fronts), front_angle_sum=ev.front_angle_sum,
+                        penetration=ev.max_penetration, max_tilt=ev.max_tilt, state=state)
+
+    def _step(self, P: FloatArray, state: ContactState, phase: str
+              ) -> tuple[FloatArray, Any, float, float, float]:
+        cs = self.constraints(P, state)
+        obj = _Objective(self, cs, state, phase)
+        x0 = cs.x0()
+        dg = self.settings.move_limit
+        # SLSQP works on the step in units of the move limit, u = (x - x0) / dG in [-1, 1],
+        # with constraints in units of dG: every quantity it sees is O(1)
+        n = len(x0)
+
+        def to_x(u: FloatArray) -> FloatArray:
+            return x0 + dg * u
+
+        def fun(u: FloatArray) -> FloatArray:
+            return cs.evaluate(to_x(u))[0] / cs.scale
+
+        def jac(u: FloatArray) -> FloatArray:
+            return cs.evaluate(to_x(u))[1] * (dg / cs.scale)[:, None]
+
+        res = minimize(lambda u: obj.value(to_x(u)), np.zeros(n),
+                       jac=lambda u: obj.grad(to_x(u)) * dg, method="SLSQP",
+                       bounds=[(-1.0, 1.0)] * n,
+                       constraints=[{"type": "ineq", "fun": fun, "jac": jac}],
+                       options={"maxiter": 60, "ftol": 1e-8})
+        res.x = to_x(res.x)
+        x = np.clip(res.x, x0 - dg, x0 + dg)
+        viol = cs.violation(x)
+        viol0 = cs.violation(x0)
+        if viol > max(FEASIBILITY_TOL, viol0):
+            x, viol = x0, viol0  # SLSQP made things worse: stay (flagged by the caller)
+        x = self._limit_penetration(cs, state, x0, x)
+        return cs.positions(x), res, obj.value(x), cs.violation(x), viol0
+
+    def _limit_penetration(self, cs: ConstraintSet, state: ContactState, x0: FloatArray,
+                           x: FloatArray) -> FloatArray:
+        """Shorten the step until the ply penetrates the mold by at most
+        ``PENETRATION_STEP_LIMIT`` (the penalty Phi alone lets SLSQP cut through)."""
+        limit = min(PENETRATION_STEP_LIMIT, self.problem.quality.max_penetration)
+        for _ in range(6):
+            ev = self.model.evaluate(cs.positions(x), state)
+            if ev.max_penetration <= limit or np.array_equal(x, x0):
+                return x
+            x = x0 + 0.5 * (x - x0)
+        return x
+
+    def run(self, t0: float) -> DrapePlan:
+        s = self.settings
+        state = ContactState()
+        P = self.start.copy()
+        ev = self.model.evaluate(P, state)
+        phase = "seed"
+        waypoints = [self._waypoint(0, "start", P, state, ev, 0, self.objective(P, ev, phase))]
+        history = [_Snapshot(P.copy(), state, phase, 0)]
+        infos: list[IterationInfo] = []
+        events: list[RecoveryEvent] = []
+        reason = ""
+        stall = 0
+        first_second: dict | None = None
+        k = 0
+        while True:
+            if len(state.placed) == self.grid.count:
+                break
+            if k >= s.max_iterations:
+                reason = f"iteration budget of {s.max_iterations} reached at iteration {k}"
+                break
+            if time.perf_counter() - t0 > s.max_wall_time:
+                reason = f"wall-clock budget of {s.max_wall_time:g} s reached at iteration {k}"
+                break
+            k += 1
+            t_it = time.perf_counter()
+            P_new, res, fval, viol, viol0 = self._step(P, state, phase)
+            ev = self.model.evaluate(P_new, state)
+            commit = commit_contact(self.model, state, ev, con_tol=s.con_tol,
+                                    grp_tol=s.grp_tol)
+            nseg = len(commit.segments)
+            step = float(np.max(np.abs(P_new - P)))
+            infos.append(IterationInfo(k=k, phase=phase, success=bool(res.success),
+                                       message=str(res.message), nit=int(res.nit),
+                                       nfev=int(res.nfev), objective=fval, violation=viol,
+                                       step=step, wall_time=time.perf_counter() - t_it))
+            trouble = None
+            if nseg > 1:
+                trouble = ("second-contact-segment",
+                           f"{nseg} contact segments after iteration {k}",
+                           {"c_dist_mold": min(s.c_dist_mold * 1.5, 2.0)})
+                if first_second is None:
+                    first_second = {"iteration": k, "segments": [
+                        {"bounds_m": seg.bounds().tolist(), "grippers": list(seg.grippers)}
+                        for seg in commit.segments]}
+            elif viol > FEASIBILITY_TOL and viol >= viol0 * (1 - 1e-3):
+                trouble = ("no-feasible-step", f"largest constraint violation {viol:.3g} at "
+                           f"iteration {k}", {"c_min_seg": max(0.5, s.c_min_seg - 0.03)})
+            elif step < STALL_STEP and not commit.newly_placed:
+                stall += 1
+                if stall >= STALL_ITERATIONS:
+                    trouble = ("stall", f"no gripper moved more than {STALL_STEP * 1e3:g} mm "
+                               f"for {stall} iterations (until {k})",
+                               {"move_limit": s.move_limit * 1.5,
+                                "c_dist_mold": s.c_dist_mold * 0.7})
+            else:
+                stall = 0
+            if trouble is not None:
+                kind, detail, changes = trouble
+                if len(events) >= s.max_backtracks:
+                    reason = (f"{detail}; recovery budget of {s.max_backtracks} "
+                              "step-backs used up")
+                    if kind != "stall":
+                        P, state = P_new, commit.state
+                        waypoints.append(self._waypoint(k, phase, P, state, ev, nseg, fval))
+                    break
+                back = max(0, len(history) - 1 - s.backtrack_steps)
+                snap = history[back]
+                events.append(RecoveryEvent(k=k, kind=kind, detail=detail,
+                                            back_to=waypoints[back].k, changes=changes))
+                log.info("recovery at iteration %d: %s; back to %d with %s", k, detail,
+                         waypoints[back].k, changes)
+                self.settings = s = replace(s, **changes)
+                del history[back + 1:]
+                del waypoints[back + 1:]
+                P, state, phase = snap.positions.copy(), snap.state, snap.phase
+                stall = 0
+                continue
+            P, state = P_new, commit.state
+            if phase == "seed":
+                # the drape starts with the first contact: the seed gripper placed, or the
+                # ply touching first (in 3D the sag next to the seed often does)
+                contact = not state.empty
+                if contact:
+                    phase = "drape"
+            waypoints.append(self._waypoint(k, phase if phase == "drape" else "seed", P, state,
+                                            ev, nseg, fval))
+            history.append(_Snapshot(P.copy(), state, phase, nseg))
+            if self.progress:
+                self.progress({"iteration": k, "phase": phase, "placed": len(state.placed),
+                               "grippers": self.grid.count, "segments": nseg,
+                               "objective": fval})
+        return self._finish("optimized", waypoints, infos, events, state, reason, first_second,
+                            t0)
+
+    def run_linear(self, t0: float) -> DrapePlan:
+        """Straight-line gripper paths from start to target (Secs. 3.2 and 5.2)."""
+        s = self.settings
+        disp = self.T - self.start
+        n = max(1, math.ceil(float(np.max(np.abs(disp))) / s.linear_step - 1e-9))
+        state = ContactState()
+        ev = self.model.evaluate(self.start, state)
+        waypoints = [self._waypoint(0, "start", self.start, state, ev, 0, 0.0)]
+        first_second: dict | None = None
+        for k in range(1, n + 1):
+            P = self.start + disp * (k / n)
+            ev = self.model.evaluate(P, state)
+            commit = commit_contact(self.model, state, ev, con_tol=s.con_tol, grp_tol=s.grp_tol)
+            state = commit.state
+            nseg = len(commit.segments)
+            if nseg > 1 and first_second is None:
+                first_second = {"iteration": k, "segments": [
+                    {"bounds_m": seg.bounds().tolist(), "grippers": list(seg.grippers),
+                     "intervals": [{"cable": iv.cable, "s_m": [iv.s0, iv.s1],
+                                    "p0": list(iv.p0), "p1": list(iv.p1)}
+                                   for iv in seg.intervals]}
+                    for seg in commit.segments]}
+            waypoints.append(self._waypoint(k, "linear", P, state, ev, nseg,
+                                            ev.front_angle_sum))
+            if self.progress:
+                self.progress({"iteration": k, "phase": "linear", "placed": len(state.placed),
+                               "grippers": self.grid.count, "segments": nseg})
+        reason = ""
+        return self._finish("linear", waypoints, [], [], state, reason, first_second, t0)
+
+    def _finish(self, strategy: str, waypoints: list[Waypoint], infos: list[IterationInfo],
+                events: list[RecoveryEvent], state: ContactState, reason: str,
+                first_second: dict | None, t0: float) -> DrapePlan:
+        final = self.model.evaluate(waypoints[-1].positions, state)
+        gap = final.max_gap if final.points.size else 0.0
+        all_placed = len(state.placed) == self.grid.count
+        quality = assess(waypoints, self.T, gap, all_placed, self.problem.quality)
+        status = "ok" if quality.ok and not reason else "infeasible"
+        if status != "ok" and not reason:
+            reason = "; ".join(quality.failures)
+        elif reason and quality.failures:
+            reason = reason + "; " + "; ".join(quality.failures)
+        return DrapePlan(
+            status=status, reason=reason, strategy=strategy, ids=list(self.grid.ids),
+            start=self.start, targets=self.T, seed=None if self.is_2d else self.seed,
+            seed_point=self.seed_point, waypoints=waypoints, iterations=infos, events=events,
+            quality=quality, settings=self.settings, thresholds=self.problem.quality,
+            final_state=state, evaluations=self.model.evaluations,
+            wall_time=time.perf_counter() - t0, first_second_segment=first_second,
+        )
+
+
+def plan_drape(problem: Problem, *, strategy: str = "optimized",
+               targets: TargetSet | None = None, progress: Progress | None = None) -> DrapePlan:
+    """Plan the drape of ``problem`` (mold, ply and settings).
+
+    ``strategy``: ``"optimized"`` (the incremental scheme of Sec. 4) or ``"linear"``
+    (straight-line gripper paths, Secs. 3.2 and 5.2, for comparison). The plan's
+    ``status`` is ``"ok"`` only when every quality threshold is met.
+    """
+    t0 = time.perf_counter()
+    targets = targets or compute_targets(problem)
+    drape = _Drape(problem, targets, progress)
+    if strategy == "linear":
+        return drape.run_linear(t0)
+    if strategy != "optimized":
+        raise ValueError(f"unknown strategy {strategy!r}: use 'optimized' or 'linear'")
+    return drape.run(t0)

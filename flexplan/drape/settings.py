@@ -1,0 +1,91 @@
+"""Settings of the incremental draping optimizer (paper Tables 2-4) and of plan quality.
+
+Defaults are the paper's common settings (Table 2) with the 3D settings of Table 4; the
+2D settings of Table 3 are the preset ``paper-2d``. Lengths [m], angles [rad].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+
+
+@dataclass(frozen=True)
+class DrapeSettings:
+    """Optimizer settings. Names follow the paper's symbols (Eqs. 3-6, Tables 2-4)."""
+
+    # Table 2: common settings
+    con_tol: float = 0.3e-3  #: ConTol, ply-mold contact tolerance [m]
+    grp_tol: float = 0.35e-3  #: GrpTol, gripper contact tolerance [m]
+    c_sat_mold: float = 50e-3  #: c_sat,mold, saturation of d_min,mold (Eq. 4) [m]
+    c_max_seg: float = 0.99  #: c_max,seg (Eq. 6) [-]
+    gamma: float = math.radians(35.0)  #: gamma, max inclination between edge neighbours [rad]
+    # Table 4: 3D examples (Table 3 values in the paper-2d preset)
+    L_tol: float = 20e-3  #: L_tol, constraints vanish this close to a target [m]
+    move_limit: float = 5e-3  #: Delta G, move limit per iteration and coordinate [m]
+    c_dist_mold: float = 0.25  #: c_dist,mold (Eq. 4) [-]
+    c_min_seg: float = 0.96  #: c_min,seg (Eq. 5) [-]
+    beta: float = math.radians(35.0)  #: beta, opening of the target cone (Eq. 3b) [rad]
+    c_diag_sag: float = 15e-3  #: c_diag,sag, diagonal crossover clearance [m]
+    # objective weights (the paper does not print them; chosen so each term is O(1))
+    w_penetration: float = 1.0e3  #: weight of Phi, the penetration sum [1/m]
+    w_alignment: float = 1.0e2  #: weight of the 3D alignment term [1/m]
+    w_shear: float = 1.0  #: weight of the pre-contact shear penalty [1/rad]
+    w_diag_sag: float = 1.0e2  #: weight of the diagonal-sag penalty [1/m]
+    #: weight of the gripper-target distance in the drape phase [1/m]; beyond the paper:
+    #: without it a ply lying tangent at its fronts (angles ~0) gives the grippers no
+    #: reason to descend, and the fronts creep under them until the fabric runs out
+    w_target: float = 5.0
+    #: weight of compression in the ply's edge spans [1/N]; beyond the paper: prepreg
+    #: in compression buckles (wrinkles), and the pinned sub-cable at a front buckles first
+    w_compression: float = 0.0
+    #: keep constraint (a) within L_tol of the target (the paper lets it vanish there);
+    #: beyond the paper: without it a gripper lands before the contact front reaches it
+    #: and the fabric between them bridges (a second contact segment)
+    keep_height_near_target: bool = True
+    #: step of the linear strategy [m]: the paper's Fig. 9 shows first contact at
+    #: iteration 12 of a 44 mm descent, i.e. about 1 mm per iteration
+    linear_step: float = 1e-3
+    # budgets and recovery (beyond the paper, its Sec. 6)
+    max_iterations: int = 400  #: iteration budget of one plan
+    max_wall_time: float = 300.0  #: wall-clock budget of one plan [s]
+    max_backtracks: int = 8  #: recovery events allowed before the plan is declared infeasible
+    backtrack_steps: int = 3  #: iterations stepped back on a recovery event
+
+    def with_overrides(self, **changes: float) -> DrapeSettings:
+        """A copy with some fields changed (names as above)."""
+        return replace(self, **changes)
+
+
+#: Named presets: the paper's Table 3 (2D, Fig. 15) and Table 4 (3D, Figs. 17, 18).
+PRESETS: dict[str, dict[str, float]] = {
+    "paper-3d": {},
+    "paper-2d": {
+        "L_tol": 10e-3,
+        "move_limit": 4e-3,
+        "c_dist_mold": 0.2,
+        "c_min_seg": 0.93,
+        "beta": math.radians(70.0),
+    },
+}
+
+
+def preset(name: str) -> DrapeSettings:
+    """The settings of preset ``name`` (``paper-2d`` or ``paper-3d``)."""
+    return DrapeSettings(**PRESETS[name])
+
+
+@dataclass(frozen=True)
+class QualityThresholds:
+    """What a plan must meet to be ``ok`` (industry tolerances of a few mm, paper Sec. 2)."""
+
+    max_target_error: float = 2.0e-3  #: gripper-target distance at the end [m]
+    max_contact_segments: int = 1  #: contact segments at any time [-]
+    max_bridging_gap: float = 3.0e-3  #: ply-mold gap at the end [m] (paper Fig. 18: 3 mm)
+    max_penetration: float = 1.0e-3  #: ply below the mold at any waypoint [m]
+    max_tilt: float = math.radians(40.0)  #: gripper tilt at any waypoint [rad]
+
+
+def settings_dict(obj: DrapeSettings | QualityThresholds) -> dict[str, float]:
+    """Plain mapping of a settings object, for plan.json."""
+    return {f.name: getattr(obj, f.name) for f in fields(obj)}
