@@ -301,6 +301,10 @@ def plan(
         from flexplan.config import load_problem
         from flexplan.pipeline import run_plan
 
+        if plots:
+            from flexplan.plots import require_matplotlib
+
+            require_matplotlib()  # before anything is written: exit 2 leaves nothing behind
         problem = load_problem(mold, ply, settings)
         show = _progress_printer(not quiet and sys.stderr.isatty())
         outcome = run_plan(problem, output, strategy=strategy.value, progress=show)
