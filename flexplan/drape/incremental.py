@@ -33,6 +33,7 @@ from flexplan.cable.advance import commit_contact
 from flexplan.cable.contact import ContactState
 from flexplan.cable.ply_model import PlyEvaluation, PlyModel
 from flexplan.drape.constraints import ConstraintSet, EdgeSegment
+from flexplan.drape.feasibility import precheck
 from flexplan.drape.plan import DrapePlan, IterationInfo, RecoveryEvent, Waypoint, assess
 from flexplan.drape.settings import DrapeSettings
 from flexplan.geometry.cells import cell_shear
@@ -70,9 +71,10 @@ class _Snapshot:
     segments: int
 
 
-def ev_placed(ev: PlyEvaluation, g: int) -> bool:
-    """True when gripper ``g`` is a placed (fixed) end in the evaluation's layout."""
-    return g not in ev.layout.free_grippers
+def ev_state(ev: PlyEvaluation) -> ContactState:
+    """A contact state with the evaluation's placed grippers (for weights only)."""
+    placed = tuple(g for g in range(len(ev.positions)) if g not in ev.layout.free_grippers)
+    return ContactState(placed=placed, placed_at=tuple(tuple(ev.positions[g]) for g in placed))
 
 
 class _Objective:
@@ -136,6 +138,7 @@ class _Drape:
             self.seed_point = self.T[self.seed].copy()
             self.seed_u = 0.0
         self.alignment = [] if self.is_2d else list(self.grid.neighbours[self.seed])
+        self._cs: ConstraintSet | None = None  # the current iteration's constraints
 
     # ------------------------------------------------------------------ objective
 
@@ -170,8 +173,10 @@ class _Drape:
             if s.w_compression:
                 H = ev.H[: len(ev.layout.edge)][ev.layout.edge & ~ev.taut[: len(ev.layout.edge)]]
                 f += s.w_compression * float(np.sum(np.maximum(-H, 0.0)))
-            free = [g for g in range(self.grid.count) if not ev_placed(ev, g)]
-            f += s.w_target * float(np.sum(np.linalg.norm(P[free] - self.T[free], axis=1)))
+            cs = self._cs if self._cs is not None else self.constraints(P, ev_state(ev))
+            free = cs.free
+            w = np.where(cs.active, s.w_target, s.w_target_near)
+            f += float(np.sum(w * np.linalg.norm(P[free] - self.T[free], axis=1)))
             if not self.is_2d:
                 gaps = ev.crossover_gap[np.isfinite(ev.crossover_gap)]
                 f += s.w_diag_sag * float(np.sum(np.maximum(s.c_diag_sag - gaps, 0.0)))
@@ -244,6 +249,7 @@ class _Drape:
     def _step(self, P: FloatArray, state: ContactState, phase: str
               ) -> tuple[FloatArray, Any, float, float, float]:
         cs = self.constraints(P, state)
+        self._cs = cs
         obj = _Objective(self, cs, state, phase)
         x0 = cs.x0()
         dg = self.settings.move_limit
@@ -410,6 +416,13 @@ class _Drape:
         reason = ""
         return self._finish("linear", waypoints, [], [], state, reason, first_second, t0)
 
+    def refuse(self, failures: list[str], strategy: str, t0: float) -> DrapePlan:
+        """An infeasible plan that never started: the start configuration only."""
+        state = ContactState()
+        ev = self.model.evaluate(self.start, state)
+        waypoints = [self._waypoint(0, "start", self.start, state, ev, 0, 0.0)]
+        return self._finish(strategy, waypoints, [], [], state, "; ".join(failures), None, t0)
+
     def _finish(self, strategy: str, waypoints: list[Waypoint], infos: list[IterationInfo],
                 events: list[RecoveryEvent], state: ContactState, reason: str,
                 first_second: dict | None, t0: float) -> DrapePlan:
@@ -443,6 +456,9 @@ def plan_drape(problem: Problem, *, strategy: str = "optimized",
     t0 = time.perf_counter()
     targets = targets or compute_targets(problem)
     drape = _Drape(problem, targets, progress)
+    failures = precheck(problem, targets)
+    if failures:
+        return drape.refuse(failures, strategy, t0)
     if strategy == "linear":
         return drape.run_linear(t0)
     if strategy != "optimized":

@@ -36,6 +36,9 @@ class DrapeSettings:
     #: without it a ply lying tangent at its fronts (angles ~0) gives the grippers no
     #: reason to descend, and the fronts creep under them until the fabric runs out
     w_target: float = 5.0
+    #: the same weight for grippers within L_tol of their targets [1/m]: the final approach,
+    #: where the paper's constraints vanish and nothing else pulls a gripper onto its target
+    w_target_near: float = 5.0
     #: weight of compression in the ply's edge spans [1/N]; beyond the paper: prepreg
     #: in compression buckles (wrinkles), and the pinned sub-cable at a front buckles first
     w_compression: float = 0.0
