@@ -48,7 +48,7 @@ def planned(request, tmp_path_factory):
 
 
 def test_exit_code_and_json_summary(planned):
-    _, _, _, _, out, res = planned
+    res = planned[5]
     assert res.exit_code == 0, res.output
     summary = json.loads(res.stdout)  # one JSON object, nothing else on stdout
     assert summary["status"] == "ok"
@@ -57,7 +57,7 @@ def test_exit_code_and_json_summary(planned):
 
 
 def test_output_files(planned):
-    _, _, _, _, out, _ = planned
+    out = planned[4]
     plan = json.loads((out / "plan.json").read_text())
     ids = [g["id"] for g in plan["grippers"]]
     assert sorted(p.name for p in out.iterdir()) == ["plan.json", "setpoints", "setpoints.json",
@@ -110,7 +110,7 @@ def _read_csv(path: Path) -> tuple[list[str], np.ndarray]:
 def test_setpoint_streams(planned):
     """Header, one time base, start and end at rest, waypoints reached at their times,
     and the limits respected by finite differences of the files as written."""
-    name, mold, ply, settings, out, _ = planned
+    out = planned[4]
     plan = json.loads((out / "plan.json").read_text())
     tr = plan["trajectory"]
     dt = 1.0 / tr["rate_hz"]
@@ -128,7 +128,7 @@ def test_setpoint_streams(planned):
         np.testing.assert_allclose(data[0, 1:4], g["start"], atol=1e-12)
         np.testing.assert_allclose(data[-1, 1:4], g["final"], atol=1e-12)
         for w, tw in zip(plan["waypoints"], tr["waypoint_times_s"], strict=True):
-            k = int(round(tw / dt))
+            k = round(tw / dt)
             np.testing.assert_allclose(data[k, 1:4], w["positions"][g["id"]], atol=1e-9)
         pos = data[:, 1:4]
         v = np.diff(pos, axis=0) / dt
@@ -139,7 +139,7 @@ def test_setpoint_streams(planned):
 
 
 def test_setpoints_json_matches_csv(planned):
-    _, _, _, _, out, _ = planned
+    out = planned[4]
     doc = json.loads((out / "setpoints.json").read_text())
     assert doc["columns"] == list(SETPOINT_COLUMNS)
     for gid, rows in doc["grippers"].items():

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import re
 import sys
 from pathlib import Path
 from typing import Any, TypeVar
@@ -97,12 +98,18 @@ def read_yaml(path: str | Path) -> tuple[str, bytes, dict[str, Any]]:
     return name, data, parse_yaml(name, data)
 
 
+#: Names pydantic gives the members of a union in an error's location (``constrained-float``,
+#: ``list[constrained-float]``, ``literal['centre']``, ...): not fields, left out of paths.
+_UNION_TAG = re.compile(r"(constrained-)?(float|int|str|bool)|constrained-[\w-]+|"
+                        r"(list|dict|literal|nullable|union|tagged-union|function-[\w-]+)\[.*\]")
+
+
 def _field_path(loc: tuple[Any, ...]) -> str:
     parts: list[str] = []
     for item in loc:
         if isinstance(item, int):
             parts.append(f"[{item}]")
-        elif str(item).startswith(("function-", "literal[", "tagged-union")):
+        elif _UNION_TAG.fullmatch(str(item)):
             continue
         else:
             parts.append(("." if parts else "") + str(item))

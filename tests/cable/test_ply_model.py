@@ -154,8 +154,8 @@ def test_diagonals_meet_after_postprocessing():
     halves = np.arange(len(ev.replaced) - 2, len(ev.replaced))
     mid_a, mid_b = ev.points[halves[0], -1], ev.points[halves[1], 0]
     np.testing.assert_allclose(mid_a, mid_b, atol=1e-12)
-    hi = [i for i in range(len(ev.layout.edge)) if not ev.layout.edge[i] and not ev.replaced[i]
-          and i not in halves][0]
+    hi = next(i for i in range(len(ev.layout.edge)) if not ev.layout.edge[i]
+              and not ev.replaced[i] and i not in halves)
     s_hi = ev.s[hi] - ev.s[hi, 0]
     mid = np.array([np.interp(0.5 * ev.fabric[hi], s_hi, ev.points[hi, :, k]) for k in range(3)])
     np.testing.assert_allclose(mid_a, mid, atol=1e-12)

@@ -1,0 +1,12 @@
+# A coefficient that is not a number.
+name: bad-mold
+surface:
+  kind: polynomial
+  terms:
+    "1": 0.0815
+    "x": one
+    "y": 1.089
+    "x^2": -3.667
+  domain:
+    x: [0.0, 0.45]
+    y: [0.0, 0.45]

@@ -1,0 +1,3 @@
+# The surface is missing.
+name: bad-mold
+description: no surface

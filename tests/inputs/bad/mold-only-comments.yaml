@@ -1,0 +1,2 @@
+# a file of only comments
+# no content at all

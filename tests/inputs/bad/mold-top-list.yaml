@@ -1,0 +1,3 @@
+# The top level is a list, not a mapping.
+- name: bad
+- surface: {}

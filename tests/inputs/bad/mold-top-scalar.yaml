@@ -1,0 +1,2 @@
+# The top level is a bare string.
+just a string

@@ -1,0 +1,12 @@
+# An unknown surface kind.
+name: bad-mold
+surface:
+  kind: mesh
+  terms:
+    "1": 0.0815
+    "x": 1.004
+    "y": 1.089
+    "x^2": -3.667
+  domain:
+    x: [0.0, 0.45]
+    y: [0.0, 0.45]

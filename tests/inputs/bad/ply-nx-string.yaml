@@ -1,0 +1,15 @@
+# A gripper count that is a word.
+name: bad-ex
+dimensions:
+  size_x: 0.25
+  size_y: 0.25
+material:
+  EI: 9.0e-5
+  mg: 12.26
+grippers:
+  nx: two
+  ny: 2
+  pitch_x: 0.15
+targets:
+  method: kinematic
+  at: [0.225, 0.127]

@@ -1,0 +1,16 @@
+# A fabric origin outside the ply.
+name: bad-ex
+dimensions:
+  size_x: 0.25
+  size_y: 0.25
+material:
+  EI: 9.0e-5
+  mg: 12.26
+grippers:
+  nx: 2
+  ny: 2
+  pitch_x: 0.15
+targets:
+  method: kinematic
+  at: [0.225, 0.127]
+  origin: [1.0, 0.0]

@@ -1,0 +1,16 @@
+# A seed gripper outside the 2x2 grid.
+name: bad-ex
+dimensions:
+  size_x: 0.25
+  size_y: 0.25
+material:
+  EI: 9.0e-5
+  mg: 12.26
+grippers:
+  nx: 2
+  ny: 2
+  pitch_x: 0.15
+targets:
+  method: kinematic
+  at: [0.225, 0.127]
+seed: g3_3

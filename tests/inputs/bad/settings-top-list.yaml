@@ -1,0 +1,3 @@
+# A list instead of a mapping.
+- optimization
+- quality

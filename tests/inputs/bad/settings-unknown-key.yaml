@@ -1,0 +1,3 @@
+# An unknown key in the quality section.
+quality:
+  max_wrinkles: 0
