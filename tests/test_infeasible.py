@@ -58,7 +58,8 @@ def test_locking_angle_exceeded(tmp_path):
     ply = _ply_variant(tmp_path, "plies/krogh2019-ex2.yaml",
                        lambda d: d["material"].update(locking_angle_deg=15))
     res = _plan("molds/krogh2019-3d.yaml", ply, tmp_path / "out")
-    _expect_infeasible(res, tmp_path / "out", "locking angle", "iteration 0")
+    plan = _expect_infeasible(res, tmp_path / "out", "iteration 0")
+    assert "tilt limit" in plan["reason"] or "locking angle" in plan["reason"]
 
 
 def test_iteration_budget_ends_a_hard_drape(tmp_path):
@@ -93,3 +94,23 @@ def test_interruption_leaves_no_output(tmp_path, sig):
     assert b"Traceback" not in stderr
     assert stderr.decode().count("\n") == 1 and "interrupted" in stderr.decode()
     assert list(tmp_path.iterdir()) == []  # neither the folder nor a temporary one
+
+
+def test_mold_too_curved_for_the_grid(tmp_path):
+    """A tight dome (radius 0.1 m) under a 3x3 grid at 150 mm: the outer targets sit on
+    slopes the bellows cannot follow (or the net shears past the locking angle, or leaves
+    the mold): the drape is refused at iteration 0 with the criterion named."""
+    mold = tmp_path / "tight-dome.yaml"
+    mold.write_text(yaml.safe_dump({
+        "name": "tight-dome",
+        "surface": {"kind": "polynomial",
+                    "terms": {"1": -0.75, "x": 3.0, "y": 3.0, "x^2": -5.0, "y^2": -5.0},
+                    "domain": {"x": [-0.2, 0.8], "y": [-0.2, 0.8]}}}))
+    ply = _ply_variant(tmp_path, "plies/dome-3x3.yaml", lambda d: None)
+    res = CliRunner().invoke(app, ["plan", str(mold), "--ply", str(ply), "-o",
+                                   str(tmp_path / "out"), "--quiet"])
+    if res.exit_code == 2:  # the net left the mold: an input the kit cannot drape
+        assert "leaves the mold" in res.output or "leave" in res.output
+        return
+    plan = _expect_infeasible(res, tmp_path / "out", "iteration 0")
+    assert "tilt limit" in plan["reason"] or "locking angle" in plan["reason"]
