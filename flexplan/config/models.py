@@ -233,6 +233,8 @@ class OptimizationModel(Strict):
         None, description="keep constraint (a) within L_tol of the target (default true)")
     w_target_near: float | None = Field(None, ge=0.0, description="gripper-target distance "
                                         "weight within L_tol of the target [1/m]")
+    w_clearance: float | None = Field(None, ge=0.0, description="ply clearance penalty "
+                                      "weight [1/m]")
     linear_step: Length | None = Field(None, description="step of the linear strategy [m]")
     max_iterations: int | None = Field(None, ge=1, le=100000, description="iteration budget [-]")
     max_wall_time: float | None = Field(None, gt=0.0, description="wall-clock budget [s]")

@@ -139,6 +139,7 @@ class _Drape:
             self.seed_u = 0.0
         self.alignment = [] if self.is_2d else list(self.grid.neighbours[self.seed])
         self._cs: ConstraintSet | None = None  # the current iteration's constraints
+        self._fronts: FloatArray | None = None  # and its contact fronts [m]
 
     # ------------------------------------------------------------------ objective
 
@@ -157,6 +158,8 @@ class _Drape:
         """Objective of ``phase`` at positions ``P`` with evaluation ``ev`` [-]."""
         s = self.settings
         f = s.w_penetration * ev.penetration
+        if s.w_clearance:
+            f += s.w_clearance * self.clearance_shortfall(ev)
         if not ev.converged:
             f += UNCONVERGED_PENALTY
         if phase == "seed":
@@ -181,6 +184,22 @@ class _Drape:
                 gaps = ev.crossover_gap[np.isfinite(ev.crossover_gap)]
                 f += s.w_diag_sag * float(np.sum(np.maximum(s.c_diag_sag - gaps, 0.0)))
         return float(f)
+
+    def clearance_shortfall(self, ev: PlyEvaluation) -> float:
+        """Sum over the ply's samples of how far each lies below the height that rule (a)
+        asks of it, min(c_dist,mold (d - L_tol), c_sat,mold) with d its distance to the
+        nearest contact front [m] (see ``DrapeSettings.w_clearance``)."""
+        if ev.points.size == 0:
+            return 0.0
+        s = self.settings
+        keep = ~ev.replaced
+        pts = ev.points[keep].reshape(-1, 3)
+        gap = ev.gap[keep].ravel()
+        fronts = self._fronts if self._fronts is not None else self.seed_point[None]
+        d = np.sqrt(np.min(np.sum((pts[:, None, :] - fronts[None, :, :]) ** 2, axis=2), axis=1))
+        # within L_tol of a front the ply is free to lay down (it must, around the seed)
+        need = np.minimum(s.c_dist_mold * np.maximum(d - s.L_tol, 0.0), s.c_sat_mold)
+        return float(np.sum(np.maximum(need - gap, 0.0))) / ev.points.shape[1]
 
     def _line_distance(self, P: FloatArray, a: int) -> float:
         """Plan-view distance of alignment gripper ``a`` to the line from the seed point
@@ -250,6 +269,7 @@ class _Drape:
               ) -> tuple[FloatArray, Any, float, float, float]:
         cs = self.constraints(P, state)
         self._cs = cs
+        self._fronts = self.front_points(state)
         obj = _Objective(self, cs, state, phase)
         x0 = cs.x0()
         dg = self.settings.move_limit

@@ -39,6 +39,11 @@ class DrapeSettings:
     #: the same weight for grippers within L_tol of their targets [1/m]: the final approach,
     #: where the paper's constraints vanish and nothing else pulls a gripper onto its target
     w_target_near: float = 5.0
+    #: weight of the ply clearance penalty [1/m]: beyond the paper, constraint (a)'s rule
+    #: (stay min(c_dist,mold d_con, c_sat,mold) above the mold) applied to every sample of
+    #: the ply, not only to the grippers, as a penalty on the shortfall; it keeps sagging
+    #: fabric away from the mold far from the fronts (a second contact segment otherwise)
+    w_clearance: float = 1.0e3
     #: weight of compression in the ply's edge spans [1/N]; beyond the paper: prepreg
     #: in compression buckles (wrinkles), and the pinned sub-cable at a front buckles first
     w_compression: float = 0.0
