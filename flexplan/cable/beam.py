@@ -30,6 +30,14 @@ A + B u + c1 e(u) + c2 o(u) + particular, with a regime chosen per cable by |k a
 The four coefficients follow from two position conditions (solved in closed form) and a
 2x2 system for the end conditions, by Cramer's rule. Cables whose scaled determinant is
 below ``CRITICAL_LOAD_RTOL`` sit on a critical load; they get NaN rather than an exception.
+
+Batches whose every cable is in tension, the optimizer's common case, take a path of
+their own ("all-tension fast path" below): the same closed form written for few numpy
+calls (at n ~ 2..40 cables the cost is per call, not per element), its intermediates kept
+for closed-form end values and derivatives, and a single-panel Gauss-Legendre length
+quadrature where that needs fewer nodes than the composite rule. Other batches (H near 0,
+compression, complex steps) take the general path; both agree to round-off
+(tests/cable/test_beam.py::test_all_tension_path_matches_general_path).
 """
 
 from __future__ import annotations
@@ -38,7 +46,7 @@ import functools
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -92,6 +100,8 @@ _COMPLEX_STEP = 1e-20
 #: Panel cap for the branch tests of ``solve_length``: they only compare a length with
 #: the fabric, and shapes next to a critical load are far longer than any fabric.
 _BRANCH_TEST_PANELS = 64
+#: Points of the inscribed polygon that settles most branch tests first (``longer_at``).
+_BRANCH_POLYGON_POINTS = 33
 _MAX_NEWTON = 60
 
 _TABLE1_ALPHA_BETA = {  # (free-free, fixed-fixed, free-fixed) -> (mode 1, mode 2) alpha*beta
@@ -114,6 +124,28 @@ _BRANCH_KL2 = {
 
 
 # ----------------------------------------------------------------------------- results
+
+
+class _cached:  # noqa: N801 (used like the decorator it replaces)
+    """``functools.cached_property`` without the lock it takes in Python 3.11 (about 1.5 us
+    a first access, felt at n ~ 15 cables): the value, pure, is computed (in a race at
+    worst twice) and stored in the instance ``__dict__``, which then shadows this
+    non-data descriptor."""
+
+    def __init__(self, fn: Callable[[CableShape], object]) -> None:
+        self.fn = fn
+        self.name = fn.__name__
+        self.__doc__ = fn.__doc__
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: object, cls: type | None = None) -> object:
+        if obj is None:
+            return self
+        value = self.fn(obj)  # type: ignore[arg-type]
+        obj.__dict__[self.name] = value
+        return value
 
 
 class CableSample(NamedTuple):
@@ -172,6 +204,10 @@ class CableShape:
     c2: FloatArray
     P: FloatArray
     groups: tuple[tuple[int, Index], ...]
+    #: Intermediates of the all-tension solve (``_fit_tension``), kept for the closed-form
+    #: end values and derivatives; None for shapes solved by the general path and for any
+    #: shape built by ``__init__`` (or ``dataclasses.replace``), which then stays consistent.
+    _fit: _TensionFit | None = field(default=None, init=False, repr=False)
 
     @property
     def n(self) -> int:
@@ -187,6 +223,9 @@ class CableShape:
 
     def z(self, t: ArrayLike) -> FloatArray:
         """Height z [m] at local x = ``t`` ((n, m) or (m,) [m]) -> ``(n, m)``."""
+        if self._fit is not None and isinstance(t, np.ndarray) and t.ndim == 2 \
+                and t.shape[0] == self.n and t.dtype == np.float64:
+            return _tension_z(self, t)
         return self.dz(t, 0)
 
     def dz(self, t: ArrayLike, order: int) -> FloatArray:
@@ -218,16 +257,21 @@ class CableShape:
         x = self.span[:, None] * np.linspace(0.0, 1.0, m)
         return CableSample(x, self.z(x))
 
-    def _ends(self, order: int) -> FloatArray:
-        return self.dz(self.span[:, None] * np.array([0.0, 1.0]), order)
+    @_cached
+    def _end_values(self) -> FloatArray:
+        """(2, 2, n): z' [-] and z'' [1/m] (first index) at x = 0 and x = L (second)."""
+        if self._fit is not None:
+            return _tension_end_values(self._fit)
+        ends = self.span[:, None] * np.array([0.0, 1.0])
+        return np.array([self.dz(ends, 1).T, self.dz(ends, 2).T])
 
     def end_slopes(self) -> FloatArray:
         """z' at x = 0 and x = L: ``(n, 2)`` [-]."""
-        return self._ends(1)
+        return self._end_values[0].T.copy()
 
     def end_moments(self) -> FloatArray:
         """Bending moment EI z'' at x = 0 and x = L: ``(n, 2)`` [N m] (positive sagging)."""
-        return self.EI[:, None] * self._ends(2)
+        return (self._end_values[1] * self.EI).T.copy()
 
     def end_shears(self) -> FloatArray:
         """Upward vertical force each support exerts on the cable: ``(n, 2)`` [N].
@@ -236,12 +280,16 @@ class CableShape:
         F(u) is linear, H B + q u (H B - EI c2 + q u in the series basis), so
         R0 + R1 = q L exactly: the supports carry the weight on the horizontal span.
         """
-        a = 0.5 * self.span
         f_mid = self.H * self.B
-        series = self.regime == SERIES
-        if series.any():
-            f_mid = f_mid - np.where(series, self.EI * self.c2, 0.0)
-        return np.stack([self.q * a - f_mid, self.q * a + f_mid], axis=1)
+        if self._fit is None:
+            series = self.regime == SERIES
+            if series.any():
+                f_mid = f_mid - np.where(series, self.EI * self.c2, 0.0)
+        out = np.empty((self.n, 2))
+        half_weight = 0.5 * self.q * self.span
+        np.subtract(half_weight, f_mid, out=out[:, 0])
+        np.add(half_weight, f_mid, out=out[:, 1])
+        return out
 
     # -- arc length ---------------------------------------------------------------
 
@@ -271,8 +319,32 @@ class CableShape:
         the span long, H near 0): relative error below 2e-12, typically 1e-15; tested
         against adaptive quadrature in
         tests/cable/test_beam.py::test_length_quadrature_accuracy.
+
+        All-tension batches whose cables all have moderate needs (``_SINGLE_PANEL``) use
+        one Gauss-Legendre panel of 48 or 64 points instead, when that is fewer nodes:
+        relative error at most 5e-15 on 60 000 random cables; see
+        tests/cable/test_beam.py::test_all_tension_length_accuracy. The result is
+        computed once per shape (later calls return a copy).
+
+        Known gap of the composite rule: in tension its curvature bound (``_needs_tension``)
+        counts the outer curvature 2 P only, not the boundary layers' own k^2 (|c1| + |c2|),
+        so a cable of moderate k L (5..10) whose layers are strong (k max |c| > 3) can reach
+        2e-9 (seeded stress cables with H set apart from the load); among 2500 ply-like
+        cables, H from their fabric length, the largest error was 2.3e-13.
         """
+        if self._fit is not None:
+            return self._tension_quad.length.copy()
+        return self._length_general.copy()
+
+    @_cached
+    def _length_general(self) -> FloatArray:
         return self._length(_MAX_PANELS)
+
+    @_cached
+    def _tension_quad(self) -> _TensionQuad:
+        if self._fit is None:
+            raise AttributeError("_tension_quad exists for all-tension shapes only")
+        return _tension_quadrature(self._fit)
 
     def _length(self, max_panels: int) -> FloatArray:
         m, layer = self._panel_needs(max_panels)
@@ -322,7 +394,7 @@ class CableShape:
         s = np.sqrt(1.0 + zp0 * zp0)
         return self.span * ((s @ grid.w) + 1j * ((zp0 * zp1 / s) @ grid.w))
 
-    @functools.cached_property
+    @_cached
     def _slope_coef(self) -> NDArray:
         """(5, n): alpha, beta, gamma, delta, k L of z'(L tau) in the closed-form regimes
         (alpha = B - P L, beta = 2 P L, gamma = k c2, delta = k c1)."""
@@ -335,9 +407,31 @@ class CableShape:
     def sensitivities(self) -> ShapeSensitivities:
         """Partial derivatives of length and end moments w.r.t. H, slope0 and slope1.
 
-        All nine by complex steps (one batched solve of 3n complex cables): exact to
-        round-off, since the shape is analytic in H and linear in the slopes.
+        Exact to round-off. For fixed H the shape is linear in the end slopes, so their
+        derivatives solve the same 2x2 end system with unit right-hand sides. All-tension
+        shapes get d/dH in closed form (derivatives of the basis and of the end system in
+        k), and the length derivatives from moments of the length quadrature's own nodes;
+        other shapes by complex steps (one batched solve of 3n complex cables).
         """
+        d = (self._tension_derivs if self._fit is not None else self._complex_step_derivs)
+        sens = object.__new__(ShapeSensitivities)  # (frozen dataclass, 9 fields)
+        sens.__dict__.update(zip(_SENSITIVITY_FIELDS, d.copy(), strict=True))
+        return sens
+
+    @_cached
+    def _tension_derivs(self) -> FloatArray:
+        if self._fit is None:
+            raise AttributeError("_tension_derivs exists for all-tension shapes only")
+        return _tension_sensitivities(self._fit, self._tension_dH, self._end_values[1])
+
+    @_cached
+    def _tension_dH(self) -> _TensionDH:
+        if self._fit is None:
+            raise AttributeError("_tension_dH exists for all-tension shapes only")
+        return _tension_length_dH(self._fit, self._tension_quad)
+
+    @_cached
+    def _complex_step_derivs(self) -> FloatArray:
         n = self.n
         zero = np.zeros(n)
         h_H = _COMPLEX_STEP * (np.abs(self.H.real) + self.EI / self.span**2)
@@ -356,15 +450,11 @@ class CableShape:
         )
         dlen = (shape.length().imag / hh).reshape(3, n)
         dmom = (shape.end_moments().imag / hh[:, None]).reshape(3, n, 2)
-        return ShapeSensitivities(
-            dlength_dH=dlen[0], dlength_dslope0=dlen[1], dlength_dslope1=dlen[2],
-            dmoment0_dH=dmom[0, :, 0], dmoment0_dslope0=dmom[1, :, 0],
-            dmoment0_dslope1=dmom[2, :, 0],
-            dmoment1_dH=dmom[0, :, 1], dmoment1_dslope0=dmom[1, :, 1],
-            dmoment1_dslope1=dmom[2, :, 1],
-        )
+        # rows: length, moment0, moment1 by H, slope0, slope1 (ShapeSensitivities order)
+        return np.concatenate([dlen, dmom[:, :, 0], dmom[:, :, 1]])
 
 
+_SENSITIVITY_FIELDS = tuple(ShapeSensitivities.__dataclass_fields__)
 _SHAPE_ARRAYS = ("span", "rise", "q", "EI", "H", "slope0", "slope1", "free0", "free1",
                  "regime", "k", "A", "B", "c1", "c2", "P")
 
@@ -618,13 +708,18 @@ _QUAD_NEEDS: dict[int, Callable[..., tuple[NDArray, NDArray]]] = {
 
 class _Grid(NamedTuple):
     """Quadrature nodes ``tau`` in [0, 1] with weights ``w`` (sum 1), and tau - 1/2,
-    tau - 1, -tau for the slope formulas; all ``(N,)``."""
+    tau - 1, -tau for the slope formulas; all ``(N,)``, mirror-symmetric about 1/2
+    (tau[::-1] = 1 - tau to one rounding, w[::-1] = w). For the all-tension path: ``poly``
+    (2, N) rows 1 and tau, ``w3`` (3, N) rows w, w (tau - 1), w tau, ``wp`` (N, 2)."""
 
     tau: FloatArray
     w: FloatArray
     tau_c: FloatArray
     tau_m1: FloatArray
     tau_neg: FloatArray
+    poly: FloatArray
+    w3: FloatArray
+    wp: FloatArray
 
 
 @functools.lru_cache(maxsize=256)
@@ -636,10 +731,377 @@ def _quadrature(m: int, j: int) -> _Grid:
     xi, wi = np.polynomial.legendre.leggauss(_GAUSS_POINTS)
     lo, width = breaks[:-1, None], np.diff(breaks)[:, None]
     tau = (lo + 0.5 * width * (xi + 1.0)).ravel()
-    grid = _Grid(tau, (0.5 * width * wi).ravel(), tau - 0.5, tau - 1.0, -tau)
+    return _grid(tau, (0.5 * width * wi).ravel())
+
+
+@functools.lru_cache(maxsize=8)
+def _single_panel(points: int) -> _Grid:
+    """Gauss-Legendre with ``points`` nodes on [0, 1] (``_SINGLE_PANEL``)."""
+    xi, wi = np.polynomial.legendre.leggauss(points)
+    return _grid(0.5 * (xi + 1.0), 0.5 * wi)
+
+
+def _grid(tau: FloatArray, w: FloatArray) -> _Grid:
+    # mirror symmetry to the last bit (the right half is 1 - the left, rounded once):
+    # the all-tension path gets exp(k L (tau - 1)) as exp(-k L tau) reversed
+    half = tau.shape[0] // 2  # (even: 10 points per panel, even single panels)
+    tau[half:] = 1.0 - tau[:half][::-1]
+    w[half:] = w[:half][::-1]
+    grid = _Grid(tau, w, tau - 0.5, tau - 1.0, -tau, np.array([np.ones_like(tau), tau]),
+                 np.array([w, w * (tau - 1.0), w * tau]), np.array([w, w * tau]).T.copy())
     for v in grid:
         v.setflags(write=False)
     return grid
+
+
+# ------------------------------------------------------------- all-tension fast path
+#
+# The common case, every cable in tension (lambda a^2 > 1): the tension closed form of the
+# general path (module docstring), written for few numpy calls at n ~ 2..40 cables, where
+# the cost is per call (~0.3 us for a same-shape op on (n,) arrays, twice that with
+# broadcasting or a Python-float operand), not per element. The 2x2 end system is solved
+# by Cramer's rule, decoupled when no end is free; its intermediates are kept
+# (``_TensionFit``) so that the end values and all derivatives follow in closed form:
+# d/dslope solves the same system with a unit right-hand side (the shape is linear in
+# the slopes), d/dH differentiates the basis and the system in k. Length derivatives are
+# moments of the integrand's derivative at the length quadrature's own nodes: exact
+# derivatives of the computed length.
+
+_ALL_TENSION: tuple[tuple[int, Index], ...] = ((TENSION, slice(None)),)
+# 0-d arrays: as operands they cost what an array does, a Python float twice that
+_HALF, _QUARTER, _TWO, _ZERO = np.array(0.5), np.array(0.25), np.array(2.0), np.array(0.0)
+_TEN, _MINUS_TEN = np.array(10.0), np.array(-10.0)
+_LAYER_WIDTH_A = np.array(_LAYER_WIDTH)
+#: exp(-30): the floor of the slope jump in the boundary-layer rule of ``_needs_tension``.
+_JUMP_FLOOR = np.array(math.exp(-30.0))
+#: Single-panel Gauss-Legendre rules (points, largest ``layer`` = k L / c_l, largest
+#: ``m_need`` = curvature bound of ``_needs_tension``) that replace the composite rule of
+#: ``CableShape.length`` in an all-tension batch whose every cable is within both bounds,
+#: when they have fewer nodes: Gauss-Legendre clusters its nodes at the ends, where the
+#: boundary layers put the integrand's singularities, so one high-order panel beats
+#: geometric refinement at moderate k L. Measured against a fine composite rule (400
+#: panels of 20 points, graded to 0.002 L at the ends) on 60 000 seeded random tension
+#: cables (k L 2..160, slopes to 40 deg, rises to 0.4 L, q to 4 mg, pinned and clamped
+#: ends): relative error at most 2.6e-15 (48 points) and 4.9e-15 (64 points) inside the
+#: bounds; a step outside, 1.5e-14 (48 points at layer 25) and 3e-14 (64 points at layer
+#: 40), 1.5e-13 (64 points at m 3). Tested in tests/cable/test_beam.py.
+_SINGLE_PANEL = ((48, 20.0, 2.0), (64, 35.0, 2.5))
+
+
+class _TensionBatch:
+    """The H-independent part of the all-tension solve of n cables: the inputs (as in
+    ``CableShape``) and derived ``(n,)`` arrays; ``any_free0/1``: some end 0/1 is free."""
+
+    __slots__ = ("EI", "a2", "any_free0", "any_free1", "free0", "free1", "inv_a", "neg_q", "q",
+                 "q_half", "regime", "rise", "rise_half", "s_diff", "s_rel0", "s_rel1", "s_sum",
+                 "slope0", "slope1", "span")
+
+    def __init__(self, span: FloatArray, rise: FloatArray, q: FloatArray, EI: FloatArray,
+                 slope0: FloatArray, slope1: FloatArray, free0: BoolArray, free1: BoolArray,
+                 a2: FloatArray) -> None:
+        self.span, self.rise, self.q, self.EI = span, rise, q, EI
+        self.slope0, self.slope1, self.free0, self.free1 = slope0, slope1, free0, free1
+        self.a2 = a2  # (L/2)^2 [m^2]: lambda a2 > 1 is the tension regime (``_regimes``)
+        self.inv_a = _TWO / span
+        self.rise_half = _HALF * rise
+        self.q_half = _HALF * q
+        self.any_free0 = bool(np.logical_or.reduce(free0))
+        self.any_free1 = bool(np.logical_or.reduce(free1))
+        chord_slope = rise / span
+        self.s_rel0 = slope0 - chord_slope  # prescribed slope - chord slope
+        self.s_rel1 = slope1 - chord_slope
+        if self.any_free0 or self.any_free1:
+            self.neg_q = -q
+        else:  # the decoupled system of two prescribed slopes
+            self.s_diff = slope1 - slope0
+            self.s_sum = self.s_rel0 + self.s_rel1
+        self.regime = _tension_regime(span.shape[0])
+
+
+@functools.lru_cache(maxsize=64)
+def _tension_regime(n: int) -> IntArray:
+    regime = np.full(n, TENSION)
+    regime.setflags(write=False)
+    return regime
+
+
+class _TensionFit(NamedTuple):
+    """H-dependent intermediates of the all-tension solve, each ``(n,)``.
+
+    With the even and odd tension bases E = (f + g) / 2, O = (g - f) / 2 (f = exp(-k x),
+    g = exp(-k (L - x))), z = A + B u + P u^2 + C E + D O, so c1 = (C - D) / 2 and
+    c2 = (C + D) / 2; E(a) = ep, O(a) = em. The end conditions are the 2x2 system
+    [m00 m01; m10 m11] (C, D) = (r0, r1), a row per end: prescribed slope [sigma k em,
+    k ep - em / a | slope - chord slope - sigma P L], zero moment (divided by k^2)
+    [ep, sigma em | -2 P / k^2], sigma = -1 at x = 0 and +1 at x = L. With two prescribed
+    slopes at every cable it decouples: 2 k em C = r1 - r0, 2 (k ep - em / a) D = r0 + r1.
+    """
+
+    batch: _TensionBatch
+    H: FloatArray  # [N]
+    lam: FloatArray  # H / EI = k^2 [1/m^2]
+    k: FloatArray  # [1/m]
+    kl: FloatArray  # k L [-]
+    e: FloatArray  # exp(-k L)
+    ep: FloatArray  # (1 + e) / 2
+    em: FloatArray  # (1 - e) / 2
+    P: FloatArray  # q / 2H [1/m]
+    PL: FloatArray  # P L [-]
+    B: FloatArray  # [-]
+    C: FloatArray  # [m]
+    D: FloatArray  # [m]
+    kem2: FloatArray  # 2 k em [1/m]
+    h2: FloatArray  # 2 (k ep - em / a) [1/m]
+    #: With free ends: r_free = -2 P / k^2 and the system (m00, m01, m10, m11, 1/det)
+    r_free: FloatArray | None
+    system: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray] | None
+
+
+def _fit_tension(b: _TensionBatch, H: FloatArray, lam: FloatArray) -> _TensionFit:
+    """The all-tension solve of the cables ``b`` under ``H`` (lam = H / EI)."""
+    k = np.sqrt(lam)
+    kl = k * b.span
+    e = np.exp(-kl)
+    he = _HALF * e
+    em = _HALF - he
+    ep = _HALF + he
+    P = b.q_half / H
+    PL = P * b.span
+    kem = k * em
+    h = k * ep - em * b.inv_a
+    kem2, h2 = kem + kem, h + h
+    r_free = system = None
+    if b.any_free0 or b.any_free1:
+        r0, r1 = b.s_rel0 + PL, b.s_rel1 - PL
+        m00, m01, m10, m11 = -kem, h, kem, h
+        r_free = b.neg_q / (H * lam)
+        if b.any_free0:
+            f0 = b.free0
+            m00, m01, r0 = np.where(f0, ep, m00), np.where(f0, -em, m01), np.where(f0, r_free, r0)
+        if b.any_free1:
+            f1 = b.free1
+            m10, m11, r1 = np.where(f1, ep, m10), np.where(f1, em, m11), np.where(f1, r_free, r1)
+        inv = 1.0 / (m00 * m11 - m01 * m10)
+        C = (r0 * m11 - m01 * r1) * inv
+        D = (m00 * r1 - m10 * r0) * inv
+        system = (m00, m01, m10, m11, inv)
+    else:
+        C = (b.s_diff - PL - PL) / kem2
+        D = b.s_sum / h2
+    B = (b.rise_half - D * em) * b.inv_a
+    return _TensionFit(b, H, lam, k, kl, e, ep, em, P, PL, B, C, D, kem2, h2, r_free, system)
+
+
+def _tension_shape(fit: _TensionFit) -> CableShape:
+    """The ``CableShape`` of an all-tension solve."""
+    b, C, D = fit.batch, fit.C, fit.D
+    sh = object.__new__(CableShape)  # the frozen dataclass's __init__, minus its overhead
+    sh.__dict__.update(
+        span=b.span, rise=b.rise, q=b.q, EI=b.EI, H=fit.H, slope0=b.slope0, slope1=b.slope1,
+        free0=b.free0, free1=b.free1, regime=b.regime, k=fit.k,
+        A=b.rise_half - (fit.P * b.a2 + C * fit.ep), B=fit.B, c1=_HALF * (C - D),
+        c2=_HALF * (C + D), P=fit.P, groups=_ALL_TENSION, _fit=fit,
+    )
+    return sh
+
+
+def _tension_end_values(fit: _TensionFit) -> FloatArray:
+    """(2, 2, n): z' = B + sigma (P L + k C em) + k D ep and z'' = 2 P + k^2 (C ep +
+    sigma D em) at x = 0 (sigma = -1) and x = L (sigma = +1)."""
+    out = np.empty((2, 2, fit.k.shape[0]))
+    odd = fit.PL + _HALF * fit.kem2 * fit.C
+    even = fit.B + (fit.k * fit.D) * fit.ep
+    np.subtract(even, odd, out=out[0, 0])
+    np.add(even, odd, out=out[0, 1])
+    odd = fit.lam * (fit.D * fit.em)
+    even = fit.P + fit.P + fit.lam * (fit.C * fit.ep)
+    np.subtract(even, odd, out=out[1, 0])
+    np.add(even, odd, out=out[1, 1])
+    return out
+
+
+def _tension_z(sh: CableShape, t: FloatArray) -> FloatArray:
+    """z at x = ``t`` (n, m): A + u (B + P u) + c1 exp(-k t) + c2 exp(-k (L - t)), with
+    u = t - L/2; (m, n) layout, where the per-cable factors broadcast along rows."""
+    tt = t.T
+    k = sh.k
+    u = tt - _HALF * sh.span
+    z = sh.c1 * np.exp(tt * -k)
+    z += sh.c2 * np.exp(tt * k - sh._fit.kl)  # type: ignore[union-attr]
+    z += sh.A + u * (sh.B + sh.P * u)
+    return z.T
+
+
+class _TensionQuad(NamedTuple):
+    """The length quadrature of an all-tension shape, N nodes on one grid for all cables."""
+
+    grid: _Grid
+    coef: FloatArray  # (4, n): alpha, beta, gamma, -delta of ``CableShape._slope_coef``
+    basis: FloatArray  # (4, n, N): 1, tau, exp(k L (tau - 1)), exp(-k L tau)
+    zp: FloatArray  # (n, N) z' at the nodes, = coef . basis
+    s: FloatArray  # (n, N) sqrt(1 + z'^2)
+    length: FloatArray  # (n,) [m]
+
+
+def _tension_grid(coef: FloatArray, kl: FloatArray) -> _Grid:
+    """The grid of ``CableShape.length`` for the slope coefficients ``coef`` (4, n): the
+    rule of ``_needs_tension`` on one grid for all cables (strongly curved cables get no
+    grids of their own here: M > 16 uniform panels needs |beta| > 24, a slope change over
+    the span far beyond any ply's)."""
+    absc = np.abs(coef[1:])
+    m_need = float(np.fmax.reduce(absc[0])) * (1.0 / _PANEL_CURVATURE)  # NaN cables: 0
+    jump = np.fmax(np.fmax(absc[1], absc[2]), _JUMP_FLOOR)
+    layer = float(np.fmax.reduce(kl / (_LAYER_WIDTH_A - np.minimum(np.log(jump), _ZERO))))
+    m = math.ceil(m_need) if m_need <= _MAX_PANELS else (_MAX_PANELS if m_need > 0 else 0)
+    m = max(_MIN_PANELS, m)
+    worst = layer / m
+    j = math.ceil(math.log2(worst)) if 1.0 < worst < 1e18 else 0
+    for points, layer_max, m_max in _SINGLE_PANEL:
+        if points < _GAUSS_POINTS * (m + 2 * j) and layer <= layer_max and m_need <= m_max:
+            return _single_panel(points)
+    return _quadrature(m, j)
+
+
+def _tension_quadrature(fit: _TensionFit) -> _TensionQuad:
+    """z'(L tau) = alpha + beta tau + gamma exp(k L (tau - 1)) - delta exp(-k L tau),
+    alpha = B - P L, beta = 2 P L, gamma = k c2, delta = k c1."""
+    hk = _HALF * fit.k
+    C, D = fit.C, fit.D
+    coef = np.array([fit.B - fit.PL, fit.PL + fit.PL, hk * (C + D), hk * (D - C)])
+    grid = _tension_grid(coef, fit.kl)
+    n, N = hk.shape[0], grid.tau.shape[0]
+    basis = np.empty((4, n, N))  # contiguous (n, N) blocks: same-shape ops stay fast
+    basis[:2] = grid.poly[:, None, :]
+    ef = np.multiply(fit.kl[:, None], grid.tau_neg, out=basis[3])
+    np.exp(ef, out=ef)
+    basis[2] = ef[:, ::-1]  # exp(k L (tau - 1)), by the grid's mirror symmetry
+    zp = np.matmul(np.ascontiguousarray(coef.T)[:, None, :], basis.transpose(1, 0, 2))[:, 0]
+    s = zp * zp
+    s += 1.0
+    np.sqrt(s, out=s)
+    return _TensionQuad(grid, coef, basis, zp, s, fit.batch.span * (s @ grid.w))
+
+
+class _TensionDH(NamedTuple):
+    """H d/dH of the all-tension solve, ``(n,)`` each."""
+
+    dlen_dc: FloatArray  # d length / dC at fixed H [-]
+    dlen_dd: FloatArray  # d length / dD at fixed H [-]
+    dc: FloatArray  # H dC/dH [m]
+    dd: FloatArray  # H dD/dH [m]
+    ke4: FloatArray  # k L e / 4 = -H d(ep)/dH = H d(em)/dH
+    length: FloatArray  # H d length / dH [m]
+
+
+def _tension_moments(quad: _TensionQuad) -> tuple[FloatArray, ...]:
+    """Moments of rho = z'/s over the nodes, ``(n,)`` each: w, w tau, w eg, w (tau - 1) eg,
+    w ef, w tau ef (eg = exp(k L (tau - 1)), ef = exp(-k L tau)). One GEMM on three
+    same-shape products; as contiguous rows, and none of them has to cancel."""
+    n, N = quad.zp.shape
+    prod = np.empty((3, n, N))
+    rho = np.divide(quad.zp, quad.s, out=prod[0])
+    np.multiply(quad.basis[3], rho, out=prod[1])
+    np.multiply(quad.basis[2], rho, out=prod[2])
+    G = quad.grid.w3 @ prod.reshape(3 * n, N).T  # (3, 3n): rows w, w (tau - 1), w tau
+    return G[0, :n], G[2, :n], G[0, 2 * n:], G[1, 2 * n:], G[0, n:2 * n], G[2, n:2 * n]
+
+
+def _tension_dcd_dlnh(fit: _TensionFit, ke4: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """H dC/dH and H dD/dH: M (H dC, H dD) = H d(rhs) - (H dM) (C, D), per end."""
+    b, k, C, D = fit.batch, fit.k, fit.C, fit.D
+    # at a prescribed-slope end sigma x1 - x2
+    x1 = fit.PL - k * (_HALF * fit.em + ke4) * C
+    x2 = (_HALF * k * fit.ep - ke4 * (k + b.inv_a)) * D
+    if fit.system is None:
+        return (x1 + x1) / fit.kem2, -(x2 + x2) / fit.h2
+    r0, r1 = -x1 - x2, x1 - x2
+    assert fit.r_free is not None
+    y = ke4 * C - _TWO * fit.r_free  # at a zero-moment end: y - sigma z
+    z = ke4 * D
+    if b.any_free0:
+        r0 = np.where(b.free0, y + z, r0)
+    if b.any_free1:
+        r1 = np.where(b.free1, y - z, r1)
+    m00, m01, m10, m11, inv = fit.system
+    return (r0 * m11 - m01 * r1) * inv, (m00 * r1 - m10 * r0) * inv
+
+
+def _tension_length_dH(fit: _TensionFit, quad: _TensionQuad) -> _TensionDH:
+    """H dC/dH, H dD/dH and H d length/dH of an all-tension shape, with d length / dC
+    and d length / dD at fixed H (the slope derivatives need them).
+
+    H d/dH of k, k L, P, e is k/2, k L/2, -P, -k L e/2; z'(L tau) = alpha + beta tau +
+    gamma exp(kL (tau - 1)) - delta exp(-kL tau) gives d length = L sum w z'/s dz' over
+    the quadrature nodes, six moments of z'/s per cable (``_tension_moments``).
+    """
+    g0, g1, g2, g3, g4, g5 = _tension_moments(quad)
+    L, k, D, kl = fit.batch.span, fit.k, fit.D, fit.kl
+    hk = _HALF * k
+    ke4 = _QUARTER * kl * fit.e
+    gC = L * (hk * (g2 - g4))
+    gD = L * (hk * (g2 + g4) - fit.em * fit.batch.inv_a * g0)
+    dC, dD = _tension_dcd_dlnh(fit, ke4)
+    _, beta, gamma, mdelta = quad.coef
+    rest = (g0 * (fit.PL - D * ke4 * fit.batch.inv_a) - beta * g1
+            + _HALF * (gamma * g2 + mdelta * g4 + kl * (gamma * g3 - mdelta * g5)))
+    return _TensionDH(gC, gD, dC, dD, ke4, dC * gC + dD * gD + L * rest)
+
+
+def _tension_dlength_dlnh(fit: _TensionFit, quad: _TensionQuad) -> FloatArray:
+    """H d length / dH [m] alone (``_tension_length_dH``, its terms collected by moment:
+    the Newton steps of ``solve_length`` need no more)."""
+    g0, g1, g2, g3, g4, g5 = _tension_moments(quad)
+    k, D = fit.k, fit.D
+    ke4 = _QUARTER * fit.kl * fit.e
+    dC, dD = _tension_dcd_dlnh(fit, ke4)
+    _, beta, gamma, mdelta = quad.coef
+    c0 = fit.PL - fit.batch.inv_a * (fit.em * dD + D * ke4)
+    odd = (k * (dC + dD) + gamma) * g2 + (k * (dD - dC) + mdelta) * g4
+    return fit.batch.span * (c0 * g0 - beta * g1
+                             + _HALF * (odd + fit.kl * (gamma * g3 - mdelta * g5)))
+
+
+def _tension_sensitivities(fit: _TensionFit, dh: _TensionDH, curv: FloatArray) -> FloatArray:
+    """(9, n) rows of ``ShapeSensitivities`` for an all-tension solve; ``curv`` (2, n) z''
+    at the ends."""
+    b = fit.batch
+    out = np.empty((9, fit.k.shape[0]))
+    EI, H = b.EI, fit.H
+    ei_h = EI / H
+    np.divide(dh.length, H, out=out[0])
+    # H dM/dH = M - 4 P EI + EI k^2 (H dC ep + sigma H dD em + ke4 (sigma D - C))
+    odd = dh.dd * fit.em + fit.D * dh.ke4
+    even = dh.dc * fit.ep - fit.C * dh.ke4
+    p4 = _TWO * (fit.P + fit.P)
+    np.multiply(curv[0] - p4 + fit.lam * (even - odd), ei_h, out=out[3])
+    np.multiply(curv[1] - p4 + fit.lam * (even + odd), ei_h, out=out[6])
+    # unit slope right-hand sides: (dC, dD) = M^-1 e_j at a prescribed-slope end, else 0;
+    # d moment_j = EI k^2 (ep dC + sigma_j em dD)
+    eik2 = EI * fit.lam
+    if fit.system is None:  # dC = -+1 / (2 k em), dD = 1 / (2 (k ep - em / a))
+        c, d = 1.0 / fit.kem2, 1.0 / fit.h2
+        lc, ld = c * dh.dlen_dc, d * dh.dlen_dd
+        np.subtract(ld, lc, out=out[1])
+        np.add(ld, lc, out=out[2])
+        x, y = eik2 * fit.ep * c, eik2 * fit.em * d
+        np.negative(x + y, out=out[4])
+        np.subtract(x, y, out=out[5])
+        np.subtract(y, x, out=out[7])
+        np.add(x, y, out=out[8])
+        return out
+    m00, m01, m10, m11, inv = fit.system
+    q0 = np.where(b.free0, 0.0, inv) if b.any_free0 else inv
+    q1 = np.where(b.free1, 0.0, inv) if b.any_free1 else inv
+    dc0, dd0 = m11 * q0, -m10 * q0  # d/dslope0
+    dc1, dd1 = -m01 * q1, m00 * q1  # d/dslope1
+    np.add(dc0 * dh.dlen_dc, dd0 * dh.dlen_dd, out=out[1])
+    np.add(dc1 * dh.dlen_dc, dd1 * dh.dlen_dd, out=out[2])
+    e_ep, e_em = eik2 * fit.ep, eik2 * fit.em
+    for dc, dd, r in ((dc0, dd0, 4), (dc1, dd1, 5)):
+        x, y = dc * e_ep, dd * e_em
+        np.subtract(x, y, out=out[r])
+        np.add(x, y, out=out[r + 3])
+    return out
 
 
 # ------------------------------------------------------------------------ solving
@@ -674,6 +1136,13 @@ def _regimes(x: FloatArray) -> tuple[IntArray, tuple[tuple[int, Index], ...]]:
 
 def _solve(span, rise, q, EI, H, slope0, slope1, free0, free1) -> CableShape:
     """``solve_shape`` on validated ``(n,)`` arrays (H and slopes may be complex)."""
+    if H.dtype == np.float64 and slope0.dtype == np.float64 and slope1.dtype == np.float64:
+        lam = H / EI
+        a = 0.5 * span
+        a2 = a * a
+        if np.minimum.reduce(lam * a2) > _SERIES_KA**2:  # all tension (``_regimes``)
+            batch = _TensionBatch(span, rise, q, EI, slope0, slope1, free0, free1, a2)
+            return _tension_shape(_fit_tension(batch, H, lam))
     a = 0.5 * span
     lam = H / EI
     lam_re = lam.real
@@ -735,14 +1204,52 @@ def _as_cables(*args: ArrayLike) -> list[NDArray]:
     """Broadcast the arguments to one ``(n,)`` shape (scalars give n = 1)."""
     arrs = [v if isinstance(v, np.ndarray) else np.asarray(v) for v in args]
     shape = arrs[0].shape
-    if len(shape) == 1 and all(v.shape == shape for v in arrs):
-        return arrs
+    if len(shape) == 1 and all(v.shape == shape or not v.ndim for v in arrs):
+        # (n,) arrays and scalars (e.g. one EI): np.full is cheaper than broadcast_to
+        return [v if v.ndim else np.full(shape, v) for v in arrs]
     shape = np.broadcast_shapes(*(v.shape for v in arrs))
     if len(shape) == 0:
         shape = (1,)
     if len(shape) != 1:
         raise InputError(f"cable arguments must broadcast to (n,), got shape {shape}")
     return [v if v.shape == shape else np.broadcast_to(v, shape) for v in arrs]
+
+
+_F64, _BOOL = np.dtype(np.float64), np.dtype(np.bool_)
+
+
+def _ready_cables(span: object, floats: tuple[object, ...], bools: tuple[object, ...],
+                  EI: object, positive: tuple[object, ...] = ()) -> FloatArray | None:
+    """The ``(n,)`` EI array when the arguments need no conversion, else None (then the
+    general input handling converts them, or raises ``InputError``).
+
+    Ready means: ``span`` and ``floats`` float64 ndarrays of one (n,) shape, ``bools``
+    bool ndarrays of that shape, ``EI`` a float or such an array; ``span``, ``EI`` and
+    ``positive`` (float64 (n,) arrays too) finite and > 0. Saves ~5 us a call at n ~ 15.
+    """
+    nd, f64, b1 = np.ndarray, _F64, _BOOL  # (identity: a non-canonical dtype is not ready)
+    if type(span) is not nd or span.ndim != 1 or span.dtype is not f64:
+        return None
+    shape = span.shape
+    for v in floats + positive:
+        if type(v) is not nd or v.shape != shape or v.dtype is not f64:
+            return None
+    for v in bools:
+        if type(v) is not nd or v.shape != shape or v.dtype is not b1:
+            return None
+    if isinstance(EI, float):
+        if not 0.0 < EI < math.inf:
+            return None
+        ei = np.full(shape, EI)
+    elif type(EI) is nd and EI.shape == shape and EI.dtype is f64:
+        ei = EI
+        positive = (*positive, EI)
+    else:
+        return None
+    for v in (span, *positive):
+        if not (np.minimum.reduce(v) > 0.0 and np.maximum.reduce(v) < math.inf):
+            return None
+    return ei
 
 
 def _check_positive(span: NDArray, EI: NDArray, length: NDArray | None = None) -> None:
@@ -784,6 +1291,9 @@ def solve_shape(
     CableShape with per-cable coefficients. Cables exactly on a critical load come back
     with NaN coefficients (``CableShape.singular``); nothing is raised for them.
     """
+    ready = _ready_cables(span, (rise, q, H, slope0, slope1), (free0, free1), EI)
+    if ready is not None:
+        return _solve(span, rise, q, ready, H, slope0, slope1, free0, free1)  # type: ignore
     span, rise, q, EI, H, slope0, slope1, free0, free1 = _as_cables(
         span, rise, q, EI, H, slope0, slope1, free0, free1
     )
@@ -851,10 +1361,118 @@ def singular_loads(
 def _length_and_derivative(
     span, rise, q, EI, H, s0, s1, f0, f1
 ) -> tuple[FloatArray, FloatArray]:
-    """Arc length [m] and d length / dH [m/N] by one complex-step solve."""
+    """Arc length [m] and d length / dH [m/N]: in closed form for all-tension batches,
+    else by one complex-step solve."""
+    lam = H / EI
+    a = 0.5 * span
+    a2 = a * a
+    if np.minimum.reduce(lam * a2) > _SERIES_KA**2:  # all tension (``_regimes``)
+        fit = _fit_tension(_TensionBatch(span, rise, q, EI, s0, s1, f0, f1, a2), H, lam)
+        quad = _tension_quadrature(fit)
+        return quad.length, _tension_dlength_dlnh(fit, quad) / H
     h = _COMPLEX_STEP * (np.abs(H) + EI / span**2)
     lc = _solve(span, rise, q, EI, H + 1j * h, s0, s1, f0, f1).length()
     return lc.real, lc.imag / h
+
+
+def _first_pole(span: FloatArray, EI: FloatArray, f0: BoolArray, f1: BoolArray) -> FloatArray:
+    """``singular_loads(...)[:, 0]`` for validated ``(n,)`` arrays [N]."""
+    n_fixed = np.add(~f0, ~f1, dtype=np.intp)
+    return -_BRANCH1_KL2[n_fixed] * (EI / span**2)
+
+
+#: (k L)^2 of the first pole by number of prescribed-slope ends (``_BRANCH_KL2``).
+_BRANCH1_KL2 = np.array([_BRANCH_KL2[i][0] for i in range(3)])
+#: Newton steps of the warm start before ``solve_length`` falls back to its full search;
+#: a guess within a few per cent converges in 3 or 4.
+_WARM_NEWTON = 12
+
+
+def _newton_branch1(span, rise, q, EI, fabric, s0, s1, f0, f1, chord, pole, w, w_lo,
+                    max_iter: int) -> tuple[FloatArray, IntArray, CableShape] | None:
+    """Safeguarded Newton of ``_newton_length`` on branch 1 for an all-tension batch,
+    every cable evaluated every step (converged ones at their H: no gathers, and the
+    last step's shape, with its quadrature, is the solution's). ``w`` = log(H - pole)
+    starts in (w_lo, inf). Returns (H, iterations, shape), or None when a step leaves
+    tension or some cable has not converged within ``max_iter`` steps (the caller then
+    runs the full search); a non-finite length fails the bracket test, so it ends so too.
+    """
+    n = span.shape[0]
+    a = 0.5 * span
+    a2 = a * a
+    batch = _TensionBatch(span, rise, q, EI, s0, s1, f0, f1, a2)
+    inv_excess = 1.0 / (fabric - chord)
+    tol = LENGTH_SOLVE_RTOL * fabric
+    lo, hi = w_lo, np.full(n, np.inf)
+    done = np.zeros(n, np.bool_)
+    pending = []  # done before each step: the iteration counts
+    for _ in range(max_iter):
+        ew = np.exp(w)
+        H = pole + ew
+        lam = H / EI
+        if not np.minimum.reduce(lam * a2) > _SERIES_KA**2:
+            return None
+        fit = _fit_tension(batch, H, lam)
+        quad = _tension_quadrature(fit)
+        length = quad.length
+        f = length - fabric
+        pending.append(done)
+        done = done | (np.abs(f) <= tol)
+        if np.logical_and.reduce(done):
+            shape = _tension_shape(fit)
+            shape.__dict__["_tension_quad"] = quad
+            its = len(pending) - np.add.reduce(np.array(pending), axis=0, dtype=np.int_)
+            return H, its, shape
+        # Newton on r = log((length - chord) / excess) over w, inside the bracket
+        ex = length - chord
+        dl = _tension_dlength_dlnh(fit, quad) * ew
+        if np.minimum.reduce(ex) > 0.0:
+            step = np.log(ex * inv_excess) * (ex * H) / dl
+        else:  # a length at the chord (round-off): NaN steps, which the bracket refuses
+            with np.errstate(divide="ignore", invalid="ignore"):
+                step = np.log(ex * inv_excess) * (ex * H) / dl
+        w_new = w - np.minimum(np.maximum(step, _MINUS_TEN), _TEN)
+        lo = np.where(f > _ZERO, w, lo)
+        hi = np.where(f < _ZERO, w, hi)
+        good = (w_new > lo) & (w_new < hi)  # False for NaN
+        if not np.logical_and.reduce(good | done):
+            bisect = np.where(np.isfinite(hi), 0.5 * (lo + hi), np.maximum(w, lo) + 2.0)
+            w_new = np.where(good, w_new, bisect)
+        w = np.where(done, w, w_new)
+    return None
+
+
+def _solve_length_warm(span, rise, q, EI, fabric, s0, s1, f0, f1, guess
+                       ) -> LengthSolution | None:
+    """``solve_length`` with a warm start on validated ``(n,)`` arrays, when every cable
+    is slack, its guess lies on branch 1 and the lean Newton converges there; else None.
+
+    No branch test: a root on branch 1 (H above the first pole) exists exactly when the
+    length just above the pole exceeds the fabric, since on branch 1 the length falls
+    monotonically to the chord (the bracketing of ``_newton_length`` rests on the same),
+    so converging to one is the test's answer, at no extra cost.
+    """
+    chord = np.hypot(span, rise)
+    if np.logical_or.reduce(chord >= fabric * (1.0 - LENGTH_RTOL)):
+        return None  # taut cables: the general path
+    pole = _first_pole(span, EI, f0, f1)
+    w_lo = np.log(np.abs(pole) * BRANCH_MARGIN)
+    d = guess - pole
+    if not np.minimum.reduce(d) > 0.0:
+        return None
+    w = np.log(d)
+    if not np.minimum.reduce(w - w_lo) > 0.0:
+        return None
+    w = np.maximum(w, w_lo + 1e-3)
+    res = _newton_branch1(span, rise, q, EI, fabric, s0, s1, f0, f1, chord, pole, w, w_lo,
+                          _WARM_NEWTON)
+    if res is None:
+        return None
+    H, its, shape = res
+    n = span.shape[0]
+    return LengthSolution(H=H, shape=shape, ok=np.ones(n, np.bool_),
+                          taut=np.zeros(n, np.bool_), iterations=its,
+                          branch=np.ones(n, np.int_), fabric_length=fabric)
 
 
 def solve_length(
@@ -876,13 +1494,27 @@ def solve_length(
     chord as H grows, roughly like (H - H_pole)^-2 at both ends, so Newton's method on
     log(length - chord) over log(H - H_pole), safeguarded by bisection inside the bracket,
     converges in a few steps from anywhere (branch 2 alike, between its poles); the
-    derivative is exact (complex step). Converged means |length - fabric| <=
-    ``LENGTH_SOLVE_RTOL`` * fabric.
+    derivative is exact (closed form for all-tension batches, else complex step).
+    Converged means |length - fabric| <= ``LENGTH_SOLVE_RTOL`` * fabric.
+
+    With ``H_guess`` on branch 1 for every cable the branch test is skipped: converging
+    on branch 1 proves it (there the length falls monotonically to the chord, as the
+    bracketing assumes), and otherwise the full search above runs. The branch test itself
+    first tries the inscribed polygon through 33 points, a lower bound of the length:
+    next to an excited pole the length is hundreds of fabrics long.
 
     Cables whose chord is not shorter than the fabric (``taut``) get ``H = TAUT_H`` and the
     straight chord, and failures get ``ok = False``; nothing is raised here (see
     ``solve_length_single``).
     """
+    if H_guess is not None:
+        ready = _ready_cables(span, (rise, q, slope0, slope1, H_guess), (free0, free1), EI,
+                              positive=(length,))
+        if ready is not None:
+            sol = _solve_length_warm(span, rise, q, ready, length, slope0, slope1, free0,
+                                     free1, H_guess)
+            if sol is not None:
+                return sol
     args = _as_cables(span, rise, q, EI, length, slope0, slope1, free0, free1,
                       np.nan if H_guess is None else H_guess)
     span, rise, q, EI, fabric, s0, s1 = (np.asarray(v, float) for v in args[:7])
@@ -899,16 +1531,19 @@ def solve_length(
     branch = np.zeros(n, int)
 
     act = np.flatnonzero(~taut)
+    shape = None
     if act.size:
         res = _newton_length(span[act], rise[act], q[act], EI[act], fabric[act], s0[act],
                              s1[act], f0[act], f1[act], guess[act], chord[act])
-        H[act], ok[act], its[act], branch[act] = res
+        H[act], ok[act], its[act], branch[act], shape = res
+        if act.size < n:
+            shape = None
         if not ok[act].all():
-            logger.warning("solve_length: %d of %d cables did not converge",
-                           int((~ok[act]).sum()), act.size)
-    h_shape = np.where(taut, 0.0, H)
-    shape = _solve(span, rise, np.where(taut, 0.0, q), EI, h_shape, s0, s1,
-                   f0 | taut, f1 | taut)
+            logger.debug("solve_length: %d of %d cables did not converge",
+                         int((~ok[act]).sum()), act.size)
+    if shape is None:
+        shape = _solve(span, rise, np.where(taut, 0.0, q), EI, np.where(taut, 0.0, H), s0, s1,
+                       f0 | taut, f1 | taut)
     return LengthSolution(H=H, shape=shape, ok=ok, taut=taut, iterations=its,
                           branch=branch, fabric_length=fabric)
 
@@ -925,17 +1560,31 @@ def _newton_length(span, rise, q, EI, fabric, s0, s1, f0, f1, guess, chord):
                        f0[sel], f1[sel])
         return shape._length(_BRANCH_TEST_PANELS)
 
+    def longer_at(h: NDArray, sel: Index) -> BoolArray:
+        """length > fabric at H = h; next to an excited pole the length is hundreds of
+        fabrics, which the inscribed polygon (a lower bound of the arc length) shows at
+        a tenth of the quadrature's cost; only undecided cables get the quadrature."""
+        fab = fabric[sel]
+        shape = _solve(span[sel], rise[sel], q[sel], EI[sel], h, s0[sel], s1[sel],
+                       f0[sel], f1[sel])
+        x, z = shape.sample(_BRANCH_POLYGON_POINTS)
+        longer = np.hypot(np.diff(x, axis=1), np.diff(z, axis=1)).sum(axis=1) > fab
+        rest = np.flatnonzero(~longer)
+        if rest.size:
+            longer[rest] = shape._subset(rest)._length(_BRANCH_TEST_PANELS) > fab[rest]
+        return longer
+
     test_h = p1 * (1.0 - BRANCH_MARGIN)
-    second = length_at(test_h, slice(None)) < fabric
+    second = ~longer_at(test_h, slice(None))
     pole = np.where(second, p2, p1)
     w_lo = np.log(np.abs(pole) * BRANCH_MARGIN)  # H = pole (1 - margin)
     w_hi = np.where(second, np.log(p1 * (1.0 + BRANCH_MARGIN) - p2), np.inf)
     ok = np.ones(n, bool)
     if second.any():  # branch 2 needs a sign change between its two ends
         sel = np.flatnonzero(second)
-        lo_len = length_at(p2[sel] * (1.0 - BRANCH_MARGIN), sel)
+        lo_longer = longer_at(p2[sel] * (1.0 - BRANCH_MARGIN), sel)
         hi_len = length_at(p1[sel] * (1.0 + BRANCH_MARGIN), sel)
-        ok[sel] = (lo_len > fabric[sel]) & (hi_len < fabric[sel])
+        ok[sel] = lo_longer & (hi_len < fabric[sel])
 
     # start: the guess if it lies in the branch, else a parabolic-cable estimate
     excess = fabric - chord
@@ -948,6 +1597,11 @@ def _newton_length(span, rise, q, EI, fabric, s0, s1, f0, f1, guess, chord):
     use_guess = np.isfinite(w_guess) & (w_guess > w_lo) & (w_guess < w_hi)
     w = np.where(use_guess, w_guess, w_default)
     w = np.minimum(np.maximum(w, w_lo + 1e-3), np.where(second, w_hi - 1e-3, np.inf))
+    if not second.any():  # all on branch 1: the lean loop, when the batch stays in tension
+        lean = _newton_branch1(span, rise, q, EI, fabric, s0, s1, f0, f1, chord, p1, w, w_lo,
+                               _MAX_NEWTON)
+        if lean is not None:
+            return lean[0], ok, lean[1], np.ones(n, np.int_), lean[2]
 
     H = pole + np.exp(w)
     done = ~ok
@@ -983,7 +1637,7 @@ def _newton_length(span, rise, q, EI, fabric, s0, s1, f0, f1, guess, chord):
         done[act] = newly
     ok &= done & np.isfinite(H)
     branch = np.where(second, 2, 1)
-    return H, ok, its, branch
+    return H, ok, its, branch, None
 
 
 def solve_length_single(

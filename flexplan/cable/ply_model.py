@@ -47,6 +47,8 @@ MOMENT_RTOL = 1e-10
 MAX_TILT_NEWTON = 30
 #: Steps of the joint (H, tilt) Newton from a warm start before falling back.
 JOINT_NEWTON = 6
+#: A joint Newton step below this (relative in H, absolute in slope) ends the solve.
+JOINT_ACCEPT_STEP = 1e-7
 #: Largest Newton change of a gripper slope per step [-] (keeps Newton on one branch).
 MAX_TILT_STEP = 0.25
 
@@ -186,6 +188,7 @@ class PlyModel:
         self._t = np.linspace(0.0, 1.0, samples)
         self.last_converged = True
         self.fast_solves = 0
+        self._warm_halves: dict[tuple, FloatArray] = {}
 
     # ------------------------------------------------------------------ layout
 
@@ -430,6 +433,14 @@ class PlyModel:
         col = {g: k for k, g in enumerate(unknown)}
         nu = len(unknown) * dim
         tol_m = MOMENT_RTOL * mat.EI / max(self.grid.pitch_x, 1e-3)
+        # (span, end) -> first design column of its gripper's tilt, -1 when not an unknown
+        ends = np.full((n_s, 2), -1, dtype=int)
+        for e in (0, 1):
+            for i in np.flatnonzero(~lay.is_fixed[:, e]):
+                g = int(lay.grip[i, e])
+                if g in col:
+                    ends[i, e] = n_s + col[g] * dim
+        d = direction[:, :dim]
         for _ in range(JOINT_NEWTON):
             slopes = self._slopes(lay, tilt, direction)
             shape = solve_shape(span, rise, q, mat.EI, H, slopes[:, 0], slopes[:, 1],
@@ -443,32 +454,11 @@ class PlyModel:
             R = np.zeros(n_s + nu)
             R[:n_s] = r_len
             J[np.arange(n_s), np.arange(n_s)] = sens.dlength_dH
-            dl_ds = (sens.dlength_dslope0, sens.dlength_dslope1)
-            dM_dH = (sens.dmoment0_dH, sens.dmoment1_dH)
-            dM_ds = ((sens.dmoment0_dslope0, sens.dmoment0_dslope1),
-                     (sens.dmoment1_dslope0, sens.dmoment1_dslope1))
-            for i in range(n_s):
-                d = direction[i, :dim]
-                for f in (0, 1):
-                    g = lay.grip[i, f]
-                    if lay.is_fixed[i, f] or g not in col:
-                        continue
-                    J[i, n_s + col[g] * dim: n_s + col[g] * dim + dim] += dl_ds[f][i] * d
-                if not lay.edge[i]:
-                    continue
-                for e, sign in ((0, -1.0), (1, 1.0)):
-                    g = lay.grip[i, e]
-                    if lay.is_fixed[i, e] or g not in col:
-                        continue
-                    r0 = n_s + col[g] * dim
-                    R[r0: r0 + dim] += sign * M[i, e] * d
-                    J[r0: r0 + dim, i] += sign * dM_dH[e][i] * d
-                    for f in (0, 1):
-                        h = lay.grip[i, f]
-                        if lay.is_fixed[i, f] or h not in col:
-                            continue
-                        c0 = n_s + col[h] * dim
-                        J[r0: r0 + dim, c0: c0 + dim] += sign * dM_ds[e][f][i] * np.outer(d, d)
+            dl_ds = np.stack([sens.dlength_dslope0, sens.dlength_dslope1], axis=1)
+            dM_dH = np.stack([sens.dmoment0_dH, sens.dmoment1_dH], axis=1)
+            dM_ds = np.stack([np.stack([sens.dmoment0_dslope0, sens.dmoment0_dslope1], 1),
+                              np.stack([sens.dmoment1_dslope0, sens.dmoment1_dslope1], 1)], 1)
+            self._assemble_joint(J, R, ends, lay.edge, d, dl_ds, M, dM_dH, dM_ds, n_s, dim)
             if (np.max(np.abs(r_len / fabric)) < 1e-11
                     and np.max(np.abs(R[n_s:]), initial=0.0) < tol_m):
                 ok = np.ones(n_s, dtype=bool)
@@ -486,7 +476,63 @@ class PlyModel:
             tilt[unknown, :dim] += step[n_s:].reshape(len(unknown), dim)
             if np.any(np.linalg.norm(tilt[unknown], axis=1) > np.tan(self.grid.max_tilt)):
                 return None
+            scale_H = np.abs(H) + mat.EI / span**2
+            if (np.max(np.abs(step[:n_s]) / scale_H) < JOINT_ACCEPT_STEP
+                    and np.max(np.abs(step[n_s:]), initial=0.0) < JOINT_ACCEPT_STEP):
+                # Newton converges quadratically: after so small a step the residuals are
+                # of the order of its square, far below the tolerances; only the shape is new
+                slopes = self._slopes(lay, tilt, direction)
+                shape = solve_shape(span, rise, q, mat.EI, H, slopes[:, 0], slopes[:, 1],
+                                    free_end[:, 0], free_end[:, 1])
+                return tilt, _JointSolution(H=H.copy(), shape=shape,
+                                            ok=np.ones(n_s, dtype=bool),
+                                            taut=np.zeros(n_s, dtype=bool))
         return None
+
+    @staticmethod
+    def _assemble_joint(J, R, ends, edge, d, dl_ds, M, dM_dH, dM_ds, n_s, dim):
+        """Scatter the span sensitivities into the joint Newton system (in place).
+
+        Rows ``< n_s``: length residuals; the rest: moment balance of the unknown tilts,
+        to which only edge spans contribute (``edge``; diagonals are no fibres).
+        ``ends[i, e]``: first column of the tilt at end ``e`` of span ``i`` (or -1).
+        The slope at either end of span ``i`` is ``g . d_i``; the moment of its end ``e``
+        acts on that end's gripper with the sign -1 at the start and +1 at the end.
+        Entries are collected as (row, column, value) and summed with one ``bincount``.
+        """
+        n = J.shape[0]
+        rows_j, cols_j, vals_j, rows_r, vals_r = [], [], [], [], []
+        span_idx = np.arange(n_s)
+        sign = (-1.0, 1.0)
+        for f in (0, 1):
+            use = ends[:, f] >= 0
+            for k in range(dim):
+                rows_j.append(span_idx[use])
+                cols_j.append(ends[use, f] + k)
+                vals_j.append(dl_ds[use, f] * d[use, k])
+        for e in (0, 1):
+            use = (ends[:, e] >= 0) & edge
+            if not np.any(use):
+                continue
+            for k in range(dim):
+                r = ends[use, e] + k
+                rows_r.append(r)
+                vals_r.append(sign[e] * M[use, e] * d[use, k])
+                rows_j.append(r)
+                cols_j.append(span_idx[use])
+                vals_j.append(sign[e] * dM_dH[use, e] * d[use, k])
+                for f in (0, 1):
+                    both = ends[use, f] >= 0
+                    for m in range(dim):
+                        rows_j.append(r[both])
+                        cols_j.append(ends[use, f][both] + m)
+                        vals_j.append(sign[e] * dM_ds[use, e, f][both] * d[use, k][both]
+                                      * d[use, m][both])
+        if rows_j:
+            flat = np.concatenate(rows_j) * n + np.concatenate(cols_j)
+            J += np.bincount(flat, weights=np.concatenate(vals_j), minlength=n * n).reshape(n, n)
+        if rows_r:
+            R += np.bincount(np.concatenate(rows_r), weights=np.concatenate(vals_r), minlength=n)
 
     def _solve_tilts(self, lay, state, span, rise, fabric, direction, free_end):
         """Damped Newton on the moment balance of the free grippers' tilts (module doc).
@@ -612,7 +658,13 @@ class PlyModel:
         for e in (0, 1):
             use = grip[:, e] >= 0
             slopes[use, e] = np.einsum("ij,ij->i", tilt[grip[use, e]], direction[use])
-        sol = self._solve_spans(span, rise, half, slopes, free_end, None)
+        key = (lay.free_grippers.tobytes(), cells.tobytes(), "halves")
+        guess = self._warm_halves.get(key)
+        if guess is not None and len(guess) != n_add:
+            guess = None
+        sol = self._solve_spans(span, rise, half, slopes, free_end, guess)
+        if np.all(sol.ok | sol.taut):
+            self._warm_halves[key] = sol.H.copy()
         t = self._t[None, :] * span[:, None]
         z = sol.shape.z(t)
         hp = np.zeros((n_add, self.samples, 3))
@@ -663,19 +715,20 @@ def _with_fronts(ev: PlyEvaluation, surface: Surface, *, slopes_ok: bool,
     tangent plane, asin(|t . n|).
     """
     lay = ev.layout
-    fronts: list[Front] = []
     d = ev.ends[:, 1, :2] - ev.ends[:, 0, :2]
     d = d / np.maximum(np.linalg.norm(d, axis=1), 1e-300)[:, None]
-    for i in np.flatnonzero(lay.is_fixed.any(axis=1) & ~ev.replaced):
-        for e in (0, 1):
-            if not lay.is_fixed[i, e] or np.isnan(lay.fixed[i, e, 0]):
-                continue  # a half diagonal's midpoint end is no front
-            p = ev.ends[i, e]
-            t = np.array([d[i, 0], d[i, 1], ev.end_slopes[i, e]])
-            t /= np.linalg.norm(t)
-            n = surface.normal(p[None, :2])[0]
-            fronts.append(Front(span=int(i), end=e, point=p.copy(),
-                                angle=float(np.arcsin(np.clip(abs(t @ n), 0.0, 1.0)))))
+    mask = lay.is_fixed & ~np.isnan(lay.fixed[:, :, 0])  # a half diagonal's midpoint: no front
+    mask &= ~ev.replaced[:, None]
+    spans, ends = np.nonzero(mask)
+    fronts: list[Front] = []
+    if len(spans):
+        p = ev.ends[spans, ends]
+        t = np.column_stack([d[spans], ev.end_slopes[spans, ends]])
+        t /= np.linalg.norm(t, axis=1, keepdims=True)
+        n = surface.normal(p[:, :2])
+        ang = np.arcsin(np.clip(np.abs(np.einsum("ij,ij->i", t, n)), 0.0, 1.0))
+        fronts = [Front(span=int(i), end=int(e), point=p[k].copy(), angle=float(ang[k]))
+                  for k, (i, e) in enumerate(zip(spans, ends, strict=True))]
     return PlyEvaluation(**{**ev.__dict__, "fronts": tuple(fronts)})
 
 

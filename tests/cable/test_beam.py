@@ -471,3 +471,176 @@ def test_sensitivities_match_finite_differences(free):
         assert np.all(np.abs(got - d) <= tol), (var, got, d)
     if free[0]:
         assert np.all(sens.dlength_dslope0 == 0.0)
+
+
+# --------------------------------------------------- the all-tension fast path
+#
+# A batch whose every cable is in tension (k a > 1) takes a path of its own in
+# ``flexplan.cable.beam`` (closed-form end values and derivatives, single-panel
+# quadrature when it has fewer nodes). The same cables in a batch with one more cable
+# near H = 0 take the general path: the two must agree.
+
+
+def _tension_batch(n, seed, free=True, kl=(0.4, 4.0)):
+    rng = np.random.default_rng(seed)
+    span = rng.uniform(0.02, 0.15, n)
+    args = dict(
+        span=span, rise=rng.uniform(-0.3, 0.3, n) * span, q=rng.uniform(0.0, 3.0, n) * MG,
+        EI=EI, H=EI * (10 ** rng.uniform(*kl, n) / span) ** 2,
+        slope0=rng.uniform(-0.84, 0.84, n), slope1=rng.uniform(-0.84, 0.84, n),
+        free0=(rng.random(n) < 0.3) if free else np.zeros(n, bool),
+        free1=(rng.random(n) < 0.3) if free else np.zeros(n, bool),
+    )
+    return args
+
+
+def _with_series_cable(args):
+    """The batch plus one cable at H = 0 (series basis): the general path for all."""
+    out = {}
+    for key, v in args.items():
+        extra = {"span": 0.1, "H": 0.0, "q": MG}.get(key, False if key.startswith("free")
+                                                          else 0.0)
+        out[key] = v if np.ndim(v) == 0 else np.append(v, extra)
+    return out
+
+
+@pytest.mark.parametrize("free", [False, True])
+def test_all_tension_path_matches_general_path(free):
+    """Shape, end values, length and all nine sensitivities of the all-tension path
+    against the general path (complex-step derivatives), kL 2.5 .. 1e4."""
+    args = _tension_batch(40, seed=7, free=free)
+    fast = solve_shape(**args)
+    general = solve_shape(**_with_series_cable(args))
+    assert (fast.regime == 2).all() and general.regime[-1] == 0
+    n = fast.n
+    t = fast.span[:, None] * np.linspace(0.0, 1.0, 33)
+    z_general = general.z(np.vstack([t, t[:1]]))[:n]
+    scale_z = np.abs(z_general).max(axis=1) + 1e-3 * fast.span
+    assert np.all(np.abs(fast.z(t) - z_general) <= 1e-13 * scale_z[:, None])
+    assert np.allclose(fast.end_slopes(), general.end_slopes()[:n], rtol=0, atol=1e-13)
+    m_scale = MG * fast.span**2 + np.abs(fast.H) * fast.span  # moments scale [N m]
+    assert np.all(np.abs(fast.end_moments() - general.end_moments()[:n])
+                  <= 1e-12 * m_scale[:, None])
+    assert np.allclose(fast.end_shears(), general.end_shears()[:n], rtol=1e-12,
+                       atol=1e-15)
+    # different quadratures (single panel or composite), each good to ~1e-14
+    assert np.allclose(fast.length(), general.length()[:n], rtol=1e-13, atol=0)
+    sf, sg = fast.sensitivities(), general.sensitivities()
+    for name in ("dlength_dH", "dlength_dslope0", "dlength_dslope1", "dmoment0_dH",
+                 "dmoment0_dslope0", "dmoment0_dslope1", "dmoment1_dH",
+                 "dmoment1_dslope0", "dmoment1_dslope1"):
+        a, b = getattr(sf, name), getattr(sg, name)[:n]
+        var = name.split("_d")[1]
+        # quantity scale / variable scale
+        q_scale = fast.span if name.startswith("dlength") else m_scale
+        v_scale = np.abs(fast.H) + EI / fast.span**2 if var == "H" else 1.0
+        assert np.all(np.abs(a - b) <= 1e-9 * q_scale / v_scale), name
+
+
+@pytest.mark.parametrize("free", END_TYPES)
+def test_all_tension_sensitivities_match_finite_differences(free):
+    """The closed-form derivatives of the all-tension path (d/dslope by unit right-hand
+    sides, d/dH by differentiating the basis in k) against central differences, in tension
+    from kL = 2.5 to 1e3."""
+    H = _h_of_kl(np.array([2.5, 4.0, 10.0, 30.0, 100.0, 1e3]))
+    s0, s1, rise = 0.3, -0.2, 0.02
+    shape = _shape(H, free, rise=rise, s0=s0, s1=s1)
+    assert shape._fit is not None  # (the fast path)
+    sens = shape.sensitivities()
+
+    def quantities(h=H, a=s0, b=s1):
+        sh = solve_shape(SPAN, rise, MG, EI, h, a, b, free[0], free[1])
+        return np.column_stack([sh.length(), sh.end_moments()])
+
+    dh = (1e-6 * H)[:, None]
+    fd = {
+        "H": _fd(lambda h: quantities(h=h[:, 0]), H[:, None], dh),
+        "slope0": _fd(lambda a: quantities(a=a), s0, 1e-6),
+        "slope1": _fd(lambda b: quantities(b=b), s1, 1e-6),
+    }
+    size = np.array([SPAN, MG * SPAN**2, MG * SPAN**2])
+    steps = {"H": dh, "slope0": 1e-6, "slope1": 1e-6}
+    for var, d in fd.items():
+        got = np.column_stack([getattr(sens, f"d{q}_d{var}")
+                               for q in ("length", "moment0", "moment1")])
+        tol = 1e-6 * np.abs(d) + 1e-13 * size / steps[var]
+        assert np.all(np.abs(got - d) <= tol), (var, got, d)
+    for end in (0, 1):
+        if free[end]:  # exact zeros at a free end
+            assert np.all(getattr(sens, f"dlength_dslope{end}") == 0.0)
+            assert np.all(getattr(sens, f"dmoment0_dslope{end}") == 0.0)
+
+
+def test_all_tension_length_accuracy():
+    """``length`` of all-tension batches, one cable at a time so that each gets the grid
+    its own needs select, against the independent fine quadrature: below 1e-13 on the
+    single-panel Gauss-Legendre rules (48 and 64 points; measured 5e-15 on 60 000 cables,
+    see ``beam._SINGLE_PANEL``), below 1e-11 on the composite rule, which strongly curved
+    cables (slope change up to 30 over the span here) take, as on the general path."""
+    args = _tension_batch(120, seed=3, kl=(0.35, 2.2))
+    lengths, points = [], []
+    for i in range(120):
+        one = solve_shape(**{k: v if np.ndim(v) == 0 else v[i:i + 1] for k, v in args.items()})
+        lengths.append(one.length()[0])
+        grid = one._tension_quad.grid
+        points.append(0 if grid.tau.size % 10 == 0 else grid.tau.size)  # 0: composite
+    points = np.array(points)
+    assert {0, 48, 64} <= set(points.tolist())
+    err = np.abs(np.array(lengths) / _fine_length(solve_shape(**args)) - 1.0)
+    assert err[points > 0].max() < 1e-13, err[points > 0].max()
+    assert err.max() < 1e-11, err.max()
+
+
+def test_quadrature_grids_are_mirror_symmetric():
+    """The all-tension path takes exp(kL (tau - 1)) as exp(-kL tau) reversed."""
+    from flexplan.cable.beam import _quadrature, _single_panel
+
+    for grid in (_quadrature(2, 0), _quadrature(3, 4), _single_panel(48), _single_panel(64)):
+        assert np.max(np.abs(grid.tau[::-1] - (1.0 - grid.tau))) <= 2.0**-53  # one rounding
+        assert np.array_equal(grid.w[::-1], grid.w)
+        assert abs(grid.w.sum() - 1.0) < 1e-15
+
+
+def test_results_are_fresh_arrays():
+    """Cached per-shape values are returned as copies: mutating a result changes nothing."""
+    shape = solve_shape(**_tension_batch(5, seed=1))
+    length, slopes, sens = shape.length(), shape.end_slopes(), shape.sensitivities()
+    length[:] = 0.0
+    slopes[:] = 0.0
+    sens.dlength_dH[:] = 0.0
+    assert np.all(shape.length() > 0.0) and not np.all(shape.end_slopes() == 0.0)
+    assert np.all(shape.sensitivities().dlength_dH < 0.0)  # tauter is shorter
+
+
+@pytest.mark.parametrize("free", [False, True])
+def test_warm_started_solve_length_agrees_with_cold(free):
+    """The warm start (no branch test, branch 1 proven by converging there) gives the
+    cold solution: H to 1e-10, residual below 1e-10, in at most 4 evaluations from 1 %."""
+    args = _tension_batch(30, seed=11, free=free, kl=(0.5, 2.0))
+    H = args.pop("H")
+    fabric = solve_shape(H=H, **args).length()
+    cold = solve_length(length=fabric, **args)
+    warm = solve_length(length=fabric, H_guess=1.01 * H, **args)
+    dl_dh = solve_shape(H=H, **args).sensitivities().dlength_dH
+    for sol in (cold, warm):
+        assert sol.ok.all() and (sol.branch == 1).all() and not sol.taut.any()
+        assert np.max(np.abs(sol.residual())) < 1e-10
+        # H is known to the length tolerance over d length / dH (stiff cables: loosely)
+        assert np.all(np.abs((sol.H - H) * dl_dh) <= 1e-11 * fabric)
+    assert warm.iterations.max() <= 4 and warm.iterations.mean() < cold.iterations.mean()
+    # the returned shape is the one of solve_shape at H
+    again = solve_shape(H=warm.H, **args)
+    assert np.allclose(again.end_moments(), warm.shape.end_moments(), rtol=1e-12,
+                       atol=1e-15)
+
+
+def test_warm_start_on_the_wrong_branch_falls_back():
+    """A guess on branch 1 for an S-shaped second-mode solution (Fig. 12 right): the warm
+    Newton cannot converge there, and the full search (with its branch test) takes over."""
+    cold = solve_length_single(SPAN, 0.0, 0.0, EI, 0.13, 0.5, 0.5, False, False)
+    assert cold.branch[0] == 2
+    guess = np.array([0.5])  # tension, branch 1
+    warm = solve_length(np.array([SPAN]), np.array([0.0]), np.array([0.0]), EI,
+                        np.array([0.13]), np.array([0.5]), np.array([0.5]),
+                        np.array([False]), np.array([False]), H_guess=guess)
+    assert warm.ok[0] and warm.branch[0] == 2 and abs(warm.H[0] - cold.H[0]) < 1e-9
