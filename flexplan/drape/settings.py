@@ -74,6 +74,10 @@ PRESETS: dict[str, dict[str, float]] = {
         "c_dist_mold": 0.2,
         "c_min_seg": 0.93,
         "beta": math.radians(70.0),
+        # beyond Table 3, tuned on the paper's 2D case (see the weights above): the strip
+        # has no sag next to its seed to keep off the mold, and a firmer final approach
+        "w_clearance": 0.0,
+        "w_target_near": 20.0,
     },
 }
 

@@ -1,0 +1,41 @@
+"""The optimized drape of the paper's 2D example (Krogh et al. 2019, Sec. 5.1, Fig. 15,
+Table 3): "only one contact segment exists throughout the draping and the grippers are
+within half a millimeter of their respective target points", in 24 iterations.
+
+flexplan reaches one contact segment throughout and every gripper within 2 mm (its
+default quality threshold), not yet the paper's 0.5 mm; this test holds that line and
+prints the figures.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexplan.config import load_problem
+from flexplan.drape.incremental import plan_drape
+from tests.drape.test_waypoint_constraints import check
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.slow
+def test_fig15_one_contact_segment_and_grippers_on_target(capsys):
+    problem = load_problem(ROOT / "molds/krogh2019-2d.yaml", ROOT / "plies/krogh2019-2d.yaml")
+    plan = plan_drape(problem)
+    q = plan.quality
+    err = np.linalg.norm(plan.waypoints[-1].positions - plan.targets, axis=1)
+    with capsys.disabled():
+        print(f"\nFig. 15 (optimized 2D): status {plan.status}, {q.iterations} iterations "
+              f"(paper 24), target errors {np.round(err * 1e3, 2).tolist()} mm (paper "
+              f"< 0.5 mm), max contact segments {q.max_contact_segments}, "
+              f"{len(plan.events)} recovery events, {plan.evaluations} cable evaluations, "
+              f"{plan.wall_time:.1f} s")
+    assert plan.status == "ok"
+    assert q.max_contact_segments == 1
+    assert np.all(err <= 2e-3)
+    assert len(plan.waypoints[-1].placed) == 3
+    if not plan.events:  # the checker reads the final settings: valid without recoveries
+        assert check(plan, problem) == []
