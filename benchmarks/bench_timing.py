@@ -12,7 +12,9 @@ brackets the velocity/acceleration-only bound of issue 5).
 
 from __future__ import annotations
 
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 from ruckig import InputParameter, Ruckig, Trajectory
@@ -25,23 +27,8 @@ from flexplan.timing import (
     verify_stream,
 )
 
-
-def drape_like(K: int, N: int, kink: bool, step: float = 4.5e-3, jitter: float = 5e-6,
-               seed: int = 0) -> np.ndarray:
-    """``(K, N, 3)`` [m]; the same generator as ``tests/timing/test_parametrize.py``."""
-    rng = np.random.default_rng(seed)
-    u = np.linspace(0.0, 1.0, K)[:, None]
-    gx, gy = np.arange(N) % 3, np.arange(N) // 3
-    base = np.column_stack([0.1 * gx, 0.1 * gy, np.full(N, 0.08)])
-    reach = 0.5 + 0.5 * (gx + gy)[None, :] / 3.0
-    motion = np.stack([0.10 * reach * (u + 0.15 * np.sin(np.pi * u)),
-                       0.03 * (gy[None, :] - 0.5) * u,
-                       -0.06 * reach * np.sin(0.5 * np.pi * u)], axis=-1)
-    if kink:
-        late = np.clip((u - 2 / 3) * 3, 0, None)[..., None]
-        motion = motion + late * np.array([0.0, 0.04, 0.03])
-    scale = step / np.max(np.linalg.norm(np.diff(motion, axis=0), axis=-1))
-    return base[None] + scale * motion + rng.normal(scale=jitter, size=motion.shape)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from tests.timing.test_parametrize import drape_like
 
 
 def ruckig_call_us(dofs: int, repeats: int = 2000) -> float:
@@ -65,7 +52,7 @@ def main() -> None:
           f"{'verify':>8} {'drape s':>8} {'bound s':>8} {'ratio':>14}")
     for K, N, kink in [(25, 3, False), (40, 6, False), (60, 4, False), (25, 3, True),
                        (40, 6, True), (60, 6, True)]:
-        w = drape_like(K, N, kink)
+        w = drape_like(K, N, kink=kink)
         bound = duration_lower_bound(w, limits)
         for mode in ("straight", "blended"):
             start = time.perf_counter()

@@ -21,13 +21,12 @@ from typing import Any
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
 
-from flexplan.cli import app
 from flexplan.config import load_problem
 from flexplan.pipeline import run_plan, setpoint_csv, setpoints_document
 from flexplan.plots.folder import choose_frames, load_folder, parse_iterations
 from flexplan.plots.shapes import assemble_cables, coons_patch, patch_shear_deg, resample
+from tests.cli_helpers import invoke
 
 ROOT = Path(__file__).resolve().parent.parent
 KIT_2D = (ROOT / "molds" / "krogh2019-2d.yaml", ROOT / "plies" / "krogh2019-2d.yaml")
@@ -100,13 +99,6 @@ def timed_2d(plan_2d: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="module")
 def timed_ex1(plan_ex1: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     return add_setpoints(plan_ex1, tmp_path_factory.mktemp("tex1") / "out")
-
-
-def invoke(*args: str) -> tuple[int, str, str]:
-    result = CliRunner().invoke(app, list(args))
-    if result.exception is not None and not isinstance(result.exception, SystemExit):
-        raise AssertionError(f"exception escaped the CLI: {result.exception!r}")
-    return result.exit_code, result.stdout, result.stderr
 
 
 # --------------------------------------------------------------------------- pure helpers

@@ -18,11 +18,10 @@ from typing import Any
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
 
-from flexplan.cli import app
 from flexplan.config import load_problem
 from flexplan.pipeline import run_plan, setpoint_csv
+from tests.cli_helpers import invoke as _invoke
 
 ROOT = Path(__file__).resolve().parent.parent
 KIT_2D = (ROOT / "molds" / "krogh2019-2d.yaml", ROOT / "plies" / "krogh2019-2d.yaml")
@@ -150,13 +149,6 @@ def test_report_into_a_missing_folder_exit_2(plan_2d: Path, tmp_path: Path) -> N
     code, _, err = _invoke("report", str(plan_2d), "-o", str(target), "--iterations", "0")
     assert code == 2
     assert err.strip() == f"flexplan: error: {target}: cannot write (no such folder)"
-
-
-def _invoke(*args: str) -> tuple[int, str, str]:
-    result = CliRunner().invoke(app, list(args))
-    if result.exception is not None and not isinstance(result.exception, SystemExit):
-        raise AssertionError(f"exception escaped the CLI: {result.exception!r}")
-    return result.exit_code, result.stdout, result.stderr
 
 
 def _screenshot_module() -> Any:
