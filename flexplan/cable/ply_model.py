@@ -287,7 +287,16 @@ class PlyModel:
                             free_end[:, 0], free_end[:, 1], H_guess=H_guess)
 
     def evaluate(self, positions: FloatArray, state: ContactState | None = None) -> PlyEvaluation:
-        """Hang the ply from gripper ``positions`` ``(N, 3)`` [m] with contact ``state``."""
+        """Hang the ply from gripper ``positions`` ``(N, 3)`` [m] with contact ``state``.
+
+        Floating-point warnings are silenced here: a span far outside the model's range
+        (say, near a critical load) may overflow, and comes back flagged (``converged``,
+        ``taut``) rather than as noise on the user's terminal.
+        """
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            return self._evaluate(positions, state)
+
+    def _evaluate(self, positions: FloatArray, state: ContactState | None) -> PlyEvaluation:
         state = state or ContactState()
         self.evaluations += 1
         P = np.asarray(positions, dtype=float).reshape(self.grid.count, 3).copy()
