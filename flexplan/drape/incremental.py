@@ -163,11 +163,14 @@ class _Drape:
         if not ev.converged:
             f += UNCONVERGED_PENALTY
         if phase == "seed":
+            # seed distance in units of the initial move limit: a recovery that changes
+            # the move limit must not change the weight of the seed term
+            unit = self.problem.settings.move_limit
             if self.is_2d:
                 gap = self.ply_point(ev, self.seed_u) - self.seed_point
-                f += np.linalg.norm(gap) / s.move_limit
+                f += np.linalg.norm(gap) / unit
             else:
-                f += np.linalg.norm(P[self.seed] - self.seed_point) / s.move_limit
+                f += np.linalg.norm(P[self.seed] - self.seed_point) / unit
                 f += s.w_alignment * sum(self._line_distance(P, a) for a in self.alignment)
                 if self.grid.cells:
                     f += s.w_shear * float(np.sum(np.abs(cell_shear(P, self.grid.cells))))
