@@ -30,13 +30,16 @@ from typing import Annotated, Any, NoReturn
 import typer
 
 from flexplan import __version__
-from flexplan.errors import FlexplanError, InfeasibleDrapeError, InputError
-
-EXIT_OK = 0
-EXIT_INTERNAL = 1
-EXIT_INPUT = 2
-EXIT_INFEASIBLE = 3
-EXIT_INTERRUPTED = 130
+from flexplan.errors import (
+    EXIT_INFEASIBLE,
+    EXIT_INPUT,
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    FlexplanError,
+    InfeasibleDrapeError,
+    InputError,
+)
 
 app = typer.Typer(
     name="flexplan",
