@@ -23,10 +23,10 @@ import numpy as np
 import pytest
 
 from flexplan.config import load_problem
-from flexplan.pipeline import run_plan, setpoint_csv, setpoints_document
+from flexplan.pipeline import run_plan
 from flexplan.plots.folder import choose_frames, load_folder, parse_iterations
 from flexplan.plots.shapes import assemble_cables, coons_patch, patch_shear_deg, resample
-from tests.cli_helpers import invoke
+from tests.cli_helpers import add_setpoints, invoke
 
 ROOT = Path(__file__).resolve().parent.parent
 KIT_2D = (ROOT / "molds" / "krogh2019-2d.yaml", ROOT / "plies" / "krogh2019-2d.yaml")
@@ -55,30 +55,6 @@ def make_plan(folder: Path, kit: tuple[Path, Path]) -> Path:
     """A linear plan of a kit in ``folder`` (inputs named by absolute path)."""
     run_plan(load_problem(*kit), folder, strategy="linear")
     return folder
-
-
-def add_setpoints(src: Path, dst: Path) -> Path:
-    """Copy a plan folder and add setpoint streams of its waypoints (straight mode)."""
-    from flexplan.export import dumps, write_text
-    from flexplan.timing import parametrize
-    from flexplan.timing.limits import MotionLimits
-
-    shutil.copytree(src, dst)
-    plan = json.loads((dst / "plan.json").read_text())
-    ids = [g["id"] for g in plan["grippers"]]
-    W = np.array([[w["positions"][g] for g in ids] for w in plan["waypoints"]])
-    limits = MotionLimits()
-    stream = parametrize(W, limits, mode="straight")
-    for k, gid in enumerate(ids):
-        write_text(dst / "setpoints" / f"{gid}.csv", setpoint_csv(stream, k))
-    write_text(dst / "setpoints.json", dumps(setpoints_document(stream, ids), indent=None))
-    plan["trajectory"] = {
-        "duration_s": float(stream.duration), "rate_hz": limits.rate_hz, "mode": stream.mode,
-        "limits": {k: v for k, v in limits.to_dict().items() if k != "rate_hz"},
-        "waypoint_times_s": [float(t) for t in stream.waypoint_times],
-    }
-    (dst / "plan.json").write_text(dumps(plan))
-    return dst
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,6 @@ import base64
 import importlib.util
 import json
 import re
-import shutil
 import struct
 from html.parser import HTMLParser
 from pathlib import Path
@@ -20,7 +19,8 @@ import numpy as np
 import pytest
 
 from flexplan.config import load_problem
-from flexplan.pipeline import run_plan, setpoint_csv
+from flexplan.pipeline import run_plan
+from tests.cli_helpers import add_setpoints
 from tests.cli_helpers import invoke as _invoke
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -63,26 +63,7 @@ def plan_2d(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="module")
 def timed_2d(plan_2d: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The same plan with setpoint streams (straight mode) written as the pipeline does."""
-    from flexplan.export import dumps, write_text
-    from flexplan.timing import parametrize
-    from flexplan.timing.limits import MotionLimits
-
-    dst = tmp_path_factory.mktemp("rt2d") / "out"
-    shutil.copytree(plan_2d, dst)
-    plan = json.loads((dst / "plan.json").read_text())
-    ids = [g["id"] for g in plan["grippers"]]
-    W = np.array([[w["positions"][g] for g in ids] for w in plan["waypoints"]])
-    limits = MotionLimits()
-    stream = parametrize(W, limits, mode="straight")
-    for k, gid in enumerate(ids):
-        write_text(dst / "setpoints" / f"{gid}.csv", setpoint_csv(stream, k))
-    plan["trajectory"] = {"duration_s": float(stream.duration), "rate_hz": limits.rate_hz,
-                          "mode": stream.mode,
-                          "limits": {k: v for k, v in limits.to_dict().items()
-                                     if k != "rate_hz"},
-                          "waypoint_times_s": [float(t) for t in stream.waypoint_times]}
-    (dst / "plan.json").write_text(dumps(plan))
-    return dst
+    return add_setpoints(plan_2d, tmp_path_factory.mktemp("rt2d") / "out")
 
 
 @pytest.fixture(scope="module")
