@@ -54,7 +54,7 @@ def _cable_length(model: PlyModel, state: ContactState, ev: PlyEvaluation, cable
     c = model.cables[cable]
     if c.kind == "edge":
         return c.length
-    return float(model.cable_lengths(ev.positions, state)[cable])
+    return float(model.cable_lengths(ev.cell_cos, state)[cable])
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:

@@ -33,7 +33,7 @@ from functools import cached_property
 import numpy as np
 
 from flexplan.cable.beam import singular_loads, solve_length, solve_shape
-from flexplan.cable.contact import ContactInterval, ContactState
+from flexplan.cable.contact import ContactState
 from flexplan.geometry.cells import cell_cos_angle, diagonal_lengths
 from flexplan.geometry.surface import FloatArray, Surface
 from flexplan.ply import Ply
@@ -247,12 +247,13 @@ class PlyModel:
 
     # ------------------------------------------------------------------ evaluation
 
-    def cable_lengths(self, positions: FloatArray, state: ContactState) -> FloatArray:
-        """Fabric length of every cable [m]; diagonals follow the cells' shear."""
+    def cable_lengths(self, cell_cos: FloatArray, state: ContactState) -> FloatArray:
+        """Fabric length of every cable [m]; diagonals follow the cells' shear, given as
+        the fibre-angle cosine of every cell ``(n_cells,)`` (``cell_cos_angle``)."""
         lengths = np.array([c.length for c in self.cables], dtype=float)
         if not self.diagonal_pairs:
             return lengths
-        cos = cell_cos_angle(positions, self.grid.cells)
+        cos = cell_cos
         d02, d13 = diagonal_lengths(cos, self.grid.pitch_x, self.grid.pitch_y)
         for cell, (k02, k13) in self.diagonal_pairs.items():
             lengths[k02] = state.frozen_length(k02) or d02[cell]
@@ -305,7 +306,8 @@ class PlyModel:
         lay = self.layout(state)
         if len(lay.cable) == 0:
             return self._fully_draped(P, state, lay)
-        lengths = self.cable_lengths(P, state)
+        cos = cell_cos_angle(P, self.grid.cells)
+        lengths = self.cable_lengths(cos, state)
         ends, fabric, span, direction, rise = self._span_geometry(lay, P, lengths)
         free_end = lay.is_fixed.copy()
         tilt, limited, sol = self._solve_tilts(lay, state, span, rise, fabric, direction,
@@ -323,7 +325,6 @@ class PlyModel:
         replaced = np.zeros(len(lay.cable), dtype=bool)
         n_cells = len(self.grid.cells)
         crossover = np.full(n_cells, np.nan)
-        cos = cell_cos_angle(P, self.grid.cells)
         end_slopes = shape.end_slopes()
         end_shears = shape.end_shears()
         taut = sol.taut
@@ -354,7 +355,7 @@ class PlyModel:
             end_shears=end_shears, cell_cos=cos, crossover_gap=crossover, replaced=replaced,
             converged=self.last_converged and bool(np.all(sol.ok | sol.taut)),
         )
-        return _with_fronts(ev, self.surface, slopes_ok=True, tilt=tilt)
+        return _with_fronts(ev, self.surface)
 
     def _fully_draped(self, P: FloatArray, state: ContactState, lay: Layout) -> PlyEvaluation:
         """Evaluation of a ply whose every cable lies on the mold (no spans left)."""
@@ -715,8 +716,7 @@ def _extend_layout(lay: Layout, cable, s0, s1, grip, is_fixed) -> Layout:
     )
 
 
-def _with_fronts(ev: PlyEvaluation, surface: Surface, *, slopes_ok: bool,
-                 tilt: FloatArray) -> PlyEvaluation:
+def _with_fronts(ev: PlyEvaluation, surface: Surface) -> PlyEvaluation:
     """Attach the contact fronts and their ply-mold angles to an evaluation.
 
     A front is a pinned span end on the mold: the end of a contact interval or a placed
@@ -739,13 +739,3 @@ def _with_fronts(ev: PlyEvaluation, surface: Surface, *, slopes_ok: bool,
         fronts = [Front(span=int(i), end=int(e), point=p[k].copy(), angle=float(ang[k]))
                   for k, (i, e) in enumerate(zip(spans, ends, strict=True))]
     return PlyEvaluation(**{**ev.__dict__, "fronts": tuple(fronts)})
-
-
-def cable_interval_from(ev: PlyEvaluation, span: int, k0: int, k1: int, surface: Surface
-                        ) -> ContactInterval:
-    """Contact interval over samples ``k0..k1`` of a span, laid on the mold below them."""
-    p = ev.points[span]
-    a = surface.point(p[k0:k0 + 1, :2])[0]
-    b = surface.point(p[k1:k1 + 1, :2])[0]
-    return ContactInterval(int(ev.layout.cable[span]), float(ev.s[span, k0]),
-                           float(ev.s[span, k1]), tuple(a), tuple(b))  # type: ignore[arg-type]

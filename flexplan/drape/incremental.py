@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize
 
-from flexplan.cable.advance import commit_contact
+from flexplan.cable.advance import Segment, commit_contact
 from flexplan.cable.contact import ContactState
 from flexplan.cable.ply_model import PlyEvaluation, PlyModel
 from flexplan.drape.constraints import ConstraintSet, EdgeSegment
@@ -68,7 +68,15 @@ class _Snapshot:
     positions: FloatArray
     state: ContactState
     phase: str
-    segments: int
+
+
+def segments_report(k: int, segments: tuple[Segment, ...]) -> dict[str, Any]:
+    """Where the contact segments lie at iteration ``k`` (plan diagnostics, JSON-ready)."""
+    return {"iteration": k, "segments": [
+        {"bounds_m": seg.bounds().tolist(), "grippers": list(seg.grippers),
+         "intervals": [{"cable": iv.cable, "s_m": [iv.s0, iv.s1], "p0": list(iv.p0),
+                        "p1": list(iv.p1)} for iv in seg.intervals]}
+        for seg in segments]}
 
 
 def ev_state(ev: PlyEvaluation) -> ContactState:
@@ -322,7 +330,7 @@ class _Drape:
         ev = self.model.evaluate(P, state)
         phase = "seed"
         waypoints = [self._waypoint(0, "start", P, state, ev, 0, self.objective(P, ev, phase))]
-        history = [_Snapshot(P.copy(), state, phase, 0)]
+        history = [_Snapshot(P.copy(), state, phase)]
         infos: list[IterationInfo] = []
         events: list[RecoveryEvent] = []
         reason = ""
@@ -356,9 +364,7 @@ class _Drape:
                            f"{nseg} contact segments after iteration {k}",
                            {"c_dist_mold": min(s.c_dist_mold * 1.5, 2.0)})
                 if first_second is None:
-                    first_second = {"iteration": k, "segments": [
-                        {"bounds_m": seg.bounds().tolist(), "grippers": list(seg.grippers)}
-                        for seg in commit.segments]}
+                    first_second = segments_report(k, commit.segments)
             elif viol > FEASIBILITY_TOL and viol >= viol0 * (1 - 1e-3):
                 trouble = ("no-feasible-step", f"largest constraint violation {viol:.3g} at "
                            f"iteration {k}", {"c_min_seg": max(0.5, s.c_min_seg - 0.03)})
@@ -401,7 +407,7 @@ class _Drape:
                     phase = "drape"
             waypoints.append(self._waypoint(k, phase if phase == "drape" else "seed", P, state,
                                             ev, nseg, fval))
-            history.append(_Snapshot(P.copy(), state, phase, nseg))
+            history.append(_Snapshot(P.copy(), state, phase))
             if self.progress:
                 self.progress({"iteration": k, "phase": phase, "placed": len(state.placed),
                                "grippers": self.grid.count, "segments": nseg,
@@ -425,12 +431,7 @@ class _Drape:
             state = commit.state
             nseg = len(commit.segments)
             if nseg > 1 and first_second is None:
-                first_second = {"iteration": k, "segments": [
-                    {"bounds_m": seg.bounds().tolist(), "grippers": list(seg.grippers),
-                     "intervals": [{"cable": iv.cable, "s_m": [iv.s0, iv.s1],
-                                    "p0": list(iv.p0), "p1": list(iv.p1)}
-                                   for iv in seg.intervals]}
-                    for seg in commit.segments]}
+                first_second = segments_report(k, commit.segments)
             waypoints.append(self._waypoint(k, "linear", P, state, ev, nseg,
                                             ev.front_angle_sum))
             if self.progress:
