@@ -48,8 +48,20 @@ def main() -> None:
         model.evaluate(P + rng.normal(scale=2e-6, size=P.shape), state)
         n += 1
     dt = time.perf_counter() - t0
-    print(f"{n / dt:.0f} evaluations/s ({dt / n * 1e6:.0f} us each), "
+    single = n / dt
+    print(f"{single:.0f} evaluations/s ({dt / n * 1e6:.0f} us each), "
           f"{model.fast_solves} of {model.evaluations} by the warm joint Newton")
+    # the optimizer's forward-difference gradient: 3N copies a step apart, in one batch
+    B = 3 * len(P)
+    model.evaluate(P, state)
+    n = 0
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < args.seconds:
+        model.evaluate_batch(P[None] + rng.normal(scale=2e-6, size=(B, *P.shape)), state)
+        n += B
+    dt = time.perf_counter() - t0
+    print(f"batches of {B}: {n / dt:.0f} evaluations/s, {n / dt / single:.2f}x the single "
+          "evaluations of this run")
 
 
 if __name__ == "__main__":

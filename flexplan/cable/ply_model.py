@@ -27,13 +27,14 @@ All positions [m], forces [N], moments [N m]; 2D problems lie in the plane y = 0
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
 
 from flexplan.cable.beam import singular_loads, solve_length, solve_shape
 from flexplan.cable.contact import ContactState
+from flexplan.constants import LENGTH_RTOL, TAUT_H
 from flexplan.geometry.cells import cell_cos_angle, diagonal_lengths
 from flexplan.geometry.surface import FloatArray, Surface
 from flexplan.ply import Ply
@@ -189,6 +190,7 @@ class PlyModel:
         self.last_converged = True
         self.fast_solves = 0
         self._warm_halves: dict[tuple, FloatArray] = {}
+        self._replicas: dict[int, PlyModel] = {}
 
     # ------------------------------------------------------------------ layout
 
@@ -300,9 +302,8 @@ class PlyModel:
     def _evaluate(self, positions: FloatArray, state: ContactState | None) -> PlyEvaluation:
         state = state or ContactState()
         self.evaluations += 1
-        P = np.asarray(positions, dtype=float).reshape(self.grid.count, 3).copy()
-        for g, p in zip(state.placed, state.placed_at, strict=True):
-            P[g] = p
+        P = self._with_placed(np.asarray(positions, dtype=float).reshape(self.grid.count, 3),
+                              state)
         lay = self.layout(state)
         if len(lay.cable) == 0:
             return self._fully_draped(P, state, lay)
@@ -312,6 +313,119 @@ class PlyModel:
         free_end = lay.is_fixed.copy()
         tilt, limited, sol = self._solve_tilts(lay, state, span, rise, fabric, direction,
                                                free_end)
+        hung = self._hang(lay, state, P, ends, fabric, span, direction, tilt, sol)
+        ev = PlyEvaluation(
+            positions=P, tilt_limited=limited, cell_cos=cos,
+            converged=self.last_converged and bool(np.all(sol.ok | sol.taut)), **hung)
+        return _with_fronts(ev, self.surface)
+
+    def evaluate_batch(self, positions: FloatArray, state: ContactState | None = None
+                       ) -> list[PlyEvaluation]:
+        """``evaluate`` of several gripper configurations ``(B, N, 3)`` [m] with one contact
+        state, each equal to what ``evaluate`` gives (to the solvers' tolerances).
+
+        Meant for finite-difference gradients: the B copies are solved together, as one
+        ply of B disjoint copies (``_replica``) whose joint Newton is a stack of B small
+        systems, so the cost of a batch is near that of one evaluation. Every copy starts
+        from this model's warm start for ``state``; a copy whose joint Newton fails takes
+        the nested solve on its own. The warm start is left as it was.
+        """
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            return self._evaluate_batch(positions, state)
+
+    def _evaluate_batch(self, positions: FloatArray, state: ContactState | None
+                        ) -> list[PlyEvaluation]:
+        state = state or ContactState()
+        N = self.grid.count
+        Pb = np.asarray(positions, dtype=float).reshape(-1, N, 3)
+        B = len(Pb)
+        lay1 = self.layout(state)
+        warm_tilt = self._warm.get((state, "tilt"))
+        warm_H = self._warm.get((state, "H"))
+        if (B < 2 or len(lay1.cable) == 0 or warm_tilt is None or warm_H is None
+                or len(warm_H) != len(lay1.cable)):
+            return [self.evaluate(p, state) for p in Pb]
+        self.evaluations += B
+        rep = self._replica(B)
+        rstate = _replicate_state(state, B, N, len(self.cables))
+        P = np.concatenate([self._with_placed(p, state) for p in Pb])
+        lay = rep.layout(rstate)
+        cos = cell_cos_angle(P, rep.grid.cells)
+        lengths = rep.cable_lengths(cos, rstate)
+        ends, fabric, span, direction, rise = rep._span_geometry(lay, P, lengths)
+        free_end = lay.is_fixed.copy()
+        held_mask = self._warm.get((state, "limited"))
+        held_mask = np.zeros(N, dtype=bool) if held_mask is None else held_mask
+        shift = N * np.arange(B)[:, None]
+        free1 = np.asarray(lay1.free_grippers, dtype=int)
+        unknown = (free1[~held_mask[free1]][None, :] + shift).ravel().tolist()
+        held = (free1[held_mask[free1]][None, :] + shift).ravel().tolist()
+        res = rep._solve_joint(lay, span, rise, fabric, direction, free_end,
+                               np.tile(warm_H, B), np.tile(warm_tilt, (B, 1)), unknown, held,
+                               blocks=B)
+        tilt, H, taut = res.tilt, res.H, res.taut
+        limited = np.zeros(B * N, dtype=bool)
+        limited[held] = True
+        converged = res.finished.copy()
+        n1 = len(lay1.cable)
+        shape = res.shape
+        for b in np.flatnonzero(~res.finished):
+            sl, gl = slice(b * n1, (b + 1) * n1), slice(b * N, (b + 1) * N)
+            t_b, lim_b, sol_b = self._solve_tilts(lay1, state, span[sl], rise[sl], fabric[sl],
+                                                  direction[sl], free_end[sl],
+                                                  remember=False)
+            tilt[gl], limited[gl] = t_b, lim_b
+            H[sl], taut[sl] = sol_b.H, sol_b.taut
+            converged[b] = self.last_converged and bool(np.all(sol_b.ok | sol_b.taut))
+            shape = None
+        if shape is None:
+            shape = rep._shape(lay, span, rise, fabric, direction, H, tilt, taut, free_end)
+        ok = ~taut
+        hung = rep._hang(lay, rstate, P, ends, fabric, span, direction, tilt,
+                         _JointSolution(H=H, shape=shape, ok=ok, taut=taut))
+        return _split_batch(self, lay1, B, P, cos, limited, converged, hung)
+
+    def _with_placed(self, positions: FloatArray, state: ContactState) -> FloatArray:
+        """Gripper positions ``(N, 3)`` [m] with the placed ones where they were laid."""
+        P = np.array(positions, dtype=float)
+        for g, p in zip(state.placed, state.placed_at, strict=True):
+            P[g] = p
+        return P
+
+    def _replica(self, copies: int) -> PlyModel:
+        """A model of ``copies`` disjoint copies of this ply (grippers, cables and cells
+        numbered copy by copy), which ``evaluate_batch`` solves in one go (cached)."""
+        rep = self._replicas.get(copies)
+        if rep is not None:
+            return rep
+        N, n_cells = self.grid.count, len(self.grid.cells)
+        rep = PlyModel.__new__(PlyModel)
+        rep.__dict__.update(self.__dict__)
+        rep.grid = _GridView(
+            count=copies * N, max_tilt=self.grid.max_tilt, pitch_x=self.grid.pitch_x,
+            pitch_y=self.grid.pitch_y,
+            cells=[tuple(int(c) + b * N for c in cell) for b in range(copies)
+                   for cell in self.grid.cells])
+        rep.cables = [replace(c, a=c.a + b * N, b=c.b + b * N,
+                              cell=c.cell + b * n_cells if c.cell >= 0 else -1)
+                      for b in range(copies) for c in self.cables]
+        rep.__dict__.pop("diagonal_pairs", None)
+        rep._layouts, rep._warm, rep._warm_halves, rep._replicas = {}, {}, {}, {}
+        self._replicas[copies] = rep
+        return rep
+
+    def _shape(self, lay, span, rise, fabric, direction, H, tilt, taut, free_end):
+        """The span shapes at given H and tilts, taut spans as weightless chords."""
+        mat = self.material
+        q = np.where(taut, 0.0, mat.mg * np.hypot(span, rise) / np.maximum(span, 1e-12))
+        slopes = self._slopes(lay, tilt, direction)
+        fe = free_end | taut[:, None]
+        return solve_shape(span, rise, q, mat.EI, H, slopes[:, 0], slopes[:, 1], fe[:, 0],
+                           fe[:, 1])
+
+    def _hang(self, lay, state, P, ends, fabric, span, direction, tilt, sol) -> dict:
+        """Samples, heights, end values and the diagonal post-processing of solved spans:
+        the span fields of a ``PlyEvaluation`` (layout extended by re-hung halves)."""
         H = sol.H
         shape = sol.shape
         t = self._t[None, :] * span[:, None]
@@ -349,13 +463,10 @@ class PlyModel:
         placed = np.array(state.placed, dtype=int)
         if len(placed):
             full_tilt[placed] = self.surface.gradient(P[placed, :2])
-        ev = PlyEvaluation(
-            positions=P, layout=lay, ends=ends, H=H, fabric=fabric, points=pts, s=s_abs,
-            gap=gap, taut=taut, tilt=full_tilt, tilt_limited=limited, end_slopes=end_slopes,
-            end_shears=end_shears, cell_cos=cos, crossover_gap=crossover, replaced=replaced,
-            converged=self.last_converged and bool(np.all(sol.ok | sol.taut)),
-        )
-        return _with_fronts(ev, self.surface)
+        return {"layout": lay, "ends": ends, "H": H, "fabric": fabric, "points": pts,
+                "s": s_abs, "gap": gap, "taut": taut, "tilt": full_tilt,
+                "end_slopes": end_slopes, "end_shears": end_shears,
+                "crossover_gap": crossover, "replaced": replaced}
 
     def _fully_draped(self, P: FloatArray, state: ContactState, lay: Layout) -> PlyEvaluation:
         """Evaluation of a ply whose every cable lies on the mold (no spans left)."""
@@ -425,99 +536,194 @@ class PlyModel:
         Jm = J[np.ix_(idx, range(dim), idx, range(dim))].reshape(len(idx) * dim, -1)
         return Rv, Jm, sol
 
-    def _solve_joint(self, lay, span, rise, fabric, direction, free_end, H, tilt, unknown):
+    def _solve_joint(self, lay, span, rise, fabric, direction, free_end, H, tilt, unknown,
+                     held=(), blocks=1) -> _JointResult:
         """Newton on H of every slack span and the tilts of the free grippers together
-        (length constraints and moment balance), from a warm start. Returns
-        ``(tilt, sol)`` or None when it does not converge within a few steps or leaves
-        the first branch; the caller then falls back to the nested solve."""
+        (length constraints and moment balance), from a warm start. A copy that does not
+        converge within a few steps or leaves the first branch is not ``finished``; the
+        caller then falls back to the nested solve.
+
+        ``held``: grippers held at the tilt limit by the warm start. Their tilts stay
+        fixed; at convergence, a full Newton step (their balance included) must not
+        bring any of them back inside the limit, else the copy is not finished.
+        ``blocks`` > 1: spans and grippers are that many disjoint copies of one ply
+        (``_replica``, numbered copy by copy), each its own system; the systems are
+        solved as one stack and every copy converges (or fails) on its own."""
         n_s = len(span)
+        B = blocks
+        n1, N1 = n_s // B, self.grid.count // B
         dim = 1 if self.is_2d else 2
         mat = self.material
-        q = mat.mg * np.sqrt(span**2 + rise**2) / np.maximum(span, 1e-12)
         chord = np.hypot(span, rise)
-        if np.any(chord >= fabric * (1 - 1e-9)) or not np.all(np.isfinite(H)):
-            return None
+        # taut spans hang as weightless straight chords (as in solve_length): no H unknown,
+        # no moment on their grippers
+        taut = chord >= fabric * (1.0 - LENGTH_RTOL)
+        slack = ~taut
+        q = np.where(taut, 0.0, mat.mg * chord / np.maximum(span, 1e-12))
+        H = np.where(taut, TAUT_H, H)
+        free_end = free_end | taut[:, None]
         pole = singular_loads(span, mat.EI, free_end[:, 0], free_end[:, 1])[:, 0]
-        if np.any(pole >= H):
-            return None
-        col = {g: k for k, g in enumerate(unknown)}
-        nu = len(unknown) * dim
+        alive = ~_per_copy(slack & ~(np.isfinite(H) & (pole < H)), B)
+        done = np.zeros(B, dtype=bool)
+        # local columns: the lengths first, then the tilts of copy 0's grippers
+        grips = [int(g) for g in unknown if g < N1] + [int(g) for g in held if g < N1]
+        nc = len(grips)
+        m = n1 + nc * dim
+        colmap = np.full(N1, -1, dtype=int)
+        colmap[grips] = n1 + dim * np.arange(nc)
+        all_grips = (np.array(grips, dtype=int)[None, :] + N1 * np.arange(B)[:, None]).ravel()
+        free_grips = np.asarray(unknown, dtype=int)
+        held_local = np.array([colmap[int(g)] + k for g in held if g < N1 for k in range(dim)],
+                              dtype=int)
+        max_slope = np.tan(self.grid.max_tilt)
         tol_m = MOMENT_RTOL * mat.EI / max(self.grid.pitch_x, 1e-3)
-        # (span, end) -> first design column of its gripper's tilt, -1 when not an unknown
+        # (span, end) -> local column of its gripper's tilt, -1 when not an unknown
         ends = np.full((n_s, 2), -1, dtype=int)
         for e in (0, 1):
-            for i in np.flatnonzero(~lay.is_fixed[:, e]):
-                g = int(lay.grip[i, e])
-                if g in col:
-                    ends[i, e] = n_s + col[g] * dim
+            use = ~lay.is_fixed[:, e] & slack
+            ends[use, e] = colmap[lay.grip[use, e] % N1]
+        span_copy = np.arange(n_s) // n1
+        off = span_copy * m
+        rows = off + np.arange(n_s) % n1
         d = direction[:, :dim]
+        shape, fresh = None, False
+        J_full = R_full = None
         for _ in range(JOINT_NEWTON):
             slopes = self._slopes(lay, tilt, direction)
             shape = solve_shape(span, rise, q, mat.EI, H, slopes[:, 0], slopes[:, 1],
                                 free_end[:, 0], free_end[:, 1])
-            r_len = shape.length() - fabric
-            M = shape.end_moments()
-            if not (np.all(np.isfinite(r_len)) and np.all(np.isfinite(M))):
-                return None
+            fresh = True
+            r_len = np.where(taut, 0.0, shape.length() - fabric)
+            M = np.where(taut[:, None], 0.0, shape.end_moments())
+            alive &= ~_per_copy(~(np.isfinite(r_len) & np.all(np.isfinite(M), axis=1)), B)
             sens = shape.sensitivities()
-            J = np.zeros((n_s + nu, n_s + nu))
-            R = np.zeros(n_s + nu)
-            R[:n_s] = r_len
-            J[np.arange(n_s), np.arange(n_s)] = sens.dlength_dH
+            J = np.zeros(B * m * m)
+            R = np.zeros(B * m)
+            R[rows] = r_len
+            J[rows * m + rows - off] = np.where(taut, 1.0, sens.dlength_dH)
             dl_ds = np.stack([sens.dlength_dslope0, sens.dlength_dslope1], axis=1)
             dM_dH = np.stack([sens.dmoment0_dH, sens.dmoment1_dH], axis=1)
             dM_ds = np.stack([np.stack([sens.dmoment0_dslope0, sens.dmoment0_dslope1], 1),
                               np.stack([sens.dmoment1_dslope0, sens.dmoment1_dslope1], 1)], 1)
-            self._assemble_joint(J, R, ends, lay.edge, d, dl_ds, M, dM_dH, dM_ds, n_s, dim)
-            if (np.max(np.abs(r_len / fabric)) < 1e-11
-                    and np.max(np.abs(R[n_s:]), initial=0.0) < tol_m):
-                ok = np.ones(n_s, dtype=bool)
-                return tilt, _JointSolution(H=H.copy(), shape=shape, ok=ok,
-                                            taut=np.zeros(n_s, dtype=bool))
+            self._assemble_joint(J, R, ends, rows, off, lay.edge & slack, d, dl_ds, M, dM_dH,
+                                 dM_ds, m, dim)
+            J, R = J.reshape(B, m, m), R.reshape(B, m)
+            # a gripper whose edge spans are all taut carries no moment: its tilt stays
+            empty = ~np.any(J[:, n1:, :] != 0.0, axis=2)
+            if np.any(empty):
+                bb, rr = np.nonzero(empty)
+                J[bb, n1 + rr, n1 + rr] = 1.0
+            if len(held_local):
+                J_full, R_full = J.copy(), R.copy()
+                J[:, held_local] = 0.0
+                J[:, held_local, held_local] = 1.0
+                R[:, held_local] = 0.0
+            rel = np.max(np.abs(r_len / fabric).reshape(B, n1), axis=1)
+            mom = np.max(np.abs(R[:, n1:]), axis=1, initial=0.0)
+            conv = alive & ~done & (rel < 1e-11) & (mom < tol_m)
+            if len(held_local) and np.any(conv):
+                c = np.flatnonzero(conv)
+                gone = c[self._releases(J_full[c], R_full[c], c, tilt, held_local, all_grips,
+                                        n1, dim, max_slope)]
+                conv[gone] = False
+                alive[gone] = False
+            done |= conv
+            act = np.flatnonzero(alive & ~done)
+            if len(act) == 0:
+                break
+            # dead and finished copies get identity blocks: one stacked solve for the rest
+            Ja = J[act]
+            Ra = R[act]
             try:
-                step = np.linalg.solve(J, -R)
+                step = np.linalg.solve(Ja, -Ra[:, :, None])[:, :, 0]
             except np.linalg.LinAlgError:
-                return None
-            H_new = H + step[:n_s]
-            if np.any(H_new <= pole + 0.1 * (H - pole)):
-                return None
-            H = H_new
+                step = np.zeros_like(Ra)
+                for k in range(len(act)):
+                    try:
+                        step[k] = np.linalg.solve(Ja[k], -Ra[k])
+                    except np.linalg.LinAlgError:
+                        alive[act[k]] = False
+            step[~alive[act]] = 0.0
+            H_b = H.reshape(B, n1)
+            pole_b = pole.reshape(B, n1)
+            slack_b = slack.reshape(B, n1)
+            H_new = H_b[act] + np.where(slack_b[act], step[:, :n1], 0.0)
+            off_branch = slack_b[act] & (H_new <= pole_b[act] + 0.1 * (H_b[act] - pole_b[act]))
+            alive[act[np.any(off_branch, axis=1)]] = False
+            moving = act[alive[act]]
+            if len(moving) == 0:
+                break
+            keep = alive[act]
+            H = H.copy()
+            H.reshape(B, n1)[moving] = H_new[keep]
             tilt = tilt.copy()
-            tilt[unknown, :dim] += step[n_s:].reshape(len(unknown), dim)
-            if np.any(np.linalg.norm(tilt[unknown], axis=1) > np.tan(self.grid.max_tilt)):
-                return None
-            scale_H = np.abs(H) + mat.EI / span**2
-            if (np.max(np.abs(step[:n_s]) / scale_H) < JOINT_ACCEPT_STEP
-                    and np.max(np.abs(step[n_s:]), initial=0.0) < JOINT_ACCEPT_STEP):
-                # Newton converges quadratically: after so small a step the residuals are
-                # of the order of its square, far below the tolerances; only the shape is new
-                slopes = self._slopes(lay, tilt, direction)
-                shape = solve_shape(span, rise, q, mat.EI, H, slopes[:, 0], slopes[:, 1],
-                                    free_end[:, 0], free_end[:, 1])
-                return tilt, _JointSolution(H=H.copy(), shape=shape,
-                                            ok=np.ones(n_s, dtype=bool),
-                                            taut=np.zeros(n_s, dtype=bool))
-        return None
+            g_idx = all_grips.reshape(B, nc)[moving].ravel()
+            tilt[g_idx, :dim] += step[keep][:, n1:].reshape(-1, dim)  # held: zero step
+            fresh = False
+            over = np.linalg.norm(tilt[free_grips], axis=1) > max_slope
+            alive[np.unique(free_grips[over] // N1)] = False
+            scale_H = np.abs(H.reshape(B, n1)[moving]) + mat.EI / span.reshape(B, n1)[moving] ** 2
+            dH = np.where(slack_b[moving], np.abs(step[keep][:, :n1]) / scale_H, 0.0)
+            small = ((np.max(dH, axis=1) < JOINT_ACCEPT_STEP)
+                     & (np.max(np.abs(step[keep][:, n1:]), axis=1, initial=0.0)
+                        < JOINT_ACCEPT_STEP) & alive[moving])
+            # Newton converges quadratically: after so small a step the residuals are of
+            # the order of its square, far below the tolerances; only the shape is new
+            if np.any(small) and len(held_local):
+                c = moving[small]
+                gone = c[self._releases(J_full[c], R_full[c], c, tilt, held_local, all_grips,
+                                        n1, dim, max_slope)]
+                alive[gone] = False
+                small &= alive[moving]
+            done[moving[small]] = True
+        finished = done & alive
+        if not fresh:
+            shape = None
+        if np.any(finished) and shape is None:
+            shape = self._shape(lay, span, rise, fabric, direction, H, tilt, taut, free_end)
+        return _JointResult(tilt=tilt, H=H, taut=taut, finished=finished, shape=shape)
 
     @staticmethod
-    def _assemble_joint(J, R, ends, edge, d, dl_ds, M, dM_dH, dM_ds, n_s, dim):
-        """Scatter the span sensitivities into the joint Newton system (in place).
+    def _releases(J, R, copies, tilt, held_local, all_grips, n1, dim, max_slope
+                  ) -> np.ndarray:
+        """Per copy in ``copies``: would a Newton step of the full balance (held grippers
+        free; ``J`` ``(k, m, m)``, ``R`` ``(k, m)``) bring a held gripper back inside the
+        tilt limit? Then the hold is no longer the answer."""
+        nc = (J.shape[1] - n1) // dim
+        out = np.zeros(len(copies), dtype=bool)
+        for k, b in enumerate(copies):
+            try:
+                step = np.linalg.solve(J[k], -R[k])
+            except np.linalg.LinAlgError:
+                out[k] = True
+                continue
+            for c in held_local[::dim]:
+                g = all_grips[int(b) * nc + (int(c) - n1) // dim]
+                if np.linalg.norm(tilt[g, :dim] + step[c: c + dim]) < max_slope * (1 - 1e-9):
+                    out[k] = True
+        return out
 
-        Rows ``< n_s``: length residuals; the rest: moment balance of the unknown tilts,
-        to which only edge spans contribute (``edge``; diagonals are no fibres).
-        ``ends[i, e]``: first column of the tilt at end ``e`` of span ``i`` (or -1).
-        The slope at either end of span ``i`` is ``g . d_i``; the moment of its end ``e``
-        acts on that end's gripper with the sign -1 at the start and +1 at the end.
-        Entries are collected as (row, column, value) and summed with one ``bincount``.
+    @staticmethod
+    def _assemble_joint(J, R, ends, rows, off, edge, d, dl_ds, M, dM_dH, dM_ds, m, dim):
+        """Scatter the span sensitivities into the stacked joint Newton systems (in place).
+
+        ``J`` ``(B m m,)`` and ``R`` ``(B m,)``: B systems of size m, flat. Span ``i``'s
+        length residual is row ``rows[i]``; ``off[i]`` is the first row of its copy's
+        system; ``ends[i, e]``: local column of the tilt at end ``e`` of span ``i`` (or
+        -1). Local rows and columns ``< n1``: length residuals and H; the rest: moment
+        balance and tilts of the unknown grippers, to which only edge spans contribute
+        (``edge``; diagonals are no fibres). The slope at either end of span ``i`` is
+        ``g . d_i``; the moment of its end ``e`` acts on that end's gripper with the sign
+        -1 at the start and +1 at the end. Entries are collected as (row, column, value)
+        and summed with one ``bincount``.
         """
-        n = J.shape[0]
         rows_j, cols_j, vals_j, rows_r, vals_r = [], [], [], [], []
-        span_idx = np.arange(n_s)
+        local = rows - off
         sign = (-1.0, 1.0)
         for f in (0, 1):
             use = ends[:, f] >= 0
             for k in range(dim):
-                rows_j.append(span_idx[use])
+                rows_j.append(rows[use])
                 cols_j.append(ends[use, f] + k)
                 vals_j.append(dl_ds[use, f] * d[use, k])
         for e in (0, 1):
@@ -525,31 +731,35 @@ class PlyModel:
             if not np.any(use):
                 continue
             for k in range(dim):
-                r = ends[use, e] + k
+                r = off[use] + ends[use, e] + k
                 rows_r.append(r)
                 vals_r.append(sign[e] * M[use, e] * d[use, k])
                 rows_j.append(r)
-                cols_j.append(span_idx[use])
+                cols_j.append(local[use])
                 vals_j.append(sign[e] * dM_dH[use, e] * d[use, k])
                 for f in (0, 1):
                     both = ends[use, f] >= 0
-                    for m in range(dim):
+                    for mm in range(dim):
                         rows_j.append(r[both])
-                        cols_j.append(ends[use, f][both] + m)
+                        cols_j.append(ends[use, f][both] + mm)
                         vals_j.append(sign[e] * dM_ds[use, e, f][both] * d[use, k][both]
-                                      * d[use, m][both])
+                                      * d[use, mm][both])
         if rows_j:
-            flat = np.concatenate(rows_j) * n + np.concatenate(cols_j)
-            J += np.bincount(flat, weights=np.concatenate(vals_j), minlength=n * n).reshape(n, n)
+            flat = np.concatenate(rows_j) * m + np.concatenate(cols_j)
+            J += np.bincount(flat, weights=np.concatenate(vals_j), minlength=J.size)
         if rows_r:
-            R += np.bincount(np.concatenate(rows_r), weights=np.concatenate(vals_r), minlength=n)
+            R += np.bincount(np.concatenate(rows_r), weights=np.concatenate(vals_r),
+                             minlength=R.size)
 
-    def _solve_tilts(self, lay, state, span, rise, fabric, direction, free_end):
+    def _solve_tilts(self, lay, state, span, rise, fabric, direction, free_end, *,
+                     remember=True):
         """Damped Newton on the moment balance of the free grippers' tilts (module doc).
 
         Returns the tilts ``(N, 2)``, the tilt-limited mask and the span solution. When
         Newton cannot reduce the residual any further, the best tilts found are kept and
         ``self.last_converged`` is False (the evaluation is then flagged, never raised).
+        ``remember`` False: no joint Newton first and the warm start is left as it was (the
+        fallback of ``evaluate_batch``).
         """
         n = self.grid.count
         dim = 1 if self.is_2d else 2
@@ -566,16 +776,22 @@ class PlyModel:
         tol = MOMENT_RTOL * self.material.EI / max(self.grid.pitch_x, 1e-3)
         converged = False
         unknown = [int(g) for g in lay.free_grippers]
-        if warm is not None and H_guess is not None:
+        if warm is not None and H_guess is not None and remember:
+            held_mask = self._warm.get((state, "limited"))
+            held_mask = np.zeros(n, dtype=bool) if held_mask is None else held_mask
+            held = [g for g in unknown if held_mask[g]]
             fast = self._solve_joint(lay, span, rise, fabric, direction, free_end,
                                      np.asarray(H_guess, dtype=float).copy(), tilt.copy(),
-                                     unknown)
-            if fast is not None:
-                tilt, sol = fast
+                                     [g for g in unknown if not held_mask[g]], held)
+            if fast.finished[0]:
+                tilt = fast.tilt
+                sol = _JointSolution(H=fast.H, shape=fast.shape, ok=~fast.taut,
+                                     taut=fast.taut)
                 self.last_converged = True
                 self._warm[key] = tilt.copy()
                 self._warm[(state, "H")] = sol.H.copy()
                 self.fast_solves += 1
+                limited[held] = True
                 return tilt, limited, sol
         R, J, sol = self._moment_system(lay, tilt, span, rise, fabric, direction, free_end,
                                         H_guess, unknown)
@@ -612,10 +828,11 @@ class PlyModel:
                 R, J, sol = self._moment_system(lay, tilt, span, rise, fabric, direction,
                                                 free_end, sol.H, unknown)
         self.last_converged = converged
-        if converged:
+        if converged and remember:
             self._warm[key] = tilt.copy()
             self._warm[(state, "H")] = sol.H.copy()
-            if len(self._warm) > 64:
+            self._warm[(state, "limited")] = limited.copy()
+            if len(self._warm) > 96:
                 self._warm.clear()
         return tilt, limited, sol
 
@@ -739,3 +956,83 @@ def _with_fronts(ev: PlyEvaluation, surface: Surface) -> PlyEvaluation:
         fronts = [Front(span=int(i), end=int(e), point=p[k].copy(), angle=float(ang[k]))
                   for k, (i, e) in enumerate(zip(spans, ends, strict=True))]
     return PlyEvaluation(**{**ev.__dict__, "fronts": tuple(fronts)})
+
+
+@dataclass(frozen=True)
+class _JointResult:
+    """Outcome of the joint Newton for every copy (``_solve_joint``)."""
+
+    tilt: FloatArray  #: (N, 2) tilts [-]
+    H: FloatArray  #: (n_s,) [N]
+    taut: np.ndarray  #: (n_s,) bool
+    finished: np.ndarray  #: (copies,) bool: converged, hold confirmed
+    shape: object  #: the CableShape at (H, tilt), or None when no copy finished
+
+
+@dataclass(frozen=True)
+class _GridView:
+    """What the model needs of a gripper grid, for the copies of ``PlyModel._replica``."""
+
+    count: int
+    cells: list[tuple[int, int, int, int]]
+    max_tilt: float
+    pitch_x: float
+    pitch_y: float
+
+
+def _per_copy(flags: np.ndarray, copies: int) -> np.ndarray:
+    """``(copies,)``: any flag set among each copy's equally many entries."""
+    return np.any(flags.reshape(copies, -1), axis=1)
+
+
+_REPLICATED: dict[tuple[ContactState, int, int, int], ContactState] = {}
+
+
+def _replicate_state(state: ContactState, copies: int, n_grippers: int, n_cables: int
+                     ) -> ContactState:
+    """``state`` for every copy of a ``_replica`` (cached, a few recent states)."""
+    key = (state, copies, n_grippers, n_cables)
+    out = _REPLICATED.get(key)
+    if out is None:
+        if len(_REPLICATED) > 32:
+            _REPLICATED.clear()
+        out = ContactState(
+            placed=tuple(g + b * n_grippers for b in range(copies) for g in state.placed),
+            placed_at=state.placed_at * copies,
+            intervals=tuple(replace(iv, cable=iv.cable + b * n_cables)
+                            for b in range(copies) for iv in state.intervals),
+            frozen_lengths=tuple((c + b * n_cables, length) for b in range(copies)
+                                 for c, length in state.frozen_lengths))
+        _REPLICATED[key] = out
+    return out
+
+
+def _split_batch(model: PlyModel, lay1: Layout, copies: int, P: FloatArray, cos: FloatArray,
+                 limited: np.ndarray, converged: np.ndarray, hung: dict
+                 ) -> list[PlyEvaluation]:
+    """The evaluations of every copy from those of a ``_replica`` (``evaluate_batch``)."""
+    N, n_cab, n_cells = model.grid.count, len(model.cables), len(model.grid.cells)
+    n1 = len(lay1.cable)
+    lay = hung["layout"]
+    n_half = (len(lay.cable) - copies * n1) // copies
+    per_span = ("ends", "H", "fabric", "points", "s", "gap", "taut", "end_slopes",
+                "end_shears", "replaced")
+    out = []
+    for b in range(copies):
+        halves = copies * n1 + b * n_half + np.arange(n_half)
+        idx = np.concatenate([np.arange(b * n1, (b + 1) * n1), halves])
+        lay_b = lay1
+        if n_half:
+            grip = lay.grip[halves]
+            lay_b = _extend_layout(lay1, lay.cable[halves] - b * n_cab, lay.s0[halves],
+                                   lay.s1[halves], np.where(grip >= 0, grip - b * N, -1),
+                                   lay.is_fixed[halves])
+        g = slice(b * N, (b + 1) * N)
+        c = slice(b * n_cells, (b + 1) * n_cells)
+        ev = PlyEvaluation(positions=P[g], layout=lay_b, tilt=hung["tilt"][g],
+                           tilt_limited=limited[g], cell_cos=cos[c],
+                           crossover_gap=hung["crossover_gap"][c],
+                           converged=bool(converged[b]),
+                           **{k: hung[k][idx] for k in per_span})
+        out.append(_with_fronts(ev, model.surface))
+    return out

@@ -112,12 +112,13 @@ class _Objective:
     def grad(self, x: FloatArray) -> FloatArray:
         f0 = self.value(x)
         if self._g is None:
-            g = np.empty(len(x))
-            for i in range(len(x)):
-                xp = self._x.copy()
-                xp[i] += FD_STEP
-                g[i] = (self._value(xp) - f0) / FD_STEP
-            self._g = g
+            # all forward steps in one batch, each from the warm start of the point itself
+            # (so the gradient does not depend on the order of the steps)
+            X = self._x[None, :] + FD_STEP * np.eye(len(x))
+            Ps = np.array([self.cs.positions(xp) for xp in X])
+            evs = self.d.model.evaluate_batch(Ps, self.state)
+            self._g = np.array([(self.d.objective(P, ev, self.phase) - f0) / FD_STEP
+                                for P, ev in zip(Ps, evs, strict=True)])
         return self._g
 
 

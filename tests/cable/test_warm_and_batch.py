@@ -1,0 +1,141 @@
+"""Warm-started and batched evaluations of the ply model equal cold, single ones.
+
+The joint (H, tilt) Newton from a warm start must find the answer of the nested solve
+from scratch, also with taut spans and with grippers held at the tilt limit, and
+``evaluate_batch`` must give each copy what ``evaluate`` gives it (the optimizer's
+finite-difference gradients use it)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexplan.cable.contact import ContactState
+from flexplan.cable.ply_model import PlyModel
+from flexplan.config import load_problem
+from flexplan.drape.incremental import plan_drape
+from tests.cable.test_ply_model import MAT_2D, flat, moment_residual, ply
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def same(a, b, *, atol: float = 1e-9) -> None:
+    """Two evaluations agree: spans, shapes, tilts, fronts, flags."""
+    assert a.converged == b.converged
+    assert a.H.shape == b.H.shape
+    np.testing.assert_array_equal(a.taut, b.taut)
+    np.testing.assert_array_equal(a.tilt_limited, b.tilt_limited)
+    slack = ~a.taut
+    np.testing.assert_allclose(a.H[slack], b.H[slack], rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(a.points, b.points, atol=atol, rtol=0)
+    np.testing.assert_allclose(a.tilt, b.tilt, atol=1e-8, rtol=0)
+    np.testing.assert_allclose(a.crossover_gap, b.crossover_gap, atol=atol, rtol=0)
+    assert len(a.fronts) == len(b.fronts)
+    assert a.front_angle_sum == pytest.approx(b.front_angle_sum, abs=1e-8)
+    assert a.penetration == pytest.approx(b.penetration, abs=1e-9)
+
+
+def warm_then(model: PlyModel, P0: np.ndarray, P1: np.ndarray, state=None):
+    """Evaluate at ``P0`` (sets the warm start), then at ``P1``; the second evaluation."""
+    model.evaluate(P0, state)
+    before = model.fast_solves
+    ev = model.evaluate(P1, state)
+    return ev, model.fast_solves - before
+
+
+def test_warm_start_with_a_taut_span_matches_the_cold_solve():
+    """A strip pulled straight between two grippers (chord = fabric): the joint Newton keeps
+    the taut span as a chord and balances the rest, as the nested solve does."""
+    p = ply(3, 1, 0.1, MAT_2D)
+    surf = flat(2, -1.0)
+    P0 = np.array([[0.0, 0, 0.05], [0.1, 0, 0.05], [0.17, 0, 0.04]])
+    P1 = P0 + np.array([[0.0, 0, 0], [2e-6, 0, 1e-6], [1e-6, 0, -2e-6]])
+    warm, fast = warm_then(PlyModel(p, surf), P0, P1)
+    cold = PlyModel(p, surf).evaluate(P1)
+    assert warm.taut.any(), "the set-up must have a taut span"
+    assert fast == 1, "the warm evaluation must take the joint Newton"
+    same(warm, cold)
+
+
+def test_warm_start_holds_a_gripper_at_the_tilt_limit():
+    """The end grippers of a strip whose middle sits far below need more than 40 deg; a
+    warm start keeps them held at the limit (joint Newton) as the cold solve does."""
+    p = ply(3, 1, 0.08, MAT_2D)
+    surf = flat(2, -1.0)
+    P0 = np.array([[0.0, 0, 0.06], [0.04, 0, 0.0], [0.08, 0, 0.06]])
+    cold = PlyModel(p, surf).evaluate(P0)
+    assert cold.converged and cold.tilt_limited.any(), "the set-up must hold a gripper"
+    model = PlyModel(p, surf)
+    again, fast = warm_then(model, P0, P0)
+    assert fast == 1
+    same(again, cold)
+    # nearby, the hold stays and the free gripper balances (re-solved independently)
+    P1 = P0 + np.array([[1e-5, 0, 0], [0, 0, 2e-5], [-1e-5, 0, 1e-5]])
+    warm = model.evaluate(P1)
+    assert warm.converged
+    np.testing.assert_array_equal(warm.tilt_limited, cold.tilt_limited)
+    assert warm.max_tilt == pytest.approx(math.radians(40), abs=1e-9)
+    res = moment_residual(model, warm)[~warm.tilt_limited]
+    assert np.max(np.abs(res)) < 1e-8 * model.material.EI / 0.08
+
+
+def test_a_hold_is_released_when_the_balance_pulls_back():
+    """From a warm start at the limit, a configuration that needs no hold any more must
+    come back balanced (not stuck at the limit): the release test of the joint Newton."""
+    p = ply(3, 1, 0.08, MAT_2D)
+    surf = flat(2, -1.0)
+    P0 = np.array([[0.0, 0, 0.06], [0.04, 0, 0.0], [0.08, 0, 0.06]])
+    P1 = np.array([[0.0, 0, 0.06], [0.079, 0, 0.06], [0.158, 0, 0.06]])
+    warm, _ = warm_then(PlyModel(p, surf), P0, P1)
+    cold = PlyModel(p, surf).evaluate(P1)
+    assert not cold.tilt_limited.any()
+    same(warm, cold)
+
+
+def linear_states(mold: str, ply_file: str, every: int):
+    problem = load_problem(ROOT / f"molds/{mold}.yaml", ROOT / f"plies/{ply_file}.yaml")
+    plan = plan_drape(problem, strategy="linear")
+    w = plan.waypoints
+    return problem, [(w[k].positions, w[k - 1].state) for k in range(1, len(w), every)]
+
+
+@pytest.mark.parametrize("kit", [("krogh2019-2d", "krogh2019-2d", 6),
+                                 ("krogh2019-3d", "krogh2019-ex2", 12)])
+@pytest.mark.parametrize("scale", [1e-6, 1e-4])
+def test_batch_equals_single_evaluations(kit, scale):
+    """Along the paper's straight-line drapes (2D and Example 2, with contact, placed
+    grippers, re-hung diagonals): B perturbed copies evaluated together equal the copies
+    evaluated one by one from the same warm start."""
+    problem, states = linear_states(*kit)
+    rng = np.random.default_rng(7)
+    checked = 0
+    for P, state in states:
+        model = PlyModel(problem.ply, problem.surface)
+        model.evaluate(P, state)
+        if model._warm.get((state, "tilt")) is None:
+            continue
+        warm = dict(model._warm)
+        Ps = P[None] + scale * rng.standard_normal((5, *P.shape))
+        if problem.surface.dim == 2:
+            Ps[:, :, 1] = 0.0
+        batch = model.evaluate_batch(Ps, state)
+        assert model._warm == warm, "a batch must leave the warm start as it was"
+        for Pk, ev in zip(Ps, batch, strict=True):
+            single = PlyModel(problem.ply, problem.surface)
+            single._warm = dict(warm)
+            same(ev, single.evaluate(Pk, state))
+        checked += 1
+    assert checked >= 5
+
+
+def test_batch_without_warm_start_falls_back_to_single_evaluations():
+    p = ply(3, 2)
+    model = PlyModel(p, flat(3))
+    P = np.array([((i - 1) * 0.146, (j - 1) * 0.146, 0.08) for i, j in p.grid.index])
+    Ps = P[None] + 1e-4 * np.random.default_rng(1).standard_normal((3, *P.shape))
+    batch = model.evaluate_batch(Ps, ContactState())
+    for Pk, ev in zip(Ps, batch, strict=True):
+        same(ev, PlyModel(p, flat(3)).evaluate(Pk), atol=1e-8)
