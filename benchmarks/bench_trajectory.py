@@ -2,46 +2,77 @@
 
 For each kit: the waypoints of the straight-line drape (paper Secs. 3.2, 5.2), time-
 parametrized in straight and blended mode with the ply's motion limits, each stream
-verified, and its drape duration divided by the time-optimal v/a/j-limited lower bound.
+verified against the original waypoints, and its drape duration divided by the time-optimal
+v/a/j-limited lower bound. Blended mode is run twice: on the waypoint polyline as it is
+("blend-raw") and with the path simplification (``flexplan.timing.simplify``, the default).
 
-    .venv/bin/python benchmarks/bench_trajectory.py
+The optimized 2D drape takes minutes to plan, so it is read from a ``plan.json``: the path
+given as the argument, else ``/tmp/opt2d/plan.json`` if present (made by
+``flexplan plan molds/krogh2019-2d.yaml --ply plies/krogh2019-2d.yaml -o /tmp/opt2d``).
+
+    .venv/bin/python benchmarks/bench_trajectory.py [PLAN_JSON]
 """
 
 from __future__ import annotations
 
+import json
+import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from flexplan.config import load_problem
 from flexplan.drape.incremental import plan_drape
+from flexplan.problem import Problem
 from flexplan.timing import duration_lower_bound, parametrize, verify_stream
 
 ROOT = Path(__file__).resolve().parents[1]
 KITS = [("2D", "krogh2019-2d", "krogh2019-2d"), ("Example 1", "krogh2019-3d", "krogh2019-ex1"),
         ("Example 2", "krogh2019-3d", "krogh2019-ex2"),
         ("validation", "flat-parallelogram", "krogh2019-validation")]
+OPTIMIZED_2D = Path("/tmp/opt2d/plan.json")
+MODES = [("straight", "straight", False), ("blend-raw", "blended", False),
+         ("blended", "blended", True)]
 
 
-def main() -> None:
-    print(f"{'kit':<11} {'K':>4} {'mode':<9} {'duration s':>10} {'bound s':>8} {'ratio':>6} "
-          f"{'plan ms':>8} {'verified':>8}")
+def plan_waypoints(path: Path) -> np.ndarray:
+    """Waypoints ``(K, N, 3)`` [m] of a ``plan.json`` (as ``DrapePlan.path()``)."""
+    doc = json.loads(path.read_text())
+    ids = [g["id"] for g in doc["grippers"]]
+    return np.array([[w["positions"][i] for i in ids] for w in doc["waypoints"]])
+
+
+def report(name: str, problem: Problem, wps: np.ndarray) -> None:
+    tol = problem.trajectory.deviation_tol
+    for label, mode, simplify in MODES:
+        t0 = time.perf_counter()
+        stream = parametrize(wps, problem.limits, mode=mode, deviation_tol=tol,
+                             surface=problem.surface, simplify_path=simplify)
+        ms = (time.perf_counter() - t0) * 1e3
+        rep = verify_stream(stream, wps, problem.limits, surface=problem.surface,
+                            deviation_tol=tol if mode == "blended" else None)
+        bound = duration_lower_bound(wps, problem.limits, tol=tol if mode == "blended" else 0.0)
+        corners = int(np.sum(stream.path_waypoints))
+        print(f"{name:<13} {len(wps):>4} {label:<9} {stream.drape_duration:>10.2f} "
+              f"{bound:>8.2f} {stream.drape_duration / bound:>6.2f} {ms:>8.1f} "
+              f"{corners:>7} {len(rep.exact_waypoints):>5} {rep.max_path_deviation * 1e3:>8.4f} "
+              f"{'yes' if rep.ok else 'NO':>8}")
+
+
+def main(argv: list[str]) -> None:
+    print(f"{'kit':<13} {'K':>4} {'mode':<9} {'duration s':>10} {'bound s':>8} {'ratio':>6} "
+          f"{'plan ms':>8} {'corners':>7} {'exact':>5} {'dev mm':>8} {'verified':>8}")
     for name, mold, ply in KITS:
         problem = load_problem(ROOT / f"molds/{mold}.yaml", ROOT / f"plies/{ply}.yaml")
-        wps = plan_drape(problem, strategy="linear").path()
-        for mode in ("straight", "blended"):
-            tol = problem.trajectory.deviation_tol
-            t0 = time.perf_counter()
-            stream = parametrize(wps, problem.limits, mode=mode, deviation_tol=tol,
-                                 surface=problem.surface)
-            ms = (time.perf_counter() - t0) * 1e3
-            rep = verify_stream(stream, wps, problem.limits, surface=problem.surface,
-                                deviation_tol=tol if mode == "blended" else None)
-            bound = duration_lower_bound(wps, problem.limits,
-                                         tol=tol if mode == "blended" else 0.0)
-            print(f"{name:<11} {len(wps):>4} {mode:<9} {stream.drape_duration:>10.2f} "
-                  f"{bound:>8.2f} {stream.drape_duration / bound:>6.2f} {ms:>8.1f} "
-                  f"{'yes' if rep.ok else 'NO':>8}")
+        report(name, problem, plan_drape(problem, strategy="linear").path())
+    plan_json = Path(argv[0]) if argv else OPTIMIZED_2D
+    if plan_json.exists():
+        problem = load_problem(ROOT / "molds/krogh2019-2d.yaml", ROOT / "plies/krogh2019-2d.yaml")
+        report("2D optimized", problem, plan_waypoints(plan_json))
+    else:
+        print(f"(no optimized 2D plan at {plan_json}; pass a plan.json path)")
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])

@@ -20,6 +20,7 @@ import numpy as np
 
 from flexplan import __version__
 from flexplan.cable.ply_model import PlyModel
+from flexplan.constants import STRAIGHT_PATH_TOL
 from flexplan.drape.incremental import Progress, plan_drape
 from flexplan.drape.plan import DrapePlan
 from flexplan.drape.settings import settings_dict
@@ -170,8 +171,9 @@ def time_parametrize(problem: Problem, plan: DrapePlan) -> tuple[Any, dict[str, 
     stream = parametrize(wps, problem.limits, mode=traj.mode, deviation_tol=traj.deviation_tol,
                          approach=traj.approach_height or None,
                          retract=traj.retract_height or None, surface=problem.surface)
+    tol = traj.deviation_tol if blended else STRAIGHT_PATH_TOL
     report = verify_stream(stream, wps, problem.limits, surface=problem.surface,
-                           deviation_tol=traj.deviation_tol if blended else None)
+                           deviation_tol=tol)
     report.raise_if_failed()
     bound = duration_lower_bound(wps, problem.limits, tol=traj.deviation_tol if blended else 0.0)
     drape = float(stream.drape_duration)
@@ -185,6 +187,13 @@ def time_parametrize(problem: Problem, plan: DrapePlan) -> tuple[Any, dict[str, 
         "samples": len(stream.t),
         "duration_lower_bound_s": float(bound),
         "duration_ratio": drape / bound if bound > 0 else None,
+        # how closely the stream keeps to the waypoints the ply model was checked at
+        "deviation_tol_m": float(tol),
+        "simplification_tol_m": float(stream.simplify_tol),
+        "path_waypoints": [int(k) for k in np.flatnonzero(stream.path_waypoints)],
+        "exact_waypoints": list(report.exact_waypoints),
+        "waypoint_deviation_m": [float(d) for d in report.waypoint_deviation],
+        "max_path_deviation_m": report.max_path_deviation,
     }
     return stream, doc
 

@@ -37,6 +37,18 @@ rest point (the first and the last waypoint, approach and retract, a corner too 
 pass at speed) is a 1-DoF Ruckig profile of s between rest and its cruise speed (collinear
 boundary velocity, so exactly straight), with a discrete duration.
 
+**Simplification** (blended mode). The optimizer's waypoints may zig-zag by small
+amounts between iterations; blends would have to nearly stop at each such corner. So the
+planner also tries following a simplification of the polyline (``simplify``: kept points
+joined by straight 3N-space segments, within ``share * deviation_tol`` of the original in
+the Fréchet sense, per gripper) with blends within the remaining
+``(1 - share) * deviation_tol``, for each share in ``SIMPLIFY_SHARES``, and keeps the
+fastest stream. The tolerance is always against the ORIGINAL polyline: every waypoint gets
+the sample found by ``_match_waypoints`` (within ``deviation_tol`` of it, and every sample
+between two waypoints' samples within ``deviation_tol`` of their segment), which is what
+``verify_stream`` checks; a share whose stream cannot be matched so is given up. Rest
+points (first, last, approach and retract ends) are always kept and reached exactly.
+
 A run of collinear waypoints (every gripper on the same fraction of its chord, as the
 linear strategy makes them) is one segment in blended mode, so speed is not pulsed at each
 of them; they are passed at speed on the line, and each gets the sample nearest to its
@@ -85,6 +97,7 @@ from flexplan.constants import (
 )
 from flexplan.errors import InputError, TrajectoryError
 from flexplan.timing.limits import MotionLimits
+from flexplan.timing.simplify import simplify
 
 logger = logging.getLogger(__name__)
 
@@ -107,6 +120,17 @@ _S_OVERSHOOT_TOL = 1e-9
 _BISECTION_STEPS = 32
 _PLANNING_ROUNDS = 12
 _MAX_REPLANS = 40
+#: Shares of the deviation tolerance tried for the path simplification in blended mode
+#: [-]; the blend gets the rest, and the fastest verified-by-construction stream wins. 0
+#: (no simplification) is always among them, so simplifying never makes a stream slower.
+SIMPLIFY_SHARES: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75)
+#: Replans after which a simplified path whose samples cannot be matched to the original
+#: waypoints is given up (the next share, down to 0, is used instead).
+_MAX_MATCH_REPLANS = 6
+
+
+class _UnmatchedError(Exception):
+    """A simplified path's stream could not be matched to the original waypoints."""
 
 
 class MoldLike(Protocol):
@@ -147,8 +171,13 @@ class Stream:
     duration : [s], ``t[-1]``
     mode : ``"straight"`` or ``"blended"``
     limits : the limits and rate the stream was planned for
-    deviation_tol : [m] the path tolerance the stream was planned for (blended mode)
+    deviation_tol : [m] the path tolerance the stream was planned for (blended mode): the
+        largest distance of any sample from the ORIGINAL waypoint polyline
     stats : how it was computed
+    path_waypoints : ``(K,)`` bool, the waypoints that are corners of the polyline the
+        stream follows (all of them in straight mode; blended mode may simplify the
+        polyline, see ``flexplan.timing.simplify``), or None
+    simplify_tol : [m] the share of ``deviation_tol`` the simplification used (0: none)
     """
 
     t: FloatArray
@@ -162,6 +191,8 @@ class Stream:
     limits: MotionLimits
     deviation_tol: float
     stats: TimingStats = field(default_factory=lambda: TimingStats(0, 0, 0.0, 0))
+    path_waypoints: NDArray[np.bool_] | None = None
+    simplify_tol: float = 0.0
 
     @property
     def n_grippers(self) -> int:
@@ -225,6 +256,7 @@ class _Path:
     waypoint_point: IntArray  # (K,) index into points of each waypoint, -1 if passed through
     through: IntArray  # (K,) segment that passes the waypoint, -1 if it is a path point
     waypoints: FloatArray  # (K, D) [m]
+    simplified: bool = False  # the points are a simplification, not collinear merges
 
     @property
     def merged_segments(self) -> NDArray[np.bool_]:
@@ -259,7 +291,8 @@ def _merge_collinear(pts: FloatArray, rest: NDArray[np.bool_], n_grippers: int) 
     return out
 
 
-def _build_path(w: FloatArray, approach: float, retract: float, mode: str) -> _Path:
+def _build_path(w: FloatArray, approach: float, retract: float, mode: str,
+                simplify_tol: float = 0.0, surface: MoldLike | None = None) -> _Path:
     K, N, _ = w.shape
     up = np.zeros((N, 3))
     up[:, 2] = 1.0
@@ -280,13 +313,20 @@ def _build_path(w: FloatArray, approach: float, retract: float, mode: str) -> _P
     dedup_rest = np.zeros(len(keep), dtype=bool)
     np.logical_or.at(dedup_rest, index, rest)
     dedup = raw[keep]
-    kept = _merge_collinear(dedup, dedup_rest, N) if mode == "blended" else list(range(len(dedup)))
+    simplified = mode == "blended" and simplify_tol > 0.0
+    if simplified:
+        kept = simplify(dedup, simplify_tol, N, forced=dedup_rest, surface=surface).kept.tolist()
+    elif mode == "blended":
+        kept = _merge_collinear(dedup, dedup_rest, N)
+    else:
+        kept = list(range(len(dedup)))
     point_of = np.full(len(dedup), -1, dtype=np.int64)
     point_of[kept] = np.arange(len(kept))
     segment_of = np.searchsorted(np.array(kept), np.arange(len(dedup)), side="right") - 1
     wp = index[first:first + K]
     through = np.where(point_of[wp] < 0, segment_of[wp], -1)
-    return _Path(dedup[kept], dedup_rest[kept], point_of[wp], through, w.reshape(K, 3 * N))
+    return _Path(dedup[kept], dedup_rest[kept], point_of[wp], through, w.reshape(K, 3 * N),
+                 simplified)
 
 
 @dataclass(frozen=True)
@@ -753,7 +793,7 @@ def _sample(pieces: list[_Piece], D: int,
 def parametrize(waypoints: ArrayLike, limits: MotionLimits | None = None, *,
                 mode: Mode = "straight", deviation_tol: float = BLEND_DEVIATION_TOL,
                 approach: float | None = None, retract: float | None = None,
-                surface: MoldLike | None = None) -> Stream:
+                surface: MoldLike | None = None, simplify_path: bool = True) -> Stream:
     """Time-parametrize the waypoint polyline into a setpoint stream.
 
     Parameters
@@ -768,6 +808,10 @@ def parametrize(waypoints: ArrayLike, limits: MotionLimits | None = None, *,
     retract : [m] height of a vertical move up from the last waypoint, or None
     surface : the mold (``vertical_distance((n, 3)) -> (n,)`` [m]); in blended mode a
         corner whose blend would dip below it is passed slower, down to rest
+    simplify_path : blended mode: also try following a simplification of the polyline
+        (``flexplan.timing.simplify``) that takes a share of ``deviation_tol``; the fastest
+        stream wins, and every sample stays within ``deviation_tol`` of the original
+        polyline, every waypoint within it of its sample
 
     Returns
     -------
@@ -787,26 +831,59 @@ def parametrize(waypoints: ArrayLike, limits: MotionLimits | None = None, *,
         raise InputError(f"must be finite and > 0 m, got {deviation_tol!r}",
                          field="deviation_tol")
     w = _as_waypoints(waypoints)
-    path = _build_path(w, _height(approach, "approach"), _height(retract, "retract"), mode)
+    up, down = _height(approach, "approach"), _height(retract, "retract")
     N = w.shape[1]
     ruckig = _Ruckig(lim.dt)
-    x, vel, acc, wi, replans = _plan(path, lim, N, tol, surface, ruckig)
+    best: tuple[_Path, _Planned, float] | None = None
+    for share in SIMPLIFY_SHARES if mode == "blended" and simplify_path else (0.0,):
+        path = _build_path(w, up, down, mode, share * tol, surface)
+        if best is not None and len(path.points) >= len(best[0].points):
+            continue  # nothing more to gain than a tighter blend tolerance
+        try:
+            planned = _plan(path, lim, N, (1.0 - share) * tol, surface, ruckig, tol)
+        except _UnmatchedError as exc:
+            logger.debug("simplification share %g given up: %s", share, exc)
+            continue
+        if share > 0.0 and surface is not None and _below_samples(planned[0], surface):
+            continue
+        if best is None or len(planned[0]) < len(best[1][0]):
+            best = (path, planned, share)
+    assert best is not None  # share 0 never raises _UnmatchedError
+    path, (x, vel, acc, wi, replans), share = best
     M = len(x)
     t = np.arange(M) / lim.rate_hz
     stats = TimingStats(len(path.points) - 1, ruckig.n_calculations, ruckig.seconds, replans)
-    logger.debug("parametrized %d waypoints (%s): %.3f s, %d Ruckig calls, %d replans",
-                 len(w), mode, t[-1], ruckig.n_calculations, replans)
-    arrays = [t, x.reshape(M, N, 3), vel.reshape(M, N, 3), acc.reshape(M, N, 3), t[wi], wi]
+    logger.debug("parametrized %d waypoints (%s, simplification share %g): %.3f s, "
+                 "%d Ruckig calls, %d replans", len(w), mode, share, t[-1],
+                 ruckig.n_calculations, replans)
+    corner = np.zeros(len(w), dtype=bool) if path.simplified else path.waypoint_point >= 0
+    if path.simplified:  # a waypoint is a corner when it is the one that made its point
+        first = np.flatnonzero(path.waypoint_point >= 0)
+        _, at = np.unique(path.waypoint_point[first], return_index=True)
+        corner[first[at]] = True
+    arrays = [t, x.reshape(M, N, 3), vel.reshape(M, N, 3), acc.reshape(M, N, 3), t[wi], wi,
+              corner]
     for arr in arrays:
         arr.setflags(write=False)
-    return Stream(*arrays, duration=float(t[-1]), mode=mode, limits=lim,
-                  deviation_tol=tol, stats=stats)
+    return Stream(*arrays[:6], duration=float(t[-1]), mode=mode, limits=lim,
+                  deviation_tol=tol, stats=stats, path_waypoints=arrays[6],
+                  simplify_tol=share * tol)
+
+
+_Planned = tuple[FloatArray, FloatArray, FloatArray, IntArray, int]
+
+
+def _below_samples(x: FloatArray, surface: MoldLike) -> bool:
+    """Whether any sample ``(M, 3N)`` [m] is below the mold by more than the tolerance."""
+    return bool(np.min(surface.vertical_distance(x.reshape(-1, 3))) < -MOLD_CLEARANCE_TOL)
 
 
 def _plan(path: _Path, lim: MotionLimits, N: int, tol: float, surface: MoldLike | None,
-          ruckig: _Ruckig) -> tuple[FloatArray, FloatArray, FloatArray, IntArray, int]:
+          ruckig: _Ruckig, total_tol: float) -> _Planned:
     """Samples ``(M, 3N)`` of position, velocity and acceleration, the sample index of
-    every waypoint and the number of replans."""
+    every waypoint and the number of replans. ``tol`` [m] is the blends' share of the
+    deviation budget, ``total_tol`` [m] the whole budget (a simplified path's samples are
+    matched to the original waypoints within it)."""
     D, dt = 3 * N, lim.dt
     if len(path.points) == 1:
         zero = np.zeros((1, D))
@@ -828,9 +905,14 @@ def _plan(path: _Path, lim: MotionLimits, N: int, tol: float, surface: MoldLike 
         if not out.trouble:  # rest-to-rest parts never come back as trouble
             x, vel, acc, starts = _sample(out.pieces, D, lim.rate_hz)
             point_index = np.array([starts[p] + off for p, off in out.reached], dtype=np.int64)
-            index, missed = _waypoint_samples(path, x, point_index, tol_used)
+            if path.simplified:
+                index, missed = _match_waypoints(path, x, point_index, total_tol)
+            else:
+                index, missed = _waypoint_samples(path, x, point_index, tol_used)
             if not missed:
                 return x, vel, acc, index, replans
+            if path.simplified and replans >= _MAX_MATCH_REPLANS:
+                raise _UnmatchedError(f"segments {sorted(set(missed))} after {replans} replans")
             out.trouble += missed
         replans += 1
         if replans > 2 * _MAX_REPLANS:  # pragma: no cover - all corners at rest by now
@@ -859,3 +941,75 @@ def _waypoint_samples(path: _Path, x: FloatArray, point_index: IntArray,
         if gap.min() > tol:
             missed.append(int(s))
     return index, missed
+
+
+def _gripper_segment_distance(x: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
+    """Distance ``(n, N)`` [m] of each gripper of ``x`` ``(n, N, 3)`` from its segment
+    ``a -> b`` (each ``(N, 3)``; a zero-length segment is a point). The verifier has its
+    own copy on purpose."""
+    d = b - a
+    den = np.sum(d * d, axis=-1)
+    s = np.sum((x - a) * d, axis=-1) / np.where(den > 0.0, den, 1.0)
+    s = np.clip(np.where(den > 0.0, s, 0.0), 0.0, 1.0)
+    return np.linalg.norm(x - a - s[..., None] * d, axis=-1)
+
+
+def _reachable(valid: NDArray[np.bool_], entry: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Samples reachable from an ``entry`` sample through a run of ``valid`` ones (M,)."""
+    i = np.arange(len(valid))
+    last_entry = np.maximum.accumulate(np.where(entry, i, -1))
+    last_invalid = np.maximum.accumulate(np.where(valid, -1, i))
+    return valid & (last_entry > last_invalid)
+
+
+def _match_waypoints(path: _Path, x: FloatArray, point_index: IntArray,
+                     tol: float) -> tuple[IntArray, list[int]]:
+    """A sample for every original waypoint of a simplified path, such that each waypoint
+    is within ``tol`` [m] of its sample (every gripper) and every sample between the
+    samples of waypoints k and k + 1 is within ``tol`` of the original segment k: the
+    certificate ``verify_stream`` checks. A reachability sweep over the samples, one
+    original segment at a time, then a backward pass that picks, among the admissible
+    samples, the one nearest to each waypoint. Rest waypoints keep their own sample.
+
+    Returns the samples ``(K,)`` and, when no such matching exists, the path segments
+    around the first waypoint that cannot be reached (to be slowed down)."""
+    K, M, D = len(path.waypoints), len(x), x.shape[1]
+    N, P = D // 3, len(path.points)
+    wp = path.waypoints.reshape(K, N, 3)
+    xs = x.reshape(M, N, 3)
+    is_point = path.waypoint_point >= 0
+    lo_pt = np.where(is_point, path.waypoint_point, path.through)
+    hi_pt = np.where(is_point, path.waypoint_point, path.through + 1)
+    fixed = np.where(is_point & path.rest[np.maximum(path.waypoint_point, 0)],
+                     point_index[np.maximum(path.waypoint_point, 0)], -1)
+    entry = np.zeros(M, dtype=bool)
+    entry[fixed[0]] = True
+    entries, valids = [entry], []
+    for k in range(K - 1):
+        i0 = int(point_index[max(lo_pt[k] - 1, 0)])
+        i1 = int(point_index[min(hi_pt[k + 1] + 1, P - 1)]) + 1
+        valid = np.zeros(M, dtype=bool)
+        seg = _gripper_segment_distance(xs[i0:i1], wp[k], wp[k + 1])
+        valid[i0:i1] = np.max(seg, axis=1) <= tol
+        near = np.zeros(M, dtype=bool)
+        near[i0:i1] = np.max(np.linalg.norm(xs[i0:i1] - wp[k + 1], axis=2), axis=1) <= tol
+        entry = _reachable(valid, entry) & near
+        if fixed[k + 1] >= 0:
+            keep = entry[fixed[k + 1]]
+            entry = np.zeros(M, dtype=bool)
+            entry[fixed[k + 1]] = keep
+        if not np.any(entry):
+            return np.zeros(K, dtype=np.int64), list(range(max(lo_pt[k] - 1, 0),
+                                                            min(hi_pt[k + 1] + 1, P - 1)))
+        entries.append(entry)
+        valids.append(valid)
+    index = np.zeros(K, dtype=np.int64)
+    index[-1] = int(np.flatnonzero(entries[-1])[-1])
+    for k in range(K - 2, -1, -1):
+        j = int(index[k + 1])
+        bad = np.flatnonzero(~valids[k][:j + 1])
+        start = int(bad[-1]) + 1 if len(bad) else 0
+        cand = start + np.flatnonzero(entries[k][start:j + 1])
+        gap = np.max(np.linalg.norm(xs[cand] - wp[k], axis=2), axis=1)
+        index[k] = int(cand[np.argmin(gap)])
+    return index, []

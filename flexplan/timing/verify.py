@@ -22,12 +22,16 @@ Every limit is multiplied by ``1 + rtol`` on top (``VERIFY_LIMIT_RTOL``).
 
 Path: the samples from waypoint k's sample to waypoint k+1's must lie within the tolerance
 of segment k (per gripper, 3D distance); before the first waypoint and after the last one,
-on the vertical above it (approach, retract).
+on the vertical above it (approach, retract). The segments are always those of the
+waypoints given here (the original polyline), whatever polyline the planner followed (in
+blended mode it may be a simplification): with every waypoint within the tolerance of its
+sample, this certifies an in-step matching of the samples onto the original polyline.
+The report carries the deviations found (``waypoint_deviation``, ``max_path_deviation``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -45,6 +49,9 @@ from flexplan.timing.parametrize import MoldLike, Stream
 
 FloatArray = NDArray[np.float64]
 _AXES = "xyz"
+#: A waypoint counts as reached exactly when every gripper is this close to it at its
+#: sample [m]: the round-off of a rest point (0 in practice), far below any blend.
+EXACT_WAYPOINT_TOL = 1e-12
 
 
 @dataclass(frozen=True)
@@ -69,6 +76,18 @@ class VerificationReport:
     failures: tuple[Failure, ...]
     checks: tuple[str, ...]
     n_samples: int
+    #: ``(K,)`` [m] largest gripper distance from each waypoint at its sample (empty when
+    #: the shapes did not match)
+    waypoint_deviation: FloatArray = field(default_factory=lambda: np.zeros(0))
+    #: [m] largest gripper distance of a sample from its waypoint segment (drape part)
+    max_path_deviation: float = 0.0
+
+    @property
+    def exact_waypoints(self) -> tuple[int, ...]:
+        """Waypoints every gripper reaches exactly at its sample (within
+        ``EXACT_WAYPOINT_TOL``)."""
+        return tuple(int(k) for k in np.flatnonzero(self.waypoint_deviation
+                                                     <= EXACT_WAYPOINT_TOL))
 
     @property
     def ok(self) -> bool:
@@ -175,17 +194,19 @@ def verify_stream(stream: Stream, waypoints: ArrayLike, limits: MotionLimits, *,
     out = _Collector(np.asarray(stream.t, dtype=float))
     if not _check_shapes(stream, w, out):
         return VerificationReport(tuple(out.failures), tuple(out.checks), len(stream.t))
+    measured: dict[str, float | FloatArray] = {}
     x = np.asarray(stream.position, dtype=float)
     h = limits.dt
     _check_time_base(stream, limits, out)
     _check_rest(stream, limits, out, rtol, atol)
     _check_finite_differences(x, limits, out, rtol, atol)
     _check_reported(stream, limits, out, rtol, atol, h)
-    _check_waypoints(stream, w, out, deviation_tol)
-    _check_path(stream, w, out, deviation_tol)
+    _check_waypoints(stream, w, out, deviation_tol, measured)
+    _check_path(stream, w, out, deviation_tol, measured)
     if surface is not None:
         _check_mold(x, surface, out, mold_tol)
-    return VerificationReport(tuple(out.failures), tuple(out.checks), len(stream.t))
+    return VerificationReport(tuple(out.failures), tuple(out.checks), len(stream.t),
+                              **measured)  # type: ignore[arg-type]
 
 
 def _check_shapes(stream: Stream, w: FloatArray, out: _Collector) -> bool:
@@ -295,7 +316,8 @@ def _check_reported(stream: Stream, limits: MotionLimits, out: _Collector, rtol:
               + limits.a_max * rtol, sample_offset=1)
 
 
-def _check_waypoints(stream: Stream, w: FloatArray, out: _Collector, tol: float) -> None:
+def _check_waypoints(stream: Stream, w: FloatArray, out: _Collector, tol: float,
+                     measured: dict[str, float | FloatArray]) -> None:
     out.run("waypoints")
     idx = np.asarray(stream.waypoint_index)
     wt = np.asarray(stream.waypoint_times, dtype=float)
@@ -309,13 +331,15 @@ def _check_waypoints(stream: Stream, w: FloatArray, out: _Collector, tol: float)
         out.add("waypoints", f"waypoint {k}: recorded at t = {wt[k]:.4f} s but its sample "
                 f"{idx[k]} is at t = {stream.t[idx[k]]:.4f} s", time=float(wt[k]))
     dist = np.linalg.norm(np.asarray(stream.position)[idx] - w, axis=-1)  # (K, N)
+    measured["waypoint_deviation"] = np.max(dist, axis=1)
     for k, g in zip(*np.nonzero(dist > tol), strict=True):
         out.add("waypoints", f"waypoint {k} missed by gripper {g} at t = {wt[k]:.4f} s: "
                 f"{dist[k, g]:.4g} m from it, tolerance {tol:.4g} m", gripper=int(g),
                 time=float(wt[k]), value=float(dist[k, g]), limit=tol)
 
 
-def _check_path(stream: Stream, w: FloatArray, out: _Collector, tol: float) -> None:
+def _check_path(stream: Stream, w: FloatArray, out: _Collector, tol: float,
+                measured: dict[str, float | FloatArray]) -> None:
     out.run("path")
     x = np.asarray(stream.position)
     idx = np.asarray(stream.waypoint_index)
@@ -325,6 +349,7 @@ def _check_path(stream: Stream, w: FloatArray, out: _Collector, tol: float) -> N
         samples = np.arange(idx[0], idx[-1] + 1)
         k = np.clip(np.searchsorted(idx, samples, side="right") - 1, 0, len(w) - 2)
         dist = segment_distance(x[samples], w[k], w[k + 1])
+        measured["max_path_deviation"] = float(np.max(dist))
         out.distance("path", "off its waypoint segment by", dist, tol, samples)
     _check_end_move(x, w[0], np.arange(0, idx[0] + 1), "approach", tol, out)
     _check_end_move(x, w[-1], np.arange(idx[-1], len(x)), "retract", tol, out)
