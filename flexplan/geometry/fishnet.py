@@ -334,6 +334,8 @@ def _axis_nodes(lo: float, hi: float, origin: float, step: float, knots: FloatAr
         raise InputError(f"knot {name} = {bad[0]:g} m lies outside the extent "
                          f"[{lo:g}, {hi:g}] m", field="knots")
     required = np.unique(np.concatenate([[lo, hi], np.clip(knots, lo, hi)]))
+    # a knot on an end of the extent (up to round-off) is one node, not a zero-length edge
+    required = required[np.concatenate([[True], np.diff(required) > SNAP_TOL])]
     k = np.arange(np.ceil((lo - origin) / step - 1e-9), np.floor((hi - origin) / step + 1e-9) + 1)
     lattice = origin + k * step
     gap = np.min(np.abs(lattice[:, None] - required[None, :]), axis=1)
