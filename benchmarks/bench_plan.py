@@ -1,0 +1,110 @@
+"""End-to-end planning cost per shipped case (issue 7's benchmark).
+
+Each case runs ``flexplan plan MOLD --ply PLY -o DIR --json`` as its own process, as a
+user would (process start, imports, targets, drape, time parametrization and export
+included), ``--runs`` times. Printed per case: the median wall time of the process, its
+spread, the peak resident memory of the process (the largest of the runs), and from the
+plan itself status, iterations, cable-model evaluations, evaluations per second of the
+drape stage and the ratio planning time / planned drape duration (the robot's time; 1 or
+more means planning is slower than the drape it plans). The issue's goals are printed
+beside: 2D <= 1 s, Example 1 <= 3 s, Example 2 <= 8 s, 6x4 <= 60 s, peak memory <= 300 MB,
+planning below the drape duration.
+
+    .venv/bin/python benchmarks/bench_plan.py [--runs 3] [--cases 2d ex1 ...]
+        [--max-wall-time 300]
+
+``--max-wall-time`` sets the optimizer's wall-clock budget [s] (a settings file in a
+temporary folder); an infeasible case ends at that budget at the latest, and its line
+says so. The machine is noisy: compare figures of one run of this script only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+FLEXPLAN = Path(sys.executable).with_name("flexplan")
+
+#: name -> (mold, ply, goal for the process wall time [s] or None)
+CASES: dict[str, tuple[str, str, float | None]] = {
+    "2d": ("krogh2019-2d", "krogh2019-2d", 1.0),
+    "ex1": ("krogh2019-3d", "krogh2019-ex1", 3.0),
+    "ex2": ("krogh2019-3d", "krogh2019-ex2", 8.0),
+    "saddle-3x2": ("saddle", "saddle-3x2", None),
+    "dome-3x3": ("dome", "dome-3x3", None),
+    "dome-4x4": ("dome", "dome-4x4", None),
+    "gentle-6x4": ("gentle", "gentle-6x4", 60.0),
+}
+MEMORY_GOAL_MB = 300.0
+
+
+def run_once(mold: str, ply: str, settings: Path, out: Path) -> tuple[float, float, dict]:
+    """One planning process: wall time [s], peak RSS [MB], plan.json (or {})."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    t0 = time.perf_counter()
+    proc = subprocess.run(
+        [str(FLEXPLAN), "plan", str(ROOT / f"molds/{mold}.yaml"), "--ply",
+         str(ROOT / f"plies/{ply}.yaml"), "-o", str(out), "--settings", str(settings),
+         "--json", "--quiet"], capture_output=True, text=True, check=False)
+    wall = time.perf_counter() - t0
+    # ru_maxrss of the children is the largest so far [KiB on Linux]; runs go from the
+    # smallest case up, so a later, smaller child is hidden: report the upper bound
+    peak = max(before, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024.0
+    if proc.returncode not in (0, 3):
+        raise SystemExit(f"flexplan plan failed (exit {proc.returncode}): {proc.stderr}")
+    plan_file = out / "plan.json"
+    plan = json.loads(plan_file.read_text()) if plan_file.exists() else {}
+    return wall, peak, plan
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--cases", nargs="+", choices=list(CASES), default=list(CASES))
+    ap.add_argument("--max-wall-time", type=float, default=300.0)
+    args = ap.parse_args()
+    print(f"{'case':<11} {'status':<10} {'wall s':>8} {'spread':>7} {'goal':>5} "
+          f"{'peak MB':>8} {'iter':>5} {'evals':>7} {'evals/s':>8} {'plan/drape':>10}")
+    with tempfile.TemporaryDirectory() as tmp:
+        settings = Path(tmp) / "settings.yaml"
+        settings.write_text(f"optimization:\n  max_wall_time: {args.max_wall_time}\n")
+        for name in args.cases:
+            mold, ply, goal = CASES[name]
+            walls, peaks, plan = [], [], {}
+            for k in range(args.runs):
+                out = Path(tmp) / f"{name}-{k}"
+                wall, peak, plan = run_once(mold, ply, settings, out)
+                walls.append(wall)
+                peaks.append(peak)
+            wall = statistics.median(walls)
+            spread = max(walls) - min(walls)
+            diag = plan.get("diagnostics", {})
+            evals = diag.get("cable_evaluations", 0)
+            drape_s = plan.get("timing", {}).get("drape_s", float("nan"))
+            traj = plan.get("trajectory") or {}
+            duration = traj.get("duration_s")
+            ratio = f"{wall / duration:10.2f}" if duration else f"{'-':>10}"
+            iters = plan.get("quality", {}).get("iterations", 0)
+            status = plan.get("status", "?")
+            if status != "ok" and "wall-clock budget" in plan.get("reason", ""):
+                status = "budget"
+            print(f"{name:<11} {status:<10} {wall:8.1f} {spread:7.1f} "
+                  f"{goal if goal else '-':>5} {max(peaks):8.0f} {iters:5d} {evals:7d} "
+                  f"{evals / drape_s if drape_s == drape_s and drape_s > 0 else 0:8.0f} "
+                  f"{ratio}", flush=True)
+    print(f"goals: wall times as listed, peak memory <= {MEMORY_GOAL_MB:.0f} MB, "
+          "plan/drape < 1 for every case; CPU: "
+          f"{os.cpu_count()} cores")
+
+
+if __name__ == "__main__":
+    main()
