@@ -235,6 +235,9 @@ class OptimizationModel(Strict):
                                         "weight within L_tol of the target [1/m]")
     w_clearance: float | None = Field(None, ge=0.0, description="ply clearance penalty "
                                       "weight [1/m]")
+    approach_radius: float | None = Field(
+        None, ge=0.0, le=1.0, description="final approach radius: a gripper this close to "
+        "its target moves straight onto it [m]; 0: off")
     linear_step: Length | None = Field(None, description="step of the linear strategy [m]")
     max_iterations: int | None = Field(None, ge=1, le=100000, description="iteration budget [-]")
     max_wall_time: float | None = Field(None, gt=0.0, description="wall-clock budget [s]")

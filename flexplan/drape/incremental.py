@@ -70,6 +70,16 @@ class _Snapshot:
     phase: str
 
 
+@dataclass
+class _NoOptimization:
+    """Stands for SLSQP's result in an iteration with nothing to optimize."""
+
+    success: bool = True
+    message: str = "every free gripper on its final approach"
+    nit: int = 0
+    nfev: int = 0
+
+
 def segments_report(k: int, segments: tuple[Segment, ...]) -> dict[str, Any]:
     """Where the contact segments lie at iteration ``k`` (plan diagnostics, JSON-ready)."""
     return {"iteration": k, "segments": [
@@ -224,9 +234,44 @@ class _Drape:
 
     # ------------------------------------------------------------------ constraints
 
-    def constraints(self, P: FloatArray, state: ContactState) -> ConstraintSet:
+    def approach(self, P: FloatArray, state: ContactState) -> tuple[FloatArray, frozenset[int]]:
+        """The final approach (``DrapeSettings.approach_radius``): positions with every free
+        gripper within the radius of its target moved straight towards it by at most
+        Delta G per coordinate, and the set of those grippers (held out of this
+        iteration's optimization)."""
         s = self.settings
-        free = np.array([g for g in range(self.grid.count) if not state.is_placed(g)], dtype=int)
+        if s.approach_radius <= 0.0:
+            return P, frozenset()
+        d = self.T - P
+        dist = np.linalg.norm(d, axis=1)
+        near = [g for g in range(self.grid.count)
+                if not state.is_placed(g) and dist[g] <= s.approach_radius]
+        out = P.copy()
+        if not near:
+            return out, frozenset()
+        normals = self.surface.normal(self.T[near, :2])
+        fronts = self.front_points(state)
+        for g, n in zip(near, normals, strict=True):
+            # onto the mold normal through the target, then down it: the gripper lands
+            # face-on, and the ply leaves it along the mold (a slanted line can drag it in);
+            # no lower than constraint (a) allows, so the fronts reach it before it lands
+            h = max(float(np.dot(P[g] - self.T[g], n)), 0.0)
+            d_con = float(np.min(np.linalg.norm(fronts - P[g], axis=1)))
+            floor = min(s.c_dist_mold * d_con, s.c_sat_mold) if s.keep_height_near_target \
+                else 0.0
+            goal = self.T[g] + n * min(h, max(h - s.move_limit, floor))
+            step = goal - P[g]
+            big = float(np.max(np.abs(step)))
+            out[g] = goal if big <= s.move_limit else P[g] + step * (s.move_limit / big)
+        return out, frozenset(near)
+
+    def constraints(self, P: FloatArray, state: ContactState,
+                    held: frozenset[int] = frozenset()) -> ConstraintSet:
+        """Constraints (a)-(d) of the grippers neither placed nor ``held`` (final
+        approach); held grippers are fixed ends of their segments."""
+        s = self.settings
+        free = np.array([g for g in range(self.grid.count)
+                         if not state.is_placed(g) and g not in held], dtype=int)
         fronts = self.front_points(state)
         d = np.linalg.norm(P[free, None, :] - fronts[None, :, :], axis=2)
         near = fronts[np.argmin(d, axis=1)]
@@ -242,7 +287,7 @@ class _Drape:
             ga, gb = lay.grip[i]
             fa, fb = lay.is_fixed[i]
             ends = [(ga, fa, 0), (gb, fb, 1)]
-            movable = [(g, e) for g, fx, e in ends if not fx and g >= 0]
+            movable = [(g, e) for g, fx, e in ends if not fx and g >= 0 and g not in held]
             if not movable:
                 continue
             a, ea = movable[0]
@@ -251,7 +296,8 @@ class _Drape:
             else:
                 other = 1 - ea
                 b = -1
-                point = lay.fixed[i, other]
+                g_other = int(lay.grip[i, other])
+                point = P[g_other] if g_other in held else lay.fixed[i, other]
             s1 = lay.s1[i] if np.isfinite(lay.s1[i]) else self.model.cables[lay.cable[i]].length
             length = float(s1 - lay.s0[i])
             relaxed = bool(length < s.L_tol or near_target[a] or (b >= 0 and near_target[b]))
@@ -279,11 +325,14 @@ class _Drape:
 
     def _step(self, P: FloatArray, state: ContactState, phase: str
               ) -> tuple[FloatArray, Any, float, float, float]:
-        cs = self.constraints(P, state)
+        P, held = self.approach(P, state)
+        cs = self.constraints(P, state, held)
         self._cs = cs
         self._fronts = self.front_points(state)
         obj = _Objective(self, cs, state, phase)
         x0 = cs.x0()
+        if len(x0) == 0:  # every free gripper on its final approach
+            return P, _NoOptimization(), obj.value(x0), 0.0, 0.0
         dg = self.settings.move_limit
         # SLSQP works on the step in units of the move limit, u = (x - x0) / dG in [-1, 1],
         # with constraints in units of dG: every quantity it sees is O(1)

@@ -51,6 +51,11 @@ class DrapeSettings:
     #: beyond the paper: without it a gripper lands before the contact front reaches it
     #: and the fabric between them bridges (a second contact segment)
     keep_height_near_target: bool = True
+    #: final approach radius [m]; beyond the paper: a free gripper this close to its
+    #: target leaves the optimization and moves straight onto the target, at most Delta G
+    #: per coordinate and iteration, so that it lands where the kinematic mapping put it
+    #: (nothing in the paper's objective does this; 0 turns the rule off)
+    approach_radius: float = 8e-3
     #: step of the linear strategy [m]: the paper's Fig. 9 shows first contact at
     #: iteration 12 of a 44 mm descent, i.e. about 1 mm per iteration
     linear_step: float = 1e-3

@@ -2,9 +2,11 @@
 Table 3): "only one contact segment exists throughout the draping and the grippers are
 within half a millimeter of their respective target points", in 24 iterations.
 
-flexplan reaches one contact segment throughout and every gripper within 2 mm (its
-default quality threshold), not yet the paper's 0.5 mm; this test holds that line and
-prints the figures.
+flexplan reaches one contact segment throughout and every gripper within the paper's
+0.5 mm, with the final approach (``DrapeSettings.approach_radius``: a gripper near its
+target goes down the mold normal through it, no lower than constraint (a) allows); this
+test holds that line and prints the figures. The drape is sensitive to round-off: a change
+anywhere in the model or the optimizer can move these figures.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ def test_fig15_one_contact_segment_and_grippers_on_target(capsys):
               f"{plan.wall_time:.1f} s")
     assert plan.status == "ok"
     assert q.max_contact_segments == 1
-    assert np.all(err <= 2e-3)
+    assert np.all(err <= 0.5e-3)
     assert len(plan.waypoints[-1].placed) == 3
     if not plan.events:  # the checker reads the final settings: valid without recoveries
         assert check(plan, problem) == []

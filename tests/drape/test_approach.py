@@ -1,0 +1,94 @@
+"""The final approach (beyond the paper): a gripper within ``approach_radius`` of its
+target goes onto the mold normal through the target and down it, by at most the move
+limit per coordinate, never lower than constraint (a) allows; the others are untouched."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from flexplan.cable.contact import ContactState
+from flexplan.config import load_problem
+from flexplan.drape.incremental import _Drape
+from flexplan.targets import compute_targets
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def drape(**changes) -> _Drape:
+    problem = load_problem(ROOT / "molds/krogh2019-2d.yaml", ROOT / "plies/krogh2019-2d.yaml")
+    problem = replace(problem, settings=replace(problem.settings, **changes))
+    return _Drape(problem, compute_targets(problem), None)
+
+
+def normal_frame(d: _Drape, g: int) -> tuple[np.ndarray, np.ndarray]:
+    """Unit normal of the mold at gripper ``g``'s target and a unit tangent (2D: x-z)."""
+    n = d.surface.normal(d.T[g : g + 1, :2])[0]
+    t = np.array([n[2], 0.0, -n[0]])
+    return n, t / np.linalg.norm(t)
+
+
+def test_near_gripper_moves_towards_the_normal_and_down_it():
+    d = drape()
+    s = d.settings
+    n, t = normal_frame(d, 1)
+    P = d.start.copy()
+    P[1] = d.T[1] + 5e-3 * n + 2e-3 * t  # within the radius (8 mm), off the normal line
+    fronts = np.array([d.T[1] + 0.5e-3 * t])  # a front right next to it: (a) allows landing
+    state = ContactState(placed=(), placed_at=())
+    d.front_points = lambda _state: fronts  # the fronts this test puts there
+    Q, held = d.approach(P, state)
+    assert held == frozenset({1})
+    np.testing.assert_array_equal(np.delete(Q, 1, axis=0), np.delete(P, 1, axis=0))
+    step = Q[1] - P[1]
+    assert np.max(np.abs(step)) <= s.move_limit * (1 + 1e-12)
+    r_before = np.dot(P[1] - d.T[1], t)
+    r_after = np.dot(Q[1] - d.T[1], t)
+    assert abs(r_after) < abs(r_before)  # closer to the normal line
+    assert np.dot(Q[1] - d.T[1], n) < np.dot(P[1] - d.T[1], n)  # and lower along it
+
+
+def test_approach_stops_at_the_height_constraint_a_allows():
+    d = drape()
+    s = d.settings
+    n, _ = normal_frame(d, 1)
+    P = d.start.copy()
+    P[1] = d.T[1] + 6e-3 * n
+    front = d.T[1] + np.array([0.06, 0.0, 0.0])  # the nearest front 60 mm away
+    d.front_points = lambda _state: front[None, :]
+    Q, _ = d.approach(P, ContactState())
+    d_con = np.linalg.norm(front - P[1])
+    floor = min(s.c_dist_mold * d_con, s.c_sat_mold)
+    assert floor > 6e-3  # (a) asks for more height than the gripper has: it must not descend
+    np.testing.assert_allclose(Q[1], P[1], atol=1e-15)
+
+
+def test_landing_when_the_front_has_arrived():
+    """With the front next to the target, (a) lets the gripper down geometrically (its
+    floor is c_dist,mold times its distance to the front): within GrpTol, where the drape
+    places it, after two iterations, on the normal line through its target."""
+    d = drape()
+    n, t = normal_frame(d, 0)
+    P = d.start.copy()
+    P[0] = d.T[0] + 3e-3 * n
+    d.front_points = lambda _state: (d.T[0] + 0.2e-3 * t)[None, :]
+    for _ in range(2):
+        P, _ = d.approach(P, ContactState())
+    off = P[0] - d.T[0]
+    assert abs(np.dot(off, t)) < 1e-12
+    assert 0.0 <= np.dot(off, n) < d.settings.grp_tol
+
+
+def test_far_grippers_and_the_rule_switched_off_leave_positions_alone():
+    d = drape(approach_radius=0.0)
+    P = d.T + 1e-3
+    Q, held = d.approach(P, ContactState())
+    assert held == frozenset()
+    np.testing.assert_array_equal(Q, P)
+    d = drape()
+    P = d.T + np.array([0.0, 0.0, 0.05])  # 50 mm above every target: none is near
+    Q, held = d.approach(P, ContactState())
+    assert held == frozenset()
+    np.testing.assert_array_equal(Q, P)
