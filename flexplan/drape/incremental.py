@@ -263,6 +263,18 @@ class _Drape:
             step = goal - P[g]
             big = float(np.max(np.abs(step)))
             out[g] = goal if big <= s.move_limit else P[g] + step * (s.move_limit / big)
+            if s.keep_height_near_target:
+                # (a) as it is checked, vertically at the new position, which may lie off the
+                # normal line (a clipped step) or farther from the front: lift to it (a
+                # contraction, c_dist,mold < 1; a few passes reach round-off)
+                near_front = fronts[np.argmin(np.linalg.norm(fronts - P[g], axis=1))]
+                for _ in range(6):
+                    need = min(s.c_dist_mold * float(np.linalg.norm(out[g] - near_front)),
+                               s.c_sat_mold)
+                    lift = float(self.surface.height(out[g : g + 1, :2])[0]) + need - out[g, 2]
+                    if lift <= 0.0:
+                        break
+                    out[g, 2] = min(out[g, 2] + lift, P[g, 2] + s.move_limit)
         return out, frozenset(near)
 
     def constraints(self, P: FloatArray, state: ContactState,

@@ -8,6 +8,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from flexplan.cable.contact import ContactState
 from flexplan.config import load_problem
@@ -61,8 +62,28 @@ def test_approach_stops_at_the_height_constraint_a_allows():
     Q, _ = d.approach(P, ContactState())
     d_con = np.linalg.norm(front - P[1])
     floor = min(s.c_dist_mold * d_con, s.c_sat_mold)
-    assert floor > 6e-3  # (a) asks for more height than the gripper has: it must not descend
-    np.testing.assert_allclose(Q[1], P[1], atol=1e-15)
+    assert floor > 6e-3 + s.move_limit  # (a) asks for more than it has and can get at once
+    # it does not descend: it rises, by the move limit, towards what (a) asks
+    np.testing.assert_allclose(Q[1, :2], P[1, :2], atol=1e-15)
+    assert Q[1, 2] == pytest.approx(P[1, 2] + s.move_limit, abs=1e-15)
+
+
+def test_approach_keeps_constraint_a_where_the_step_is_clipped():
+    """A gripper off the normal line far from it, the front on the far side: the clipped
+    step ends off the line; there (a), checked vertically, still holds."""
+    d = drape()
+    s = d.settings
+    n, t = normal_frame(d, 1)
+    front = d.T[1] - 0.01 * t
+    d.front_points = lambda _state: front[None, :]
+    P = d.start.copy()
+    P[1] = d.T[1] + 5.0e-3 * n - 6.0e-3 * t
+    P[1, 2] = max(P[1, 2], d.surface.height(P[1:2, :2])[0]
+                  + s.c_dist_mold * np.linalg.norm(P[1] - front) + 1e-4)
+    Q, _ = d.approach(P, ContactState())
+    assert np.max(np.abs(Q[1] - P[1])) <= s.move_limit * (1 + 1e-12)
+    height = Q[1, 2] - d.surface.height(Q[1:2, :2])[0]
+    assert height >= min(s.c_dist_mold * np.linalg.norm(Q[1] - front), s.c_sat_mold) - 1e-12
 
 
 def test_landing_when_the_front_has_arrived():

@@ -39,5 +39,4 @@ def test_fig15_one_contact_segment_and_grippers_on_target(capsys):
     assert q.max_contact_segments == 1
     assert np.all(err <= 0.5e-3)
     assert len(plan.waypoints[-1].placed) == 3
-    if not plan.events:  # the checker reads the final settings: valid without recoveries
-        assert check(plan, problem) == []
+    assert check(plan, problem) == []

@@ -33,14 +33,24 @@ def edge_pairs(grid):
     return grid.x_edges + grid.y_edges
 
 
+def settings_at(plan, problem, k):
+    """The settings iteration ``k`` ran with: the problem's, changed by every recovery
+    event before it (an event at iteration e applies to the iterations after e)."""
+    s = problem.settings
+    for e in plan.events:
+        if e.k < k:
+            s = replace(s, **e.changes)
+    return s
+
+
 def check(plan, problem):
     """Violations ``[(k, what, amount)]`` of the move limit and constraints (a)-(d)."""
-    s = plan.settings
     grid = problem.ply.grid
     surface = problem.surface
     T = plan.targets
     bad = []
     for prev, w in zip(plan.waypoints[:-1], plan.waypoints[1:], strict=True):
+        s = settings_at(plan, problem, w.k)
         P0, P = prev.positions, w.positions
         state = prev.state
         free = [g for g in range(grid.count) if not state.is_placed(g)]
