@@ -559,7 +559,6 @@ class PlyModel:
         # no moment on their grippers
         taut = chord >= fabric * (1.0 - LENGTH_RTOL)
         slack = ~taut
-        q = np.where(taut, 0.0, mat.mg * chord / np.maximum(span, 1e-12))
         H = np.where(taut, TAUT_H, H)
         free_end = free_end | taut[:, None]
         pole = singular_loads(span, mat.EI, free_end[:, 0], free_end[:, 1])[:, 0]
@@ -589,9 +588,7 @@ class PlyModel:
         shape, fresh = None, False
         J_full = R_full = None
         for _ in range(JOINT_NEWTON):
-            slopes = self._slopes(lay, tilt, direction)
-            shape = solve_shape(span, rise, q, mat.EI, H, slopes[:, 0], slopes[:, 1],
-                                free_end[:, 0], free_end[:, 1])
+            shape = self._shape(lay, span, rise, fabric, direction, H, tilt, taut, free_end)
             fresh = True
             r_len = np.where(taut, 0.0, shape.length() - fabric)
             M = np.where(taut[:, None], 0.0, shape.end_moments())

@@ -236,9 +236,10 @@ class _Drape:
 
     def approach(self, P: FloatArray, state: ContactState) -> tuple[FloatArray, frozenset[int]]:
         """The final approach (``DrapeSettings.approach_radius``): positions with every free
-        gripper within the radius of its target moved straight towards it by at most
-        Delta G per coordinate, and the set of those grippers (held out of this
-        iteration's optimization)."""
+        gripper within the radius of its target moved onto the mold normal through the
+        target and down it, by at most Delta G per coordinate and never below what
+        constraint (a) asks, and the set of those grippers (held out of this iteration's
+        optimization)."""
         s = self.settings
         if s.approach_radius <= 0.0:
             return P, frozenset()
@@ -256,7 +257,8 @@ class _Drape:
             # face-on, and the ply leaves it along the mold (a slanted line can drag it in);
             # no lower than constraint (a) allows, so the fronts reach it before it lands
             h = max(float(np.dot(P[g] - self.T[g], n)), 0.0)
-            d_con = float(np.min(np.linalg.norm(fronts - P[g], axis=1)))
+            near_front = fronts[np.argmin(np.linalg.norm(fronts - P[g], axis=1))]
+            d_con = float(np.linalg.norm(near_front - P[g]))
             floor = min(s.c_dist_mold * d_con, s.c_sat_mold) if s.keep_height_near_target \
                 else 0.0
             goal = self.T[g] + n * min(h, max(h - s.move_limit, floor))
@@ -267,7 +269,6 @@ class _Drape:
                 # (a) as it is checked, vertically at the new position, which may lie off the
                 # normal line (a clipped step) or farther from the front: lift to it (a
                 # contraction, c_dist,mold < 1; a few passes reach round-off)
-                near_front = fronts[np.argmin(np.linalg.norm(fronts - P[g], axis=1))]
                 for _ in range(6):
                     need = min(s.c_dist_mold * float(np.linalg.norm(out[g] - near_front)),
                                s.c_sat_mold)

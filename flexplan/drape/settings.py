@@ -52,9 +52,10 @@ class DrapeSettings:
     #: and the fabric between them bridges (a second contact segment)
     keep_height_near_target: bool = True
     #: final approach radius [m]; beyond the paper: a free gripper this close to its
-    #: target leaves the optimization and moves straight onto the target, at most Delta G
-    #: per coordinate and iteration, so that it lands where the kinematic mapping put it
-    #: (nothing in the paper's objective does this; 0 turns the rule off)
+    #: target leaves the optimization and goes onto the mold normal through the target and
+    #: down it, at most Delta G per coordinate and iteration and never below what
+    #: constraint (a) asks, so that it lands where the kinematic mapping put it (nothing
+    #: in the paper's objective does this; 0 turns the rule off)
     approach_radius: float = 8e-3
     #: step of the linear strategy [m]: the paper's Fig. 9 shows first contact at
     #: iteration 12 of a 44 mm descent, i.e. about 1 mm per iteration
