@@ -369,7 +369,7 @@ def test_random_kits(case: Case) -> None:
     check_case(case)
 
 
-@pytest.mark.slow
+@pytest.mark.deep
 @SLOW
 @given(cases())
 def test_random_kits_many(case: Case) -> None:
@@ -440,7 +440,7 @@ def test_mutated_shipped_files(kit: tuple[str, str], which: str, data: st.DataOb
     check_mutated_kit(kit, which, data)
 
 
-@pytest.mark.slow
+@pytest.mark.deep
 @settings(SLOW, max_examples=2000)
 @given(**MUTATION_ARGS)
 def test_mutated_shipped_files_many(kit: tuple[str, str], which: str,

@@ -332,6 +332,6 @@ def test_random_polylines_verify() -> None:
     _check_random(seed=20240605, n=400)
 
 
-@pytest.mark.slow
+@pytest.mark.deep
 def test_random_polylines_verify_many() -> None:
     _check_random(seed=7, n=5000)
