@@ -73,9 +73,28 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return out
 
 
+@dataclass(frozen=True)
+class SeedPatch:
+    """The ply around a 3D seed gripper, one contact segment with it (beyond the paper).
+
+    The cable net samples the ply sparsely: where the mold rises away from the seed
+    (Example 1), two cables leaving the seed gripper touch the mold a few centimetres from
+    it before the gripper lands, at points the net does not connect although the fabric
+    between them lies on the same patch of mold. Contact intervals on the seed gripper's
+    own cables whose end nearer the seed lies within ``radius`` (plan view) of the seed
+    point are therefore counted with the seed gripper as one segment.
+    """
+
+    gripper: int  #: the seed gripper
+    point: tuple[float, float, float]  #: the seed point (its target) [m]
+    radius: float  #: plan-view radius of the patch [m]
+
+
 def commit_contact(model: PlyModel, state: ContactState, ev: PlyEvaluation, *,
-                   con_tol: float, grp_tol: float) -> CommitResult:
-    """The contact state after evaluation ``ev`` (ConTol, GrpTol [m], paper Table 2)."""
+                   con_tol: float, grp_tol: float, patch: SeedPatch | None = None
+                   ) -> CommitResult:
+    """The contact state after evaluation ``ev`` (ConTol, GrpTol [m], paper Table 2);
+    ``patch``: the seed patch of a 3D drape, for the segment count."""
     surface = model.surface
     P = ev.positions
     gap_g = P[:, 2] - surface.height(P[:, :2])
@@ -121,7 +140,7 @@ def commit_contact(model: PlyModel, state: ContactState, ev: PlyEvaluation, *,
                              intervals=tuple(intervals),
                              frozen_lengths=tuple(sorted(frozen.items())))
     return CommitResult(state=new_state, newly_placed=tuple(newly), new_intervals=fresh,
-                        segments=contact_segments(model, new_state, ev))
+                        segments=contact_segments(model, new_state, ev, patch))
 
 
 def _run_end(ev: PlyEvaluation, span: int, k: int, direction: int, con_tol: float, surface,
@@ -162,13 +181,14 @@ def _merge(intervals: list[ContactInterval]) -> list[ContactInterval]:
     return out
 
 
-def contact_segments(model: PlyModel, state: ContactState, ev: PlyEvaluation | None = None
-                     ) -> tuple[Segment, ...]:
+def contact_segments(model: PlyModel, state: ContactState, ev: PlyEvaluation | None = None,
+                     patch: SeedPatch | None = None) -> tuple[Segment, ...]:
     """Connected contact segments of a state.
 
     Intervals and placed grippers are nodes; an interval reaching a cable end joins the
     placed gripper there, and intervals holding the midpoints of both diagonals of a cell
-    join at the crossover.
+    join at the crossover; with a ``patch``, the intervals of the seed patch join the seed
+    gripper (placed or not; see ``SeedPatch``).
     """
     ivs = list(state.intervals)
     n_iv = len(ivs)
@@ -193,6 +213,15 @@ def contact_segments(model: PlyModel, state: ContactState, ev: PlyEvaluation | N
             union(k, n_iv + c.a)
         if iv.s1 >= L - END_TOL and state.is_placed(c.b):
             union(k, n_iv + c.b)
+    if patch is not None:
+        centre = np.asarray(patch.point[:2], dtype=float)
+        for k, iv in enumerate(ivs):
+            c = model.cables[iv.cable]
+            if patch.gripper not in (c.a, c.b):
+                continue
+            near_end = iv.p0 if c.a == patch.gripper else iv.p1
+            if np.linalg.norm(np.asarray(near_end[:2]) - centre) <= patch.radius:
+                union(k, n_iv + patch.gripper)
     mids: dict[int, list[int]] = {}
     for k, iv in enumerate(ivs):
         c = model.cables[iv.cable]

@@ -235,9 +235,18 @@ class OptimizationModel(Strict):
                                         "weight within L_tol of the target [1/m]")
     w_clearance: float | None = Field(None, ge=0.0, description="ply clearance penalty "
                                       "weight [1/m]")
+    c_clearance: float | None = Field(None, ge=0.0, le=10.0, description="slope of the ply "
+                                      "clearance the penalty asks [-] (default: c_dist_mold)")
     approach_radius: float | None = Field(
         None, ge=0.0, le=1.0, description="final approach radius: a gripper this close to "
-        "its target moves straight onto it [m]; 0: off")
+        "its target goes down the mold normal onto it [m]; 0: off")
+    seed_descent: bool | None = Field(
+        None, description="3D: the seed gripper descends straight onto its target (the "
+        "last approach_radius down the mold normal), and the drape phase starts when it is "
+        "placed (default true)")
+    seed_patch_radius: float | None = Field(
+        None, ge=0.0, le=1.0, description="3D: contact on the seed gripper's cables this "
+        "close to the seed point (plan view) is one segment with the seed [m]; 0: off")
     linear_step: Length | None = Field(None, description="step of the linear strategy [m]")
     max_iterations: int | None = Field(None, ge=1, le=100000, description="iteration budget [-]")
     max_wall_time: float | None = Field(None, gt=0.0, description="wall-clock budget [s]")

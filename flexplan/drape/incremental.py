@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize
 
-from flexplan.cable.advance import Segment, commit_contact
+from flexplan.cable.advance import CommitResult, SeedPatch, Segment, commit_contact
 from flexplan.cable.contact import ContactState
 from flexplan.cable.ply_model import PlyEvaluation, PlyModel
 from flexplan.drape.constraints import ConstraintSet, EdgeSegment
@@ -53,12 +53,28 @@ STALL_ITERATIONS = 4
 #: Constraint violation accepted from SLSQP [m or m^2].
 FEASIBILITY_TOL = 1e-7
 
+#: Contact commits per iteration at most, until the ply comes to rest (``_Drape._settle``).
+SETTLE_ROUNDS = 4
+
 #: Deepest penetration [m] an accepted step may cause; half the quality threshold of
 #: 1 mm, so that the contact commit of the next iteration can absorb it.
 PENETRATION_STEP_LIMIT = 0.5e-3
 #: Objective added for an evaluation whose moment balance did not converge [-]: far
 #: above any objective of a sound state, so the optimizer steps away from it.
 UNCONVERGED_PENALTY = 10.0
+
+#: Smoothing of the objective's kinks (``_Drape.objective``): lengths [m] (alignment
+#: distance, hinges of penetration, clearance and diagonal sag), shear and front angles
+#: [rad]. The start grid lies on the alignment lines, unsheared, exactly at a kink.
+SMOOTH_LENGTH = 1e-4
+SMOOTH_SHEAR = 1e-3
+SMOOTH_ANGLE = 1e-3
+
+
+def _hinge(x: FloatArray, delta: float) -> FloatArray:
+    """max(x, 0) made C1: quadratic on [0, delta], x - delta/2 beyond [same unit as x]."""
+    x = np.asarray(x, dtype=float)
+    return np.where(x <= 0.0, 0.0, np.where(x < delta, x * x / (2 * delta), x - 0.5 * delta))
 
 Progress = Callable[[dict[str, Any]], None]
 
@@ -157,6 +173,9 @@ class _Drape:
             self.seed_point = self.T[self.seed].copy()
             self.seed_u = 0.0
         self.alignment = [] if self.is_2d else list(self.grid.neighbours[self.seed])
+        self.patch = None if self.is_2d or self.settings.seed_patch_radius <= 0.0 else \
+            SeedPatch(self.seed, tuple(float(v) for v in self.seed_point),
+                      self.settings.seed_patch_radius)
         self._cs: ConstraintSet | None = None  # the current iteration's constraints
         self._fronts: FloatArray | None = None  # and its contact fronts [m]
 
@@ -174,9 +193,15 @@ class _Drape:
         return self.seed_point.copy()  # the seed is already in contact
 
     def objective(self, P: FloatArray, ev: PlyEvaluation, phase: str) -> float:
-        """Objective of ``phase`` at positions ``P`` with evaluation ``ev`` [-]."""
+        """Objective of ``phase`` at positions ``P`` with evaluation ``ev`` [-].
+
+        Every |.| and max(., 0) of the terms is smoothed at its kink (``SMOOTH_*``,
+        ``_hinge``): the optima sit at those kinks (a ply tangent at its fronts, a ply just
+        touching the mold), where SLSQP's quasi-Newton model is wrong and it runs out of
+        iterations.
+        """
         s = self.settings
-        f = s.w_penetration * ev.penetration
+        f = s.w_penetration * float(np.sum(_hinge(-ev.gap[~ev.replaced], SMOOTH_LENGTH)))
         if s.w_clearance:
             f += s.w_clearance * self.clearance_shortfall(ev)
         if not ev.converged:
@@ -192,9 +217,11 @@ class _Drape:
                 f += np.linalg.norm(P[self.seed] - self.seed_point) / unit
                 f += s.w_alignment * sum(self._line_distance(P, a) for a in self.alignment)
                 if self.grid.cells:
-                    f += s.w_shear * float(np.sum(np.abs(cell_shear(P, self.grid.cells))))
+                    shear = cell_shear(P, self.grid.cells)
+                    f += s.w_shear * float(np.sum(np.sqrt(shear**2 + SMOOTH_SHEAR**2)))
         else:
-            f += ev.front_angle_sum
+            angles = np.array([fr.angle for fr in ev.fronts])
+            f += float(np.sum(np.sqrt(angles**2 + SMOOTH_ANGLE**2) - SMOOTH_ANGLE))
             if s.w_compression:
                 H = ev.H[: len(ev.layout.edge)][ev.layout.edge & ~ev.taut[: len(ev.layout.edge)]]
                 f += s.w_compression * float(np.sum(np.maximum(-H, 0.0)))
@@ -204,13 +231,14 @@ class _Drape:
             f += float(np.sum(w * np.linalg.norm(P[free] - self.T[free], axis=1)))
             if not self.is_2d:
                 gaps = ev.crossover_gap[np.isfinite(ev.crossover_gap)]
-                f += s.w_diag_sag * float(np.sum(np.maximum(s.c_diag_sag - gaps, 0.0)))
+                f += s.w_diag_sag * float(np.sum(_hinge(s.c_diag_sag - gaps, SMOOTH_LENGTH)))
         return float(f)
 
     def clearance_shortfall(self, ev: PlyEvaluation) -> float:
         """Sum over the ply's samples of how far each lies below the height that rule (a)
-        asks of it, min(c_dist,mold (d - L_tol), c_sat,mold) with d its distance to the
-        nearest contact front [m] (see ``DrapeSettings.w_clearance``)."""
+        asks of it, min(c (d - L_tol), c_sat,mold) with d its distance to the nearest
+        contact front and c ``c_clearance`` or c_dist,mold [m], smoothed (``_hinge``), per
+        sample of a span (see ``DrapeSettings.w_clearance``)."""
         if ev.points.size == 0:
             return 0.0
         s = self.settings
@@ -220,44 +248,64 @@ class _Drape:
         fronts = self._fronts if self._fronts is not None else self.seed_point[None]
         d = np.sqrt(np.min(np.sum((pts[:, None, :] - fronts[None, :, :]) ** 2, axis=2), axis=1))
         # within L_tol of a front the ply is free to lay down (it must, around the seed)
-        need = np.minimum(s.c_dist_mold * np.maximum(d - s.L_tol, 0.0), s.c_sat_mold)
-        return float(np.sum(np.maximum(need - gap, 0.0))) / ev.points.shape[1]
+        c = s.c_dist_mold if s.c_clearance is None else s.c_clearance
+        need = np.minimum(c * np.maximum(d - s.L_tol, 0.0), s.c_sat_mold)
+        return float(np.sum(_hinge(need - gap, SMOOTH_LENGTH))) / ev.points.shape[1]
 
     def _line_distance(self, P: FloatArray, a: int) -> float:
         """Plan-view distance of alignment gripper ``a`` to the line from the seed point
-        to its own target [m] (paper Sec. 4.1)."""
+        to its own target [m] (paper Sec. 4.1), smoothed at zero (``SMOOTH_LENGTH``)."""
         o = self.seed_point[:2]
         d = self.T[a, :2] - o
         d = d / max(np.linalg.norm(d), 1e-12)
         r = P[a, :2] - o
-        return float(abs(r[0] * d[1] - r[1] * d[0]))
+        return float(math.hypot(r[0] * d[1] - r[1] * d[0], SMOOTH_LENGTH))
 
     # ------------------------------------------------------------------ constraints
 
-    def approach(self, P: FloatArray, state: ContactState) -> tuple[FloatArray, frozenset[int]]:
+    def seed_descent(self, phase: str, state: ContactState) -> bool:
+        """Whether the 3D seed gripper is on its prescribed descent this iteration
+        (``DrapeSettings.seed_descent``)."""
+        return (self.settings.seed_descent and not self.is_2d and phase == "seed"
+                and not state.is_placed(self.seed))
+
+    def approach(self, P: FloatArray, state: ContactState, phase: str = "drape"
+                 ) -> tuple[FloatArray, frozenset[int]]:
         """The final approach (``DrapeSettings.approach_radius``): positions with every free
         gripper within the radius of its target moved onto the mold normal through the
         target and down it, by at most Delta G per coordinate and never below what
         constraint (a) asks, and the set of those grippers (held out of this iteration's
-        optimization)."""
+        optimization). A move that would stretch one of the gripper's spans beyond what
+        constraint (c) allows is shortened (``_within_fabric``), except the seed's descent.
+        In the 3D seed phase the seed gripper descends from wherever it is
+        (``DrapeSettings.seed_descent``): on the straight line to its target, then, within
+        the radius, as the others but with no floor: its own contact is the one wanted."""
         s = self.settings
-        if s.approach_radius <= 0.0:
-            return P, frozenset()
-        d = self.T - P
-        dist = np.linalg.norm(d, axis=1)
-        near = [g for g in range(self.grid.count)
-                if not state.is_placed(g) and dist[g] <= s.approach_radius]
+        dist = np.linalg.norm(self.T - P, axis=1)
+        descending = self.seed_descent(phase, state)
+        near = [g for g in range(self.grid.count) if not state.is_placed(g)
+                and ((s.approach_radius > 0.0 and dist[g] <= s.approach_radius)
+                     or (descending and g == self.seed))]
         out = P.copy()
         if not near:
             return out, frozenset()
         normals = self.surface.normal(self.T[near, :2])
         fronts = self.front_points(state)
         for g, n in zip(near, normals, strict=True):
+            if dist[g] > s.approach_radius:
+                # the seed descent, outside the approach radius: the straight line to the
+                # target, which stays inside the target cone (b) the start lies in
+                step = self.T[g] - P[g]
+                big = float(np.max(np.abs(step)))
+                out[g] = self.T[g] if big <= s.move_limit else P[g] + step * (s.move_limit / big)
+                continue
             # onto the mold normal through the target, then down it: the gripper lands
             # face-on, and the ply leaves it along the mold (a slanted line can drag it in);
             # no lower than constraint (a) allows, so the fronts reach it before it lands
             h = max(float(np.dot(P[g] - self.T[g], n)), 0.0)
             near_front = fronts[np.argmin(np.linalg.norm(fronts - P[g], axis=1))]
+            if g == self.seed and not self.is_2d:
+                near_front = self.seed_point  # as in ``constraints``: the seed's own contact
             d_con = float(np.linalg.norm(near_front - P[g]))
             floor = min(s.c_dist_mold * d_con, s.c_sat_mold) if s.keep_height_near_target \
                 else 0.0
@@ -276,7 +324,48 @@ class _Drape:
                     if lift <= 0.0:
                         break
                     out[g, 2] = min(out[g, 2] + lift, P[g, 2] + s.move_limit)
+        for g in near:
+            if not (descending and g == self.seed):
+                # the seed's descent leads: its neighbours are design variables, and their
+                # constraint (c) to the seed's new position makes them follow
+                out[g] = self._within_fabric(g, P[g], out[g], out, state)
         return out, frozenset(near)
+
+    def _within_fabric(self, g: int, p0: FloatArray, p1: FloatArray, P: FloatArray,
+                       state: ContactState) -> FloatArray:
+        """The farthest of ``p1`` and points back towards ``p0`` (halving the move) at which
+        no edge span of gripper ``g`` is longer than constraint (c) allows: c_max,seg times
+        its fabric, the fabric itself within L_tol of the target (an inextensible ply
+        cannot follow a prescribed move that would stretch it); the other ends of its
+        spans at ``P`` [m]."""
+        lay = self.model.layout(state)
+        rows = [i for i in np.flatnonzero(lay.edge)
+                for e in (0, 1) if lay.grip[i, e] == g and not lay.is_fixed[i, e]]
+        if not rows:
+            return p1
+        rows = np.array(rows)
+        ends = np.empty((len(rows), 3))
+        fabric = np.empty(len(rows))
+        for k, i in enumerate(rows):
+            e = 0 if lay.grip[i, 0] == g and not lay.is_fixed[i, 0] else 1
+            o = 1 - e
+            ends[k] = lay.fixed[i, o] if lay.is_fixed[i, o] else P[lay.grip[i, o]]
+            s1 = lay.s1[i] if np.isfinite(lay.s1[i]) else self.model.cables[lay.cable[i]].length
+            fabric[k] = s1 - lay.s0[i]
+
+        # constraint (c)'s bound: relaxed to the fabric within L_tol of the target
+        relaxed = np.linalg.norm(p0 - self.T[g]) <= self.settings.L_tol
+        fabric = fabric * (1.0 if relaxed else self.settings.c_max_seg)
+
+        def excess(p: FloatArray) -> FloatArray:
+            return np.linalg.norm(ends - p, axis=1) - fabric
+
+        allowed = np.maximum(excess(p0), 0.0) + 1e-12  # a span already taut may stay so
+        for f in (1.0, 0.5, 0.25, 0.125, 0.0625):
+            p = p0 + f * (p1 - p0)
+            if np.all(excess(p) <= allowed):
+                return p
+        return p0.copy()
 
     def constraints(self, P: FloatArray, state: ContactState,
                     held: frozenset[int] = frozenset()) -> ConstraintSet:
@@ -313,7 +402,10 @@ class _Drape:
                 point = P[g_other] if g_other in held else lay.fixed[i, other]
             s1 = lay.s1[i] if np.isfinite(lay.s1[i]) else self.model.cables[lay.cable[i]].length
             length = float(s1 - lay.s0[i])
-            relaxed = bool(length < s.L_tol or near_target[a] or (b >= 0 and near_target[b]))
+            held_near = b < 0 and int(lay.grip[i, 1 - ea]) in held \
+                and near_target[int(lay.grip[i, 1 - ea])]
+            relaxed = bool(length < s.L_tol or near_target[a] or (b >= 0 and near_target[b])
+                           or held_near)
             segs.append(EdgeSegment(a=int(a), b=int(b), point=np.asarray(point, dtype=float),
                                     length=length, relaxed=relaxed))
         return ConstraintSet(surface=self.surface, free=free, axes=self.axes, base=P.copy(),
@@ -338,7 +430,7 @@ class _Drape:
 
     def _step(self, P: FloatArray, state: ContactState, phase: str
               ) -> tuple[FloatArray, Any, float, float, float]:
-        P, held = self.approach(P, state)
+        P, held = self.approach(P, state, phase)
         cs = self.constraints(P, state, held)
         self._cs = cs
         self._fronts = self.front_points(state)
@@ -386,6 +478,25 @@ class _Drape:
             x = x0 + 0.5 * (x - x0)
         return x
 
+    def _settle(self, P: FloatArray, state: ContactState, ev: PlyEvaluation
+                ) -> tuple[CommitResult, PlyEvaluation]:
+        """Commit the contact of ``ev`` (the ply at ``P`` with ``state``) until the ply
+        comes to rest or ``SETTLE_ROUNDS`` are used: a committed interval pins the span
+        next to it, which may then sag onto the mold too (that fabric touches and stays,
+        paper Fig. 8). Returns the last commit, whose ``newly_placed`` gathers every
+        round, and the evaluation of its state at ``P``."""
+        s = self.settings
+        placed: list[int] = []
+        for _ in range(SETTLE_ROUNDS):
+            commit = commit_contact(self.model, state, ev, con_tol=s.con_tol,
+                                    grp_tol=s.grp_tol, patch=self.patch)
+            placed += [g for g in commit.newly_placed if g not in placed]
+            if commit.state == state:
+                break
+            state = commit.state
+            ev = self.model.evaluate(P, state)
+        return replace(commit, newly_placed=tuple(placed)), ev
+
     def run(self, t0: float) -> DrapePlan:
         s = self.settings
         state = ContactState()
@@ -413,8 +524,7 @@ class _Drape:
             t_it = time.perf_counter()
             P_new, res, fval, viol, viol0 = self._step(P, state, phase)
             ev = self.model.evaluate(P_new, state)
-            commit = commit_contact(self.model, state, ev, con_tol=s.con_tol,
-                                    grp_tol=s.grp_tol)
+            commit, ev = self._settle(P_new, state, ev)
             nseg = len(commit.segments)
             step = float(np.max(np.abs(P_new - P)))
             infos.append(IterationInfo(k=k, phase=phase, success=bool(res.success),
@@ -463,10 +573,14 @@ class _Drape:
                 continue
             P, state = P_new, commit.state
             if phase == "seed":
-                # the drape starts with the first contact: the seed gripper placed, or the
-                # ply touching first (in 3D the sag next to the seed often does)
-                contact = not state.empty
-                if contact:
+                # 2D: the drape starts with the first contact; 3D: with the seed gripper
+                # placed (paper Sec. 4.2) -- the ply next to it may touch first where the
+                # mold rises from the seed (Example 1), and the wave must start at the seed
+                if self.is_2d or not self.settings.seed_descent:
+                    started = not state.empty
+                else:
+                    started = state.is_placed(self.seed)
+                if started:
                     phase = "drape"
             waypoints.append(self._waypoint(k, phase if phase == "drape" else "seed", P, state,
                                             ev, nseg, fval))
@@ -490,7 +604,8 @@ class _Drape:
         for k in range(1, n + 1):
             P = self.start + disp * (k / n)
             ev = self.model.evaluate(P, state)
-            commit = commit_contact(self.model, state, ev, con_tol=s.con_tol, grp_tol=s.grp_tol)
+            commit = commit_contact(self.model, state, ev, con_tol=s.con_tol, grp_tol=s.grp_tol,
+                                    patch=self.patch)
             state = commit.state
             nseg = len(commit.segments)
             if nseg > 1 and first_second is None:

@@ -44,6 +44,10 @@ class DrapeSettings:
     #: the ply, not only to the grippers, as a penalty on the shortfall; it keeps sagging
     #: fabric away from the mold far from the fronts (a second contact segment otherwise)
     w_clearance: float = 1.0e3
+    #: slope of the clearance the penalty asks of the ply [-], in place of c_dist,mold
+    #: (None: c_dist,mold); the ply sags, so asking the grippers' own slope of every sample
+    #: lifts the far grippers a long way
+    c_clearance: float | None = None
     #: weight of compression in the ply's edge spans [1/N]; beyond the paper: prepreg
     #: in compression buckles (wrinkles), and the pinned sub-cable at a front buckles first
     w_compression: float = 0.0
@@ -57,6 +61,18 @@ class DrapeSettings:
     #: constraint (a) asks, so that it lands where the kinematic mapping put it (nothing
     #: in the paper's objective does this; 0 turns the rule off)
     approach_radius: float = 8e-3
+    #: 3D seed phase: the seed gripper moves on the straight line to its target (within
+    #: ``approach_radius``, down the mold normal as the final approach does), at most
+    #: Delta G per coordinate and iteration, instead of being a design variable, and the
+    #: drape phase starts when it is placed; beyond the paper: where the
+    #: mold rises away from the seed (Example 1) the sagging ply touches first and the
+    #: seed-distance objective then wedges above the target (the others still align)
+    seed_descent: bool = True
+    #: plan-view radius of the seed patch [m] (``flexplan.cable.advance.SeedPatch``): contact
+    #: on the seed gripper's own cables this close to the seed point is one segment with
+    #: the seed; beyond the paper (its cable net does not connect such contacts); one
+    #: gripper diameter by default; 0 turns it off
+    seed_patch_radius: float = 40e-3
     #: step of the linear strategy [m]: the paper's Fig. 9 shows first contact at
     #: iteration 12 of a 44 mm descent, i.e. about 1 mm per iteration
     linear_step: float = 1e-3

@@ -24,6 +24,14 @@ def drape(**changes) -> _Drape:
     return _Drape(problem, compute_targets(problem), None)
 
 
+def slack(d: _Drape, g: int = 1) -> np.ndarray:
+    """Positions with every gripper but ``g`` 80% of the way from ``g``'s target to its
+    own, 5 mm up: every span of ``g`` has slack, whatever the test does with ``g``."""
+    P = d.T[g] + 0.8 * (d.T - d.T[g])
+    P[:, 2] += 5e-3
+    return P
+
+
 def normal_frame(d: _Drape, g: int) -> tuple[np.ndarray, np.ndarray]:
     """Unit normal of the mold at gripper ``g``'s target and a unit tangent (2D: x-z)."""
     n = d.surface.normal(d.T[g : g + 1, :2])[0]
@@ -35,7 +43,7 @@ def test_near_gripper_moves_towards_the_normal_and_down_it():
     d = drape()
     s = d.settings
     n, t = normal_frame(d, 1)
-    P = d.start.copy()
+    P = slack(d)
     P[1] = d.T[1] + 5e-3 * n + 2e-3 * t  # within the radius (8 mm), off the normal line
     fronts = np.array([d.T[1] + 0.5e-3 * t])  # a front right next to it: (a) allows landing
     state = ContactState(placed=(), placed_at=())
@@ -55,7 +63,7 @@ def test_approach_stops_at_the_height_constraint_a_allows():
     d = drape()
     s = d.settings
     n, _ = normal_frame(d, 1)
-    P = d.start.copy()
+    P = slack(d)
     P[1] = d.T[1] + 6e-3 * n
     front = d.T[1] + np.array([0.06, 0.0, 0.0])  # the nearest front 60 mm away
     d.front_points = lambda _state: front[None, :]
@@ -76,7 +84,7 @@ def test_approach_keeps_constraint_a_where_the_step_is_clipped():
     n, t = normal_frame(d, 1)
     front = d.T[1] - 0.01 * t
     d.front_points = lambda _state: front[None, :]
-    P = d.start.copy()
+    P = slack(d)
     P[1] = d.T[1] + 5.0e-3 * n - 6.0e-3 * t
     P[1, 2] = max(P[1, 2], d.surface.height(P[1:2, :2])[0]
                   + s.c_dist_mold * np.linalg.norm(P[1] - front) + 1e-4)
@@ -92,7 +100,7 @@ def test_landing_when_the_front_has_arrived():
     places it, after two iterations, on the normal line through its target."""
     d = drape()
     n, t = normal_frame(d, 0)
-    P = d.start.copy()
+    P = slack(d, 0)
     P[0] = d.T[0] + 3e-3 * n
     d.front_points = lambda _state: (d.T[0] + 0.2e-3 * t)[None, :]
     for _ in range(2):
@@ -113,3 +121,25 @@ def test_far_grippers_and_the_rule_switched_off_leave_positions_alone():
     Q, held = d.approach(P, ContactState())
     assert held == frozenset()
     np.testing.assert_array_equal(Q, P)
+
+
+def test_a_prescribed_move_never_stretches_a_span_beyond_its_fabric():
+    """The inextensible ply cannot follow a held gripper's move that would pull one of its
+    spans longer than the fabric: the move is shortened (halved until it fits)."""
+    d = drape()
+    s = d.settings
+    n, t = normal_frame(d, 1)
+    P = slack(d)
+    P[2] = P[1] + (P[2] - P[1]) * (79.8e-3 / np.linalg.norm(P[2] - P[1]))  # nearly taut
+    P[1] = d.T[1] + 6e-3 * n - 4e-3 * t
+    d.front_points = lambda _state: (d.T[1] - 0.5e-3 * t)[None, :]
+    goal = P[1] - 4e-3 * t - 2e-3 * n  # away from gripper 2: would stretch span 1-2
+    Q = d._within_fabric(1, P[1], goal, P, ContactState())
+    assert np.linalg.norm(Q - P[2]) <= 80e-3 + 1e-12
+    assert np.linalg.norm(goal - P[2]) > 80e-3  # the premise: the full move stretches it
+    f = np.dot(Q - P[1], goal - P[1]) / np.dot(goal - P[1], goal - P[1])
+    assert 0.0 <= f < 1.0
+    np.testing.assert_allclose(Q, P[1] + f * (goal - P[1]), atol=1e-15)
+    # a move towards the neighbour is kept whole
+    toward = P[1] + 0.5 * s.move_limit * (P[2] - P[1]) / np.linalg.norm(P[2] - P[1])
+    np.testing.assert_array_equal(d._within_fabric(1, P[1], toward, P, ContactState()), toward)
