@@ -235,8 +235,6 @@ class OptimizationModel(Strict):
                                         "weight within L_tol of the target [1/m]")
     w_clearance: float | None = Field(None, ge=0.0, description="ply clearance penalty "
                                       "weight [1/m]")
-    c_clearance: float | None = Field(None, ge=0.0, le=10.0, description="slope of the ply "
-                                      "clearance the penalty asks [-] (default: c_dist_mold)")
     approach_radius: float | None = Field(
         None, ge=0.0, le=1.0, description="final approach radius: a gripper this close to "
         "its target goes down the mold normal onto it [m]; 0: off")

@@ -236,9 +236,9 @@ class _Drape:
 
     def clearance_shortfall(self, ev: PlyEvaluation) -> float:
         """Sum over the ply's samples of how far each lies below the height that rule (a)
-        asks of it, min(c (d - L_tol), c_sat,mold) with d its distance to the nearest
-        contact front and c ``c_clearance`` or c_dist,mold [m], smoothed (``_hinge``), per
-        sample of a span (see ``DrapeSettings.w_clearance``)."""
+        asks of it, min(c_dist,mold (d - L_tol), c_sat,mold) with d its distance to the
+        nearest contact front [m], smoothed (``_hinge``), per sample of a span (see
+        ``DrapeSettings.w_clearance``)."""
         if ev.points.size == 0:
             return 0.0
         s = self.settings
@@ -248,8 +248,7 @@ class _Drape:
         fronts = self._fronts if self._fronts is not None else self.seed_point[None]
         d = np.sqrt(np.min(np.sum((pts[:, None, :] - fronts[None, :, :]) ** 2, axis=2), axis=1))
         # within L_tol of a front the ply is free to lay down (it must, around the seed)
-        c = s.c_dist_mold if s.c_clearance is None else s.c_clearance
-        need = np.minimum(c * np.maximum(d - s.L_tol, 0.0), s.c_sat_mold)
+        need = np.minimum(s.c_dist_mold * np.maximum(d - s.L_tol, 0.0), s.c_sat_mold)
         return float(np.sum(_hinge(need - gap, SMOOTH_LENGTH))) / ev.points.shape[1]
 
     def _line_distance(self, P: FloatArray, a: int) -> float:
@@ -368,9 +367,12 @@ class _Drape:
         return p0.copy()
 
     def constraints(self, P: FloatArray, state: ContactState,
-                    held: frozenset[int] = frozenset()) -> ConstraintSet:
+                    held: frozenset[int] = frozenset(),
+                    start: FloatArray | None = None) -> ConstraintSet:
         """Constraints (a)-(d) of the grippers neither placed nor ``held`` (final
-        approach); held grippers are fixed ends of their segments."""
+        approach); held grippers are fixed ends of their segments. What is relaxed near a
+        target is decided at the iteration's ``start`` positions (default ``P``), before
+        the held grippers' moves, as the paper's constraints are."""
         s = self.settings
         free = np.array([g for g in range(self.grid.count)
                          if not state.is_placed(g) and g not in held], dtype=int)
@@ -384,7 +386,8 @@ class _Drape:
         active = np.linalg.norm(P[free] - self.T[free], axis=1) > s.L_tol
         lay = self.model.layout(state)
         segs: list[EdgeSegment] = []
-        near_target = np.linalg.norm(P - self.T, axis=1) <= s.L_tol
+        near_target = np.linalg.norm((P if start is None else start) - self.T, axis=1) \
+            <= s.L_tol
         for i in np.flatnonzero(lay.edge):
             ga, gb = lay.grip[i]
             fa, fb = lay.is_fixed[i]
@@ -430,8 +433,9 @@ class _Drape:
 
     def _step(self, P: FloatArray, state: ContactState, phase: str
               ) -> tuple[FloatArray, Any, float, float, float]:
+        before = P
         P, held = self.approach(P, state, phase)
-        cs = self.constraints(P, state, held)
+        cs = self.constraints(P, state, held, start=before)
         self._cs = cs
         self._fronts = self.front_points(state)
         obj = _Objective(self, cs, state, phase)
@@ -463,20 +467,25 @@ class _Drape:
         viol0 = cs.violation(x0)
         if viol > max(FEASIBILITY_TOL, viol0):
             x, viol = x0, viol0  # SLSQP made things worse: stay (flagged by the caller)
-        x = self._limit_penetration(cs, state, x0, x)
-        return cs.positions(x), res, obj.value(x), cs.violation(x), viol0
+        # the step limits shorten the whole move, the held grippers' prescribed moves with
+        # the optimized ones: what the optimizer made feasible stays so (constraint (c) is
+        # convex in the positions of a pair)
+        out = self._limit_penetration(state, before, cs.positions(x))
+        x = out[np.ix_(cs.free, cs.axes)].ravel()
+        return out, res, obj.value(x), cs.violation(x), viol0
 
-    def _limit_penetration(self, cs: ConstraintSet, state: ContactState, x0: FloatArray,
-                           x: FloatArray) -> FloatArray:
-        """Shorten the step until the ply penetrates the mold by at most
+    def _limit_penetration(self, state: ContactState, P0: FloatArray, P1: FloatArray
+                           ) -> FloatArray:
+        """Shorten the move ``P0`` -> ``P1`` until the ply penetrates the mold by at most
         ``PENETRATION_STEP_LIMIT`` (the penalty Phi alone lets SLSQP cut through)."""
         limit = min(PENETRATION_STEP_LIMIT, self.problem.quality.max_penetration)
+        P = P1
         for _ in range(6):
-            ev = self.model.evaluate(cs.positions(x), state)
-            if ev.max_penetration <= limit or np.array_equal(x, x0):
-                return x
-            x = x0 + 0.5 * (x - x0)
-        return x
+            ev = self.model.evaluate(P, state)
+            if ev.max_penetration <= limit or np.array_equal(P, P0):
+                return P
+            P = P0 + 0.5 * (P - P0)
+        return P
 
     def _settle(self, P: FloatArray, state: ContactState, ev: PlyEvaluation
                 ) -> tuple[CommitResult, PlyEvaluation]:

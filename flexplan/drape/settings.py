@@ -44,10 +44,6 @@ class DrapeSettings:
     #: the ply, not only to the grippers, as a penalty on the shortfall; it keeps sagging
     #: fabric away from the mold far from the fronts (a second contact segment otherwise)
     w_clearance: float = 1.0e3
-    #: slope of the clearance the penalty asks of the ply [-], in place of c_dist,mold
-    #: (None: c_dist,mold); the ply sags, so asking the grippers' own slope of every sample
-    #: lifts the far grippers a long way
-    c_clearance: float | None = None
     #: weight of compression in the ply's edge spans [1/N]; beyond the paper: prepreg
     #: in compression buckles (wrinkles), and the pinned sub-cable at a front buckles first
     w_compression: float = 0.0

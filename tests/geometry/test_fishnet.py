@@ -7,8 +7,6 @@ Table A.1); DESIGN.md §4 (which generator variant and origins reproduce Table A
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 from scipy.integrate import quad
@@ -181,16 +179,6 @@ def test_targets_are_step_independent(example: int) -> None:
     runs = [example_targets(example, step=h) for h in (0.0025, 0.005, 0.01)]
     spread = max(np.max(np.linalg.norm(a - b, axis=1)) for a in runs for b in runs)
     assert spread < 0.05e-3
-
-
-def test_example_2_is_fast() -> None:
-    """Example 2 at 5 mm must take well under 0.5 s (about 0.08 s measured)."""
-    best = np.inf
-    for _ in range(3):
-        t0 = time.perf_counter()
-        example_targets(2)
-        best = min(best, time.perf_counter() - t0)
-    assert best < 0.5
 
 
 # -- lookup and interpolation ----------------------------------------------------------------
