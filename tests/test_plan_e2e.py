@@ -95,6 +95,22 @@ def test_plan_json_keys(planned):
     assert set(tr["limits"]) == {"v_max", "a_max", "j_max"}
     assert len(tr["waypoint_times_s"]) == len(plan["waypoints"])
     assert np.all(np.diff(tr["waypoint_times_s"]) >= 0)
+    # the path keys of the README contract (session 2): what the stream was verified against
+    assert set(tr) >= {"duration_lower_bound_s", "deviation_tol_m", "simplification_tol_m",
+                       "path_waypoints", "exact_waypoints", "waypoint_deviation_m",
+                       "max_path_deviation_m"}
+    K = len(plan["waypoints"])
+    assert tr["duration_lower_bound_s"] <= tr["duration_s"] * (1 + 1e-9)
+    assert 0.0 <= tr["simplification_tol_m"] <= tr["deviation_tol_m"]
+    for key in ("path_waypoints", "exact_waypoints"):
+        ks = tr[key]
+        assert ks == sorted(set(ks)) and ks[0] == 0 and ks[-1] == K - 1, key
+    assert set(tr["exact_waypoints"]) <= set(tr["path_waypoints"])
+    assert len(tr["waypoint_deviation_m"]) == K
+    assert max(tr["waypoint_deviation_m"]) <= tr["deviation_tol_m"] * (1 + 1e-9) + 1e-12
+    assert 0.0 <= tr["max_path_deviation_m"] <= tr["deviation_tol_m"] * (1 + 1e-9) + 1e-12
+    if tr["mode"] == "straight":
+        assert tr["exact_waypoints"] == list(range(K))
     if name == "2d":
         assert plan["seed_gripper"] is None  # the 2D seed is a mold point (Sec. 4.1)
     else:
