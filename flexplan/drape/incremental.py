@@ -338,15 +338,13 @@ class _Drape:
         cannot follow a prescribed move that would stretch it); the other ends of its
         spans at ``P`` [m]."""
         lay = self.model.layout(state)
-        rows = [i for i in np.flatnonzero(lay.edge)
-                for e in (0, 1) if lay.grip[i, e] == g and not lay.is_fixed[i, e]]
-        if not rows:
+        spans = [(i, e) for i in np.flatnonzero(lay.edge) for e in (0, 1)
+                 if lay.grip[i, e] == g and not lay.is_fixed[i, e]]
+        if not spans:
             return p1
-        rows = np.array(rows)
-        ends = np.empty((len(rows), 3))
-        fabric = np.empty(len(rows))
-        for k, i in enumerate(rows):
-            e = 0 if lay.grip[i, 0] == g and not lay.is_fixed[i, 0] else 1
+        ends = np.empty((len(spans), 3))
+        fabric = np.empty(len(spans))
+        for k, (i, e) in enumerate(spans):
             o = 1 - e
             ends[k] = lay.fixed[i, o] if lay.is_fixed[i, o] else P[lay.grip[i, o]]
             s1 = lay.s1[i] if np.isfinite(lay.s1[i]) else self.model.cables[lay.cable[i]].length
