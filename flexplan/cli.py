@@ -361,7 +361,7 @@ ColorOpt = Annotated[str, typer.Option("--color", help="colour 3D ply cells by h
 @app.command()
 def plot(outdir: OutdirArg, iterations: IterationsOpt = None, color: ColorOpt = "height",
          mold: InputMoldOpt = None, ply: InputPlyOpt = None, quiet: QuietOpt = False) -> None:
-    """Write PNG figures of a plan into OUTDIR/figures/ (needs 'flexplan[plot]')."""
+    """Write PNG figures of a plan into OUTDIR/figures/ (needs 'flexplan\\[plot]')."""
 
     def body() -> None:
         _setup_logging(quiet)
@@ -383,7 +383,7 @@ def report(
     iterations: IterationsOpt = None, color: ColorOpt = "height",
     mold: InputMoldOpt = None, ply: InputPlyOpt = None, quiet: QuietOpt = False,
 ) -> None:
-    """Write one self-contained HTML report of a plan (needs 'flexplan[plot]')."""
+    """Write one self-contained HTML report of a plan (needs 'flexplan\\[plot]')."""
 
     def body() -> None:
         _setup_logging(quiet)

@@ -84,6 +84,14 @@ def test_no_arguments_shows_help() -> None:
     assert "check" in result.output and "targets" in result.output
 
 
+def test_help_names_the_plot_extra() -> None:
+    # rich markup would read "[plot]" as a tag and print "flexplan" alone
+    for cmd in ("plot", "report"):
+        code, out, _ = invoke(cmd, "--help")
+        assert code == 0
+        assert "flexplan[plot]" in out
+
+
 @pytest.mark.parametrize(("mold", "ply"), KITS, ids=KIT_IDS)
 def test_check_every_kit(mold: str, ply: str) -> None:
     code, out, err = invoke("check", *kit_args(mold, ply))
