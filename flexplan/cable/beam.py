@@ -413,10 +413,16 @@ class CableShape:
         k), and the length derivatives from moments of the length quadrature's own nodes;
         other shapes by complex steps (one batched solve of 3n complex cables).
         """
-        d = (self._tension_derivs if self._fit is not None else self._complex_step_derivs)
         sens = object.__new__(ShapeSensitivities)  # (frozen dataclass, 9 fields)
-        sens.__dict__.update(zip(_SENSITIVITY_FIELDS, d.copy(), strict=True))
+        sens.__dict__.update(zip(_SENSITIVITY_FIELDS, self.sensitivity_rows(), strict=True))
         return sens
+
+    def sensitivity_rows(self) -> FloatArray:
+        """``sensitivities`` as one ``(9, n)`` array, a row per ``ShapeSensitivities``
+        field in its order (length, moment0, moment1, each by H, slope0, slope1); units
+        as there. For callers that scatter them all at once."""
+        d = (self._tension_derivs if self._fit is not None else self._complex_step_derivs)
+        return d.copy()
 
     @_cached
     def _tension_derivs(self) -> FloatArray:

@@ -90,6 +90,10 @@ class Layout:
     edge: np.ndarray  #: (n_s,) bool: span of an edge cable (enters the moment balance)
     free_grippers: np.ndarray  #: (n_f,) grippers whose tilt is unknown
     whole_diagonal_cells: np.ndarray  #: cells whose two diagonals are untouched
+    #: Index arrays derived from the layout alone (``PlyModel._joint_pattern``, ``_slopes``,
+    #: ``_diagonal_spans``), built on first use: a contact state's layout is fixed while
+    #: the optimizer moves the grippers thousands of times.
+    cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
 
 @dataclass(frozen=True)
@@ -191,6 +195,7 @@ class PlyModel:
         self.fast_solves = 0
         self._warm_halves: dict[tuple, FloatArray] = {}
         self._replicas: dict[int, PlyModel] = {}
+        self._lengths: dict[ContactState, tuple] = {}
 
     # ------------------------------------------------------------------ layout
 
@@ -252,15 +257,36 @@ class PlyModel:
     def cable_lengths(self, cell_cos: FloatArray, state: ContactState) -> FloatArray:
         """Fabric length of every cable [m]; diagonals follow the cells' shear, given as
         the fibre-angle cosine of every cell ``(n_cells,)`` (``cell_cos_angle``)."""
-        lengths = np.array([c.length for c in self.cables], dtype=float)
-        if not self.diagonal_pairs:
+        base, cells, k02, k13, f02, f13 = self._length_index(state)
+        lengths = base.copy()
+        if len(cells) == 0:
             return lengths
-        cos = cell_cos
-        d02, d13 = diagonal_lengths(cos, self.grid.pitch_x, self.grid.pitch_y)
-        for cell, (k02, k13) in self.diagonal_pairs.items():
-            lengths[k02] = state.frozen_length(k02) or d02[cell]
-            lengths[k13] = state.frozen_length(k13) or d13[cell]
+        d02, d13 = diagonal_lengths(cell_cos, self.grid.pitch_x, self.grid.pitch_y)
+        lengths[k02] = np.where(np.isnan(f02), d02[cells], f02)
+        lengths[k13] = np.where(np.isnan(f13), d13[cells], f13)
         return lengths
+
+    def _length_index(self, state: ContactState) -> tuple:
+        """For ``cable_lengths`` (cached per state): the cables' unsheared lengths [m], the
+        cells with diagonals, their 0-2 and 1-3 diagonal cables and those cables' frozen
+        lengths [m] (NaN: not frozen, the length follows the shear)."""
+        out = self._lengths.get(state)
+        if out is None:
+            if len(self._lengths) > 64:
+                self._lengths.clear()
+            pairs = sorted(self.diagonal_pairs.items())
+
+            def frozen(k: int) -> float:
+                return state.frozen_length(k) or np.nan
+
+            out = (np.array([c.length for c in self.cables], dtype=float),
+                   np.array([cell for cell, _ in pairs], dtype=int),
+                   np.array([k02 for _, (k02, _) in pairs], dtype=int),
+                   np.array([k13 for _, (_, k13) in pairs], dtype=int),
+                   np.array([frozen(k02) for _, (k02, _) in pairs], dtype=float),
+                   np.array([frozen(k13) for _, (_, k13) in pairs], dtype=float))
+            self._lengths[state] = out
+        return out
 
     def _span_geometry(self, lay: Layout, positions: FloatArray, lengths: FloatArray):
         ends = lay.fixed.copy()
@@ -276,11 +302,13 @@ class PlyModel:
         return ends, fabric, span, direction, rise
 
     def _slopes(self, lay: Layout, tilt: FloatArray, direction: FloatArray) -> FloatArray:
-        s = np.zeros((len(lay.cable), 2))
-        for e in (0, 1):
-            g = lay.grip[:, e]
-            use = ~lay.is_fixed[:, e]
-            s[use, e] = np.einsum("ij,ij->i", tilt[g[use]], direction[use])
+        """End slopes ``(n_s, 2)`` [-] of the spans: the gripper tilt along the span
+        direction at a gripper end, zero at a pinned end (front or placed gripper)."""
+        grip = lay.cache.get("slope_grip")
+        if grip is None:
+            grip = lay.cache["slope_grip"] = np.where(lay.is_fixed, 0, lay.grip)
+        s = np.einsum("ijk,ik->ij", tilt[grip], direction)
+        s[lay.is_fixed] = 0.0
         return s
 
     def _solve_spans(self, span, rise, fabric, slopes, free_end, H_guess):
@@ -314,10 +342,12 @@ class PlyModel:
         tilt, limited, sol = self._solve_tilts(lay, state, span, rise, fabric, direction,
                                                free_end)
         hung = self._hang(lay, state, P, ends, fabric, span, direction, tilt, sol)
-        ev = PlyEvaluation(
+        fronts = _front_arrays(hung["layout"], hung["ends"], hung["end_slopes"],
+                               hung["replaced"], self.surface)
+        return PlyEvaluation(
             positions=P, tilt_limited=limited, cell_cos=cos,
-            converged=self.last_converged and bool(np.all(sol.ok | sol.taut)), **hung)
-        return _with_fronts(ev, self.surface)
+            converged=self.last_converged and bool(np.all(sol.ok | sol.taut)),
+            fronts=_fronts(*fronts), **hung)
 
     def evaluate_batch(self, positions: FloatArray, state: ContactState | None = None
                        ) -> list[PlyEvaluation]:
@@ -411,6 +441,7 @@ class PlyModel:
                       for b in range(copies) for c in self.cables]
         rep.__dict__.pop("diagonal_pairs", None)
         rep._layouts, rep._warm, rep._warm_halves, rep._replicas = {}, {}, {}, {}
+        rep._lengths = {}
         self._replicas[copies] = rep
         return rep
 
@@ -435,16 +466,25 @@ class PlyModel:
         pts[:, :, 2] = ends[:, 0, None, 2] + z
         s_local = self._arc_coordinates(pts, fabric)
         s_abs = lay.s0[:, None] + s_local
-        gap = self._gap(pts)
         replaced = np.zeros(len(lay.cable), dtype=bool)
         n_cells = len(self.grid.cells)
         crossover = np.full(n_cells, np.nan)
         end_slopes = shape.end_slopes()
         end_shears = shape.end_shears()
         taut = sol.taut
-        extra = self._postprocess_diagonals(lay, P, tilt, pts, s_abs, gap, fabric, crossover)
-        if extra is not None:
-            (rep_idx, add) = extra
+        extra = self._postprocess_diagonals(lay, P, tilt, pts, s_abs, fabric)
+        if extra is None:
+            gap = self._gap(pts)
+        else:
+            (rep_idx, cells, mid, add) = extra
+            # one mold evaluation for the samples, the halves' samples and the crossovers
+            n_main, n_half = pts.shape[0] * pts.shape[1], add["points"].shape[0] * pts.shape[1]
+            h = self.surface.height(np.concatenate([pts.reshape(-1, 3),
+                                                    add["points"].reshape(-1, 3), mid]))
+            gap = pts[:, :, 2] - h[:n_main].reshape(pts.shape[:2])
+            gap_half = (add["points"][:, :, 2]
+                        - h[n_main:n_main + n_half].reshape(add["points"].shape[:2]))
+            crossover[cells] = mid[:, 2] - h[n_main + n_half:]
             replaced[rep_idx] = True
             lay = _extend_layout(lay, add["cable"], add["s0"], add["s1"], add["grip"],
                                  add["fixed"])
@@ -453,7 +493,7 @@ class PlyModel:
             fabric = np.concatenate([fabric, add["fabric"]])
             pts = np.concatenate([pts, add["points"]])
             s_abs = np.concatenate([s_abs, add["s"]])
-            gap = np.concatenate([gap, add["gap"]])
+            gap = np.concatenate([gap, gap_half])
             taut = np.concatenate([taut, add["taut"]])
             replaced = np.concatenate([replaced, np.zeros(len(add["H"]), dtype=bool)])
             end_slopes = np.concatenate([end_slopes, add["end_slopes"]])
@@ -520,17 +560,15 @@ class PlyModel:
         R = np.zeros((n, 2))
         J = np.zeros((n, 2, n, 2))
         use = lay.edge & ~sol.taut & np.all(np.isfinite(M), axis=1)
-        for sidx in np.flatnonzero(use):
-            d = direction[sidx]
-            dd = np.outer(d, d)
-            for e, sign in ((0, -1.0), (1, 1.0)):
-                if lay.is_fixed[sidx, e]:
-                    continue
-                g = lay.grip[sidx, e]
-                R[g] += sign * M[sidx, e] * d
-                for f in (0, 1):
-                    if not lay.is_fixed[sidx, f]:
-                        J[g, :, lay.grip[sidx, f], :] += sign * dM[sidx, e, f] * dd
+        dd = direction[:, :, None] * direction[:, None, :]  # (n_s, 2, 2) d d^T
+        for e, sign in ((0, -1.0), (1, 1.0)):
+            # the moment at end e acts on that end's gripper (edge spans, gripper ends)
+            ue = use & ~lay.is_fixed[:, e]
+            np.add.at(R, lay.grip[ue, e], (sign * M[ue, e])[:, None] * direction[ue])
+            for f in (0, 1):
+                uf = ue & ~lay.is_fixed[:, f]
+                np.add.at(J, (lay.grip[uf, e], slice(None), lay.grip[uf, f]),
+                          (sign * dM[uf, e, f])[:, None, None] * dd[uf])
         idx = np.asarray(unknown, dtype=int)
         Rv = R[idx, :dim].ravel()
         Jm = J[np.ix_(idx, range(dim), idx, range(dim))].reshape(len(idx) * dim, -1)
@@ -564,61 +602,45 @@ class PlyModel:
         pole = singular_loads(span, mat.EI, free_end[:, 0], free_end[:, 1])[:, 0]
         alive = ~_per_copy(slack & ~(np.isfinite(H) & (pole < H)), B)
         done = np.zeros(B, dtype=bool)
-        # local columns: the lengths first, then the tilts of copy 0's grippers
-        grips = [int(g) for g in unknown if g < N1] + [int(g) for g in held if g < N1]
-        nc = len(grips)
-        m = n1 + nc * dim
-        colmap = np.full(N1, -1, dtype=int)
-        colmap[grips] = n1 + dim * np.arange(nc)
-        all_grips = (np.array(grips, dtype=int)[None, :] + N1 * np.arange(B)[:, None]).ravel()
-        free_grips = np.asarray(unknown, dtype=int)
-        held_local = np.array([colmap[int(g)] + k for g in held if g < N1 for k in range(dim)],
-                              dtype=int)
+        pat = self._joint_pattern(lay, unknown, held, taut, B)
+        nc = pat.nc
+        all_grips, free_grips, held_local = pat.all_grips, pat.free_grips, pat.held_local
         max_slope = np.tan(self.grid.max_tilt)
         tol_m = MOMENT_RTOL * mat.EI / max(self.grid.pitch_x, 1e-3)
-        # (span, end) -> local column of its gripper's tilt, -1 when not an unknown
-        ends = np.full((n_s, 2), -1, dtype=int)
-        for e in (0, 1):
-            use = ~lay.is_fixed[:, e] & slack
-            ends[use, e] = colmap[lay.grip[use, e] % N1]
-        span_copy = np.arange(n_s) // n1
-        off = span_copy * m
-        rows = off + np.arange(n_s) % n1
         d = direction[:, :dim]
+        # what ``_shape`` needs besides H and the tilts, fixed during the solve
+        q = np.where(taut, 0.0, mat.mg * np.hypot(span, rise) / np.maximum(span, 1e-12))
+        fe0, fe1 = free_end[:, 0].copy(), free_end[:, 1].copy()
         shape, fresh = None, False
         J_full = R_full = None
         for _ in range(JOINT_NEWTON):
-            shape = self._shape(lay, span, rise, fabric, direction, H, tilt, taut, free_end)
+            slopes = self._slopes(lay, tilt, direction)
+            shape = solve_shape(span, rise, q, mat.EI, H, slopes[:, 0], slopes[:, 1], fe0, fe1)
             fresh = True
             r_len = np.where(taut, 0.0, shape.length() - fabric)
             M = np.where(taut[:, None], 0.0, shape.end_moments())
             alive &= ~_per_copy(~(np.isfinite(r_len) & np.all(np.isfinite(M), axis=1)), B)
-            sens = shape.sensitivities()
-            J = np.zeros(B * m * m)
-            R = np.zeros(B * m)
-            R[rows] = r_len
-            J[rows * m + rows - off] = np.where(taut, 1.0, sens.dlength_dH)
-            dl_ds = np.stack([sens.dlength_dslope0, sens.dlength_dslope1], axis=1)
-            dM_dH = np.stack([sens.dmoment0_dH, sens.dmoment1_dH], axis=1)
-            dM_ds = np.stack([np.stack([sens.dmoment0_dslope0, sens.dmoment0_dslope1], 1),
-                              np.stack([sens.dmoment1_dslope0, sens.dmoment1_dslope1], 1)], 1)
-            self._assemble_joint(J, R, ends, rows, off, lay.edge & slack, d, dl_ds, M, dM_dH,
-                                 dM_ds, m, dim)
-            J, R = J.reshape(B, m, m), R.reshape(B, m)
+            R = self._joint_residual(pat, r_len, M, d, B)
+            if len(held_local):
+                R_full = R.copy()
+                R[:, held_local] = 0.0
+            rel = np.maximum.reduce(np.abs(r_len / fabric).reshape(B, n1), axis=1)
+            mom = np.maximum.reduce(np.abs(R[:, n1:]), axis=1, initial=0.0)
+            conv = alive & ~done & (rel < 1e-11) & (mom < tol_m)
+            if not len(held_local) and not (alive & ~done & ~conv).any():
+                done |= conv
+                break  # nothing left to step: the Jacobian is not needed
+            J = self._joint_jacobian(pat, shape.sensitivity_rows(), taut, d, B)
             # a gripper whose edge spans are all taut carries no moment: its tilt stays
-            empty = ~np.any(J[:, n1:, :] != 0.0, axis=2)
-            if np.any(empty):
+            empty = ~(J[:, n1:, :] != 0.0).any(axis=2)
+            if empty.any():
                 bb, rr = np.nonzero(empty)
                 J[bb, n1 + rr, n1 + rr] = 1.0
             if len(held_local):
-                J_full, R_full = J.copy(), R.copy()
+                J_full = J.copy()
                 J[:, held_local] = 0.0
                 J[:, held_local, held_local] = 1.0
-                R[:, held_local] = 0.0
-            rel = np.max(np.abs(r_len / fabric).reshape(B, n1), axis=1)
-            mom = np.max(np.abs(R[:, n1:]), axis=1, initial=0.0)
-            conv = alive & ~done & (rel < 1e-11) & (mom < tol_m)
-            if len(held_local) and np.any(conv):
+            if len(held_local) and conv.any():
                 c = np.flatnonzero(conv)
                 gone = c[self._releases(J_full[c], R_full[c], c, tilt, held_local, all_grips,
                                         n1, dim, max_slope)]
@@ -646,7 +668,7 @@ class PlyModel:
             slack_b = slack.reshape(B, n1)
             H_new = H_b[act] + np.where(slack_b[act], step[:, :n1], 0.0)
             off_branch = slack_b[act] & (H_new <= pole_b[act] + 0.1 * (H_b[act] - pole_b[act]))
-            alive[act[np.any(off_branch, axis=1)]] = False
+            alive[act[off_branch.any(axis=1)]] = False
             moving = act[alive[act]]
             if len(moving) == 0:
                 break
@@ -657,16 +679,18 @@ class PlyModel:
             g_idx = all_grips.reshape(B, nc)[moving].ravel()
             tilt[g_idx, :dim] += step[keep][:, n1:].reshape(-1, dim)  # held: zero step
             fresh = False
-            over = np.linalg.norm(tilt[free_grips], axis=1) > max_slope
-            alive[np.unique(free_grips[over] // N1)] = False
+            t_free = tilt[free_grips]
+            over = np.sqrt(np.add.reduce(t_free * t_free, axis=1)) > max_slope
+            if over.any():
+                alive[free_grips[over] // N1] = False
             scale_H = np.abs(H.reshape(B, n1)[moving]) + mat.EI / span.reshape(B, n1)[moving] ** 2
             dH = np.where(slack_b[moving], np.abs(step[keep][:, :n1]) / scale_H, 0.0)
-            small = ((np.max(dH, axis=1) < JOINT_ACCEPT_STEP)
-                     & (np.max(np.abs(step[keep][:, n1:]), axis=1, initial=0.0)
+            small = ((np.maximum.reduce(dH, axis=1) < JOINT_ACCEPT_STEP)
+                     & (np.maximum.reduce(np.abs(step[keep][:, n1:]), axis=1, initial=0.0)
                         < JOINT_ACCEPT_STEP) & alive[moving])
             # Newton converges quadratically: after so small a step the residuals are of
             # the order of its square, far below the tolerances; only the shape is new
-            if np.any(small) and len(held_local):
+            if len(held_local) and small.any():
                 c = moving[small]
                 gone = c[self._releases(J_full[c], R_full[c], c, tilt, held_local, all_grips,
                                         n1, dim, max_slope)]
@@ -700,53 +724,131 @@ class PlyModel:
                     out[k] = True
         return out
 
-    @staticmethod
-    def _assemble_joint(J, R, ends, rows, off, edge, d, dl_ds, M, dM_dH, dM_ds, m, dim):
-        """Scatter the span sensitivities into the stacked joint Newton systems (in place).
+    def _joint_pattern(self, lay: Layout, unknown, held, taut: np.ndarray, blocks: int
+                       ) -> _JointPattern:
+        """The index arrays of ``_solve_joint``'s stacked systems (cached per layout).
 
-        ``J`` ``(B m m,)`` and ``R`` ``(B m,)``: B systems of size m, flat. Span ``i``'s
-        length residual is row ``rows[i]``; ``off[i]`` is the first row of its copy's
-        system; ``ends[i, e]``: local column of the tilt at end ``e`` of span ``i`` (or
-        -1). Local rows and columns ``< n1``: length residuals and H; the rest: moment
-        balance and tilts of the unknown grippers, to which only edge spans contribute
-        (``edge``; diagonals are no fibres). The slope at either end of span ``i`` is
-        ``g . d_i``; the moment of its end ``e`` acts on that end's gripper with the sign
-        -1 at the start and +1 at the end. Entries are collected as (row, column, value)
-        and summed with one ``bincount``.
+        They depend on the layout, the unknown and held grippers and the taut spans only,
+        not on the positions, so a plan's thousands of evaluations of one contact state
+        build them once. Local columns of a copy's system: the span lengths (H) first,
+        then the tilts of its unknown and held grippers, ``dim`` each.
+
+        The scatter: span ``i``'s length residual is row ``rows[i]``; ``off[i]`` is the
+        first row of its copy's system; ``ends[i, e]`` the local column of the tilt at
+        end ``e`` (or -1). Local rows ``>= n1`` are the moment balance of the unknown
+        grippers, to which only edge spans contribute (diagonals are no fibres). The slope
+        at either end of span ``i`` is ``g . d_i``; the moment of its end ``e`` acts on that
+        end's gripper with the sign -1 at the start and +1 at the end. So every entry is
+        a sensitivity of one span times a sign and up to two direction components; the
+        pattern keeps, per entry and in the order the entries are summed, its flat index
+        and where its factors are (``_joint_jacobian``, ``_joint_residual``).
         """
-        rows_j, cols_j, vals_j, rows_r, vals_r = [], [], [], [], []
-        local = rows - off
-        sign = (-1.0, 1.0)
-        for f in (0, 1):
-            use = ends[:, f] >= 0
-            for k in range(dim):
-                rows_j.append(rows[use])
-                cols_j.append(ends[use, f] + k)
-                vals_j.append(dl_ds[use, f] * d[use, k])
+        key = ("joint", tuple(unknown), tuple(held), taut.tobytes(), blocks)
+        cache = lay.cache
+        pat = cache.get(key)
+        if pat is not None:
+            return pat
+        if len(cache) > 64:
+            cache.clear()
+        B = blocks
+        n_s = len(lay.cable)
+        n1, N1 = n_s // B, self.grid.count // B
+        dim = 1 if self.is_2d else 2
+        slack = ~taut
+        grips = [int(g) for g in unknown if g < N1] + [int(g) for g in held if g < N1]
+        nc = len(grips)
+        m = n1 + nc * dim
+        colmap = np.full(N1, -1, dtype=int)
+        colmap[grips] = n1 + dim * np.arange(nc)
+        all_grips = (np.array(grips, dtype=int)[None, :] + N1 * np.arange(B)[:, None]).ravel()
+        held_local = np.array([colmap[int(g)] + k for g in held if g < N1 for k in range(dim)],
+                              dtype=int)
+        # (span, end) -> local column of its gripper's tilt, -1 when not an unknown
+        ends = np.full((n_s, 2), -1, dtype=int)
         for e in (0, 1):
-            use = (ends[:, e] >= 0) & edge
-            if not np.any(use):
+            use = ~lay.is_fixed[:, e] & slack
+            ends[use, e] = colmap[lay.grip[use, e] % N1]
+        off = (np.arange(n_s) // n1) * m
+        rows = off + np.arange(n_s) % n1
+        local = rows - off
+        edge = lay.edge & slack
+        spans = np.arange(n_s)
+        w = 1 + dim  # the factor table of _joint_jacobian: (1, d_0[, d_1]) per span
+        jac: list[list[np.ndarray]] = [[], [], [], [], [], []]  # row, col, sens, sign, a, b
+        res: list[list[np.ndarray]] = [[], [], [], []]  # row, moment, sign, direction
+
+        def entries(out, *parts):
+            size = len(parts[0])
+            for lst, v in zip(out, parts, strict=True):
+                lst.append(np.broadcast_to(v, size))
+
+        for f in (0, 1):  # d length / d slope_f, slope_f = g . d
+            su = spans[ends[:, f] >= 0]
+            for k in range(dim):
+                entries(jac, rows[su], ends[su, f] + k, (1 + f) * n_s + su, 1.0,
+                        su * w + 1 + k, su * w)
+        for e in (0, 1):  # the moment of end e on its gripper, by H and by both slopes
+            su = spans[(ends[:, e] >= 0) & edge]
+            if len(su) == 0:
                 continue
             for k in range(dim):
-                r = off[use] + ends[use, e] + k
-                rows_r.append(r)
-                vals_r.append(sign[e] * M[use, e] * d[use, k])
-                rows_j.append(r)
-                cols_j.append(local[use])
-                vals_j.append(sign[e] * dM_dH[use, e] * d[use, k])
+                r = off[su] + ends[su, e] + k
+                entries(res, r, su * 2 + e, (-1.0, 1.0)[e], su * w + 1 + k)
+                entries(jac, r, local[su], (3 + 3 * e) * n_s + su, (-1.0, 1.0)[e],
+                        su * w + 1 + k, su * w)
                 for f in (0, 1):
-                    both = ends[use, f] >= 0
+                    both = ends[su, f] >= 0
+                    sb = su[both]
                     for mm in range(dim):
-                        rows_j.append(r[both])
-                        cols_j.append(ends[use, f][both] + mm)
-                        vals_j.append(sign[e] * dM_ds[use, e, f][both] * d[use, k][both]
-                                      * d[use, mm][both])
-        if rows_j:
-            flat = np.concatenate(rows_j) * m + np.concatenate(cols_j)
-            J += np.bincount(flat, weights=np.concatenate(vals_j), minlength=J.size)
-        if rows_r:
-            R += np.bincount(np.concatenate(rows_r), weights=np.concatenate(vals_r),
-                             minlength=R.size)
+                        entries(jac, r[both], ends[sb, f] + mm, (4 + 3 * e + f) * n_s + sb,
+                                (-1.0, 1.0)[e], sb * w + 1 + k, sb * w + 1 + mm)
+
+        def cat(parts: list, dtype=np.intp) -> np.ndarray:
+            return np.concatenate(parts).astype(dtype) if parts else np.zeros(0, dtype)
+
+        pat = _JointPattern(
+            m=m, nc=nc, rows=rows, diag=rows * m + local, all_grips=all_grips,
+            free_grips=np.asarray(unknown, dtype=int), held_local=held_local,
+            j_index=cat(jac[0]) * m + cat(jac[1]), j_sens=cat(jac[2]),
+            j_sign=cat(jac[3], float), j_a=cat(jac[4]), j_b=cat(jac[5]),
+            r_index=cat(res[0]), r_moment=cat(res[1]), r_sign=cat(res[2], float),
+            r_dir=cat(res[3]))
+        cache[key] = pat
+        return pat
+
+    @staticmethod
+    def _joint_factors(d: FloatArray) -> FloatArray:
+        """The direction factors of ``_joint_pattern``: ``(1, d_0[, d_1])`` per span, flat."""
+        return np.column_stack([np.ones(len(d)), d]).ravel()
+
+    @staticmethod
+    def _joint_residual(pat: _JointPattern, r_len: FloatArray, M: FloatArray, d: FloatArray,
+                        blocks: int) -> FloatArray:
+        """The stacked joint Newton residuals ``R`` ``(B, m)``: span length residuals
+        ``r_len`` ``(n_s,)`` [m], then the moment balance [N m] of the unknown grippers from
+        the end moments ``M`` ``(n_s, 2)`` [N m] along the span directions ``d``
+        ``(n_s, dim)`` [-], placed and summed as the cached pattern says
+        (``_joint_pattern``)."""
+        dext = PlyModel._joint_factors(d)
+        vals = (M.ravel()[pat.r_moment] * pat.r_sign) * dext[pat.r_dir]
+        R = np.bincount(pat.r_index, weights=vals, minlength=blocks * pat.m)
+        R[pat.rows] = r_len
+        return R.reshape(blocks, pat.m)
+
+    @staticmethod
+    def _joint_jacobian(pat: _JointPattern, sens: FloatArray, taut: np.ndarray,
+                        d: FloatArray, blocks: int) -> FloatArray:
+        """The stacked joint Newton Jacobians ``J`` ``(B, m, m)`` of ``_joint_residual``
+        with respect to (H, tilts), from the span sensitivities ``sens`` ``(9, n_s)``
+        (``CableShape.sensitivity_rows``) and directions ``d`` ``(n_s, dim)`` [-]; entries
+        sharing a place are summed with one ``bincount``. A taut span's row is the
+        identity (its H is no unknown)."""
+        m = pat.m
+        dext = PlyModel._joint_factors(d)
+        vals = (sens.ravel()[pat.j_sens] * pat.j_sign) * dext[pat.j_a] * dext[pat.j_b]
+        J = np.bincount(pat.j_index, weights=vals, minlength=blocks * m * m)
+        J[pat.diag] = np.where(taut, 1.0, sens[0])
+        return J.reshape(blocks, m, m)
 
     def _solve_tilts(self, lay, state, span, rise, fabric, direction, free_end, *,
                      remember=True):
@@ -833,55 +935,61 @@ class PlyModel:
                 self._warm.clear()
         return tilt, limited, sol
 
-    def _postprocess_diagonals(self, lay, P, tilt, pts, s_abs, gap, fabric, crossover):
+    def _diagonal_spans(self, lay: Layout) -> tuple[np.ndarray, np.ndarray]:
+        """Span indices ``(n_c,)`` of the corner 0-2 and 1-3 diagonals of every cell in
+        ``lay.whole_diagonal_cells`` (cached per layout)."""
+        out = lay.cache.get("diagonals")
+        if out is None:
+            span_of = {int(c): i for i, c in enumerate(lay.cable)}
+            pairs = [self.diagonal_pairs[int(cell)] for cell in lay.whole_diagonal_cells]
+            out = (np.array([span_of[k02] for k02, _ in pairs], dtype=int),
+                   np.array([span_of[k13] for _, k13 in pairs], dtype=int))
+            lay.cache["diagonals"] = out
+        return out
+
+    def _postprocess_diagonals(self, lay, P, tilt, pts, s_abs, fabric):
         """Fig. 11: keep the higher diagonal of a cell, re-hang the lower one as two halves
-        from its grippers to the midpoint of the higher one. Returns replaced spans and the
-        added half spans, or None."""
+        from its grippers to the midpoint of the higher one.
+
+        Returns None without whole-diagonal cells, else the replaced spans ``(n_c,)``, the
+        cells ``(n_c,)``, the midpoints of their higher diagonals ``(n_c, 3)`` [m] (where the
+        crossover height is measured) and the added half spans (two per cell, from
+        gripper A to the midpoint and from the midpoint to gripper B); the caller
+        evaluates the mold heights of all of them at once.
+        """
         cells = lay.whole_diagonal_cells
         if len(cells) == 0:
             return None
-        span_of = {int(c): i for i, c in enumerate(lay.cable)}
-        rep, rows = [], []
-        for cell in cells:
-            k02, k13 = self.diagonal_pairs[int(cell)]
-            i02, i13 = span_of[k02], span_of[k13]
-            mid = {}
-            for i in (i02, i13):
-                mid[i] = _point_at(pts[i], s_abs[i] - s_abs[i, 0], 0.5 * fabric[i])
-            hi, lo = (i02, i13) if mid[i02][2] >= mid[i13][2] else (i13, i02)
-            m = mid[hi]
-            crossover[cell] = m[2] - self.surface.height(m[None, :2])[0]
-            rep.append(lo)
-            rows.append((lo, m))
-        n_add = 2 * len(rows)
-        ends = np.zeros((n_add, 2, 3))
-        grip = -np.ones((n_add, 2), dtype=int)
-        cable = np.zeros(n_add, dtype=int)
-        s0 = np.zeros(n_add)
-        s1 = np.zeros(n_add)
-        half = np.zeros(n_add)
-        free_end = np.zeros((n_add, 2), dtype=bool)
-        for r, (lo, m) in enumerate(rows):
-            a, b = lay.grip[lo]
-            L = fabric[lo]
-            ends[2 * r] = (P[a], m)
-            ends[2 * r + 1] = (m, P[b])
-            grip[2 * r] = (a, -1)
-            grip[2 * r + 1] = (-1, b)
-            free_end[2 * r] = (lay.is_fixed[lo, 0], True)
-            free_end[2 * r + 1] = (True, lay.is_fixed[lo, 1])
-            cable[2 * r: 2 * r + 2] = lay.cable[lo]
-            s0[2 * r], s1[2 * r] = 0.0, 0.5 * L
-            s0[2 * r + 1], s1[2 * r + 1] = 0.5 * L, L
-            half[2 * r: 2 * r + 2] = 0.5 * L
+        i02, i13 = self._diagonal_spans(lay)
+        n_c = len(cells)
+        both = np.concatenate([i02, i13])
+        mids = _points_at(pts[both], s_abs[both] - s_abs[both, :1], 0.5 * fabric[both])
+        first = mids[:n_c, 2] >= mids[n_c:, 2]  # the 0-2 diagonal is the higher one
+        lo = np.where(first, i13, i02)
+        m = np.where(first[:, None], mids[:n_c], mids[n_c:])
+        n_add = 2 * n_c
+        a, b = lay.grip[lo, 0], lay.grip[lo, 1]
+        L = fabric[lo]
+        ends = np.empty((n_c, 2, 2, 3))  # (cell, half, end, xyz)
+        ends[:, 0, 0], ends[:, 0, 1], ends[:, 1, 0], ends[:, 1, 1] = P[a], m, m, P[b]
+        ends = ends.reshape(n_add, 2, 3)
+        grip = np.full((n_c, 2, 2), -1, dtype=int)
+        grip[:, 0, 0], grip[:, 1, 1] = a, b
+        grip = grip.reshape(n_add, 2)
+        free_end = np.ones((n_c, 2, 2), dtype=bool)
+        free_end[:, 0, 0], free_end[:, 1, 1] = lay.is_fixed[lo, 0], lay.is_fixed[lo, 1]
+        free_end = free_end.reshape(n_add, 2)
+        cable = np.repeat(lay.cable[lo], 2)
+        half = np.repeat(0.5 * L, 2)
+        s0 = np.column_stack([np.zeros(n_c), 0.5 * L]).ravel()
+        s1 = np.column_stack([0.5 * L, L]).ravel()
         dxy = ends[:, 1, :2] - ends[:, 0, :2]
         span = np.linalg.norm(dxy, axis=1)
         direction = dxy / np.maximum(span, 1e-12)[:, None]
         rise = ends[:, 1, 2] - ends[:, 0, 2]
         slopes = np.zeros((n_add, 2))
-        for e in (0, 1):
-            use = grip[:, e] >= 0
-            slopes[use, e] = np.einsum("ij,ij->i", tilt[grip[use, e]], direction[use])
+        slopes[0::2, 0] = np.einsum("ij,ij->i", tilt[a], direction[0::2])
+        slopes[1::2, 1] = np.einsum("ij,ij->i", tilt[b], direction[1::2])
         key = (lay.free_grippers.tobytes(), cells.tobytes(), "halves")
         guess = self._warm_halves.get(key)
         if guess is not None and len(guess) != n_add:
@@ -891,14 +999,13 @@ class PlyModel:
             self._warm_halves[key] = sol.H.copy()
         t = self._t[None, :] * span[:, None]
         z = sol.shape.z(t)
-        hp = np.zeros((n_add, self.samples, 3))
+        hp = np.empty((n_add, self.samples, 3))
         hp[:, :, :2] = ends[:, 0, None, :2] + t[:, :, None] * direction[:, None, :]
         hp[:, :, 2] = ends[:, 0, None, 2] + z
         hs = s0[:, None] + self._arc_coordinates(hp, half)
-        return rep, {
+        return lo, cells, m, {
             "cable": cable, "s0": s0, "s1": s1, "grip": grip, "fixed": free_end,
-            "ends": ends, "H": sol.H,
-            "fabric": half, "points": hp, "s": hs, "gap": self._gap(hp), "taut": sol.taut,
+            "ends": ends, "H": sol.H, "fabric": half, "points": hp, "s": hs, "taut": sol.taut,
             "end_slopes": sol.shape.end_slopes(), "end_shears": sol.shape.end_shears(),
         }
 
@@ -913,9 +1020,20 @@ class _JointSolution:
     taut: np.ndarray
 
 
-def _point_at(points: FloatArray, s: FloatArray, target: float) -> FloatArray:
-    """Point ``(3,)`` at fabric coordinate ``target`` along sampled ``points`` ``(m, 3)``."""
-    return np.array([np.interp(target, s, points[:, k]) for k in range(3)])
+def _points_at(points: FloatArray, s: FloatArray, target: FloatArray) -> FloatArray:
+    """Points ``(k, 3)`` at fabric coordinates ``target`` ``(k,)`` along sampled ``points``
+    ``(k, m, 3)`` with increasing coordinates ``s`` ``(k, m)`` [m]: ``np.interp`` row by row
+    (clamped to the end samples), in one go."""
+    k, n = s.shape
+    r = np.arange(k)
+    j = np.clip(np.sum(s <= target[:, None], axis=1) - 1, 0, n - 2)
+    x0, x1 = s[r, j], s[r, j + 1]
+    f0, f1 = points[r, j], points[r, j + 1]
+    slope = (f1 - f0) / (x1 - x0)[:, None]
+    out = slope * (target - x0)[:, None] + f0
+    out = np.where((target == x0)[:, None], f0, out)
+    out = np.where((target <= s[:, 0])[:, None], points[:, 0], out)
+    return np.where((target >= s[:, -1])[:, None], points[:, -1], out)
 
 
 def _extend_layout(lay: Layout, cable, s0, s1, grip, is_fixed) -> Layout:
@@ -930,29 +1048,36 @@ def _extend_layout(lay: Layout, cable, s0, s1, grip, is_fixed) -> Layout:
     )
 
 
-def _with_fronts(ev: PlyEvaluation, surface: Surface) -> PlyEvaluation:
-    """Attach the contact fronts and their ply-mold angles to an evaluation.
+def _front_arrays(lay: Layout, ends: FloatArray, end_slopes: FloatArray,
+                  replaced: np.ndarray, surface: Surface):
+    """The contact fronts of solved spans as arrays: span ``(k,)``, end ``(k,)``, point
+    ``(k, 3)`` [m] and ply-mold angle ``(k,)`` [rad], in (span, end) order.
 
     A front is a pinned span end on the mold: the end of a contact interval or a placed
     gripper. Its angle is the one between the span's exact end tangent and the mold's
     tangent plane, asin(|t . n|).
     """
-    lay = ev.layout
-    d = ev.ends[:, 1, :2] - ev.ends[:, 0, :2]
-    d = d / np.maximum(np.linalg.norm(d, axis=1), 1e-300)[:, None]
     mask = lay.is_fixed & ~np.isnan(lay.fixed[:, :, 0])  # a half diagonal's midpoint: no front
-    mask &= ~ev.replaced[:, None]
-    spans, ends = np.nonzero(mask)
-    fronts: list[Front] = []
-    if len(spans):
-        p = ev.ends[spans, ends]
-        t = np.column_stack([d[spans], ev.end_slopes[spans, ends]])
-        t /= np.linalg.norm(t, axis=1, keepdims=True)
-        n = surface.normal(p[:, :2])
-        ang = np.arcsin(np.clip(np.abs(np.einsum("ij,ij->i", t, n)), 0.0, 1.0))
-        fronts = [Front(span=int(i), end=int(e), point=p[k].copy(), angle=float(ang[k]))
-                  for k, (i, e) in enumerate(zip(spans, ends, strict=True))]
-    return PlyEvaluation(**{**ev.__dict__, "fronts": tuple(fronts)})
+    mask &= ~replaced[:, None]
+    spans, which = np.nonzero(mask)
+    if len(spans) == 0:
+        return spans, which, np.zeros((0, 3)), np.zeros(0)
+    e = ends[spans]
+    d = e[:, 1, :2] - e[:, 0, :2]
+    d = d / np.maximum(np.linalg.norm(d, axis=1), 1e-300)[:, None]
+    p = e[np.arange(len(spans)), which]
+    t = np.column_stack([d, end_slopes[spans, which]])
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    n = surface.normal(p[:, :2])
+    ang = np.arcsin(np.clip(np.abs(np.einsum("ij,ij->i", t, n)), 0.0, 1.0))
+    return spans, which, p, ang
+
+
+def _fronts(spans, which, points, angles) -> tuple[Front, ...]:
+    """``Front`` objects from the arrays of ``_front_arrays`` (or a selection of them)."""
+    return tuple(Front(span=int(i), end=int(e), point=points[k].copy(), angle=float(a))
+                 for k, (i, e, a) in enumerate(zip(spans.tolist(), which.tolist(),
+                                                   angles.tolist(), strict=True)))
 
 
 @dataclass(frozen=True)
@@ -964,6 +1089,30 @@ class _JointResult:
     taut: np.ndarray  #: (n_s,) bool
     finished: np.ndarray  #: (copies,) bool: converged, hold confirmed
     shape: object  #: the CableShape at (H, tilt), or None when no copy finished
+
+
+@dataclass(frozen=True)
+class _JointPattern:
+    """Where the joint Newton of ``PlyModel._solve_joint`` puts the span sensitivities:
+    index arrays of one layout, set of unknown and held grippers and taut spans
+    (``PlyModel._joint_pattern``); all indices into the flat stack of B systems of size m."""
+
+    m: int  #: size of one copy's system: n1 lengths, then nc gripper tilts of dim each
+    nc: int  #: grippers with tilt columns per copy (unknown, then held)
+    rows: np.ndarray  #: (n_s,) row of each span's length residual
+    diag: np.ndarray  #: (n_s,) flat J index of (length row, own H column)
+    all_grips: np.ndarray  #: (B nc,) gripper of each tilt column block, copy by copy
+    free_grips: np.ndarray  #: the unknown grippers
+    held_local: np.ndarray  #: local columns of the held grippers' tilts
+    j_index: np.ndarray  #: flat J index of every scattered entry
+    j_sens: np.ndarray  #: its sensitivity: flat index into the (9, n_s) rows
+    j_sign: FloatArray  #: its sign (-1 for the moment at a span's start)
+    j_a: np.ndarray  #: its first direction factor (flat index into the factor table)
+    j_b: np.ndarray  #: its second direction factor
+    r_index: np.ndarray  #: flat R index of every moment entry
+    r_moment: np.ndarray  #: its end moment: flat index into the (n_s, 2) moments
+    r_sign: FloatArray  #: its sign
+    r_dir: np.ndarray  #: its direction factor
 
 
 @dataclass(frozen=True)
@@ -1014,22 +1163,41 @@ def _split_batch(model: PlyModel, lay1: Layout, copies: int, P: FloatArray, cos:
     n_half = (len(lay.cable) - copies * n1) // copies
     per_span = ("ends", "H", "fabric", "points", "s", "gap", "taut", "end_slopes",
                 "end_shears", "replaced")
+    # the fronts of all copies at once (one mold evaluation), then shared out: replica
+    # spans are every copy's own spans, copy by copy, then every copy's halves
+    f_span, f_end, f_point, f_angle = _front_arrays(lay, hung["ends"], hung["end_slopes"],
+                                                    hung["replaced"], model.surface)
+    main = f_span < copies * n1
+    f_copy = np.where(main, f_span // n1, (f_span - copies * n1) // max(n_half, 1))
+    f_local = np.where(main, f_span % n1, n1 + (f_span - copies * n1) % max(n_half, 1))
+    # every per-span field in copy order (each copy's spans, then its halves) with one
+    # gather, so that each copy's fields are plain slices of it
+    n_b = n1 + n_half
+    order = np.concatenate([np.arange(copies * n1).reshape(copies, n1),
+                            copies * n1 + np.arange(copies * n_half).reshape(copies, n_half)],
+                           axis=1).ravel()
+    fields = {k: hung[k][order] for k in per_span}
+    if n_half:  # the halves' layout entries in copy numbering
+        h = slice(copies * n1, None)
+        copy_of = np.repeat(np.arange(copies), n_half)
+        h_cable = lay.cable[h] - copy_of * n_cab
+        h_grip = np.where(lay.grip[h] >= 0, lay.grip[h] - (copy_of * N)[:, None], -1)
     out = []
     for b in range(copies):
-        halves = copies * n1 + b * n_half + np.arange(n_half)
-        idx = np.concatenate([np.arange(b * n1, (b + 1) * n1), halves])
         lay_b = lay1
         if n_half:
-            grip = lay.grip[halves]
-            lay_b = _extend_layout(lay1, lay.cable[halves] - b * n_cab, lay.s0[halves],
-                                   lay.s1[halves], np.where(grip >= 0, grip - b * N, -1),
-                                   lay.is_fixed[halves])
+            hb = slice(b * n_half, (b + 1) * n_half)
+            hr = slice(copies * n1 + b * n_half, copies * n1 + (b + 1) * n_half)
+            lay_b = _extend_layout(lay1, h_cable[hb], lay.s0[hr], lay.s1[hr], h_grip[hb],
+                                   lay.is_fixed[hr])
         g = slice(b * N, (b + 1) * N)
         c = slice(b * n_cells, (b + 1) * n_cells)
-        ev = PlyEvaluation(positions=P[g], layout=lay_b, tilt=hung["tilt"][g],
-                           tilt_limited=limited[g], cell_cos=cos[c],
-                           crossover_gap=hung["crossover_gap"][c],
-                           converged=bool(converged[b]),
-                           **{k: hung[k][idx] for k in per_span})
-        out.append(_with_fronts(ev, model.surface))
+        sb = slice(b * n_b, (b + 1) * n_b)
+        mine = f_copy == b
+        out.append(PlyEvaluation(
+            positions=P[g], layout=lay_b, tilt=hung["tilt"][g], tilt_limited=limited[g],
+            cell_cos=cos[c], crossover_gap=hung["crossover_gap"][c],
+            converged=bool(converged[b]),
+            fronts=_fronts(f_local[mine], f_end[mine], f_point[mine], f_angle[mine]),
+            **{k: v[sb] for k, v in fields.items()}))
     return out

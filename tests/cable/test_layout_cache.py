@@ -1,0 +1,56 @@
+"""The per-layout caches of the ply model change how fast it evaluates, never the answer.
+
+``PlyModel._joint_pattern`` (the scatter of the joint Newton), the end-slope and diagonal
+indices are built once per layout and reused; an evaluation with every cache emptied must
+give what one with warm caches gives, bit for bit, and the vectorised interpolation of the
+diagonal post-processing must be ``np.interp``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from flexplan.cable.ply_model import PlyModel, _points_at
+from tests.cable.test_warm_and_batch import linear_states
+
+
+def test_points_at_is_np_interp_row_by_row():
+    rng = np.random.default_rng(3)
+    s = np.cumsum(rng.uniform(0.0, 0.02, size=(7, 33)), axis=1)
+    s[:, 0] = 0.0
+    s[2, 5] = s[2, 4]  # a zero-length segment
+    pts = rng.normal(size=(7, 33, 3))
+    target = np.concatenate([0.5 * s[:5, -1], [s[5, 10], s[6, -1] + 1.0]])
+    got = _points_at(pts, s, target)
+    want = np.array([[np.interp(t, s[i], pts[i, :, k]) for k in range(3)]
+                     for i, t in enumerate(target)])
+    np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-15)
+
+
+def test_cached_patterns_do_not_change_an_evaluation():
+    """Example 2's straight-line drape in contact, with re-hung diagonals: a warm
+    evaluation with the layout's caches emptied equals one with them built."""
+    problem, states = linear_states("krogh2019-3d", "krogh2019-ex2", 4)
+    model = PlyModel(problem.ply, problem.surface)
+    P, state = next((P, s) for P, s in states if s.intervals
+                    and len(model.layout(s).whole_diagonal_cells))
+    model.evaluate(P, state)
+    start = dict(model._warm), dict(model._warm_halves)
+    lay = model.layout(state)
+    P1 = P + np.random.default_rng(0).normal(scale=2e-6, size=P.shape)
+    model.evaluate(P1, state)  # builds the caches
+    model._warm, model._warm_halves = dict(start[0]), dict(start[1])
+    warm = model.evaluate(P1, state)
+    assert any(isinstance(k, tuple) and k[0] == "joint" for k in lay.cache), \
+        "the warm evaluation must have used a cached joint pattern"
+    # the same warm start again, with every cache emptied
+    model._warm, model._warm_halves = dict(start[0]), dict(start[1])
+    lay.cache.clear()
+    model._lengths.clear()
+    fresh = model.evaluate(P1, state)
+    assert warm.converged and fresh.converged
+    assert warm.replaced.any(), "the set-up must re-hang a diagonal"
+    for name in ("H", "points", "tilt", "end_slopes", "gap", "crossover_gap"):
+        np.testing.assert_array_equal(getattr(warm, name), getattr(fresh, name), err_msg=name)
+    assert [(f.span, f.end, f.angle) for f in warm.fronts] == \
+        [(f.span, f.end, f.angle) for f in fresh.fronts]
