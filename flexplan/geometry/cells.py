@@ -15,15 +15,19 @@ def cell_cos_angle(positions: FloatArray, cells: list[tuple[int, int, int, int]]
     """
     if not cells:
         return np.zeros(0)
-    c = np.asarray(cells)
-    p = positions[c]  # (n, 4, 3)
+    c = np.asarray(cells, dtype=np.intp)
+    # corners 0 1 2 3 0 1 -> edges e_k = p_(k+1) - p_k, k = 0..4 (e_4 = e_0); the angle at
+    # corner k+1 has the chords e_(k+1) and -e_k, so its cosine is -e_k.e_(k+1) / |e_k||e_(k+1)|
+    p = np.take(positions, c.take(_RING, axis=1), axis=0)  # (n, 6, 3)
+    e = p[:, 1:] - p[:, :-1]  # (n, 5, 3)
+    length = np.sqrt(np.einsum("ijk,ijk->ij", e, e))  # (n, 5)
+    dot = np.einsum("ijk,ijk->ij", e[:, :4], e[:, 1:])  # (n, 4): e_k . e_(k+1)
+    r = dot / (length[:, :4] * length[:, 1:])  # minus the cosines at corners 1, 2, 3, 0
+    return 0.25 * ((r[:, 0] - (r[:, 3] + r[:, 1])) + r[:, 2])
 
-    def cos_at(k: int, m: int, n: int) -> FloatArray:
-        u = p[:, m] - p[:, k]
-        v = p[:, n] - p[:, k]
-        return np.einsum("ij,ij->i", u, v) / (np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1))
 
-    return 0.25 * (cos_at(0, 1, 3) + cos_at(2, 3, 1) - cos_at(1, 2, 0) - cos_at(3, 0, 2))
+#: Corner indices of a cell's closed ring of edges, plus the first edge again.
+_RING = np.array([0, 1, 2, 3, 0, 1])
 
 
 def cell_shear(positions: FloatArray, cells: list[tuple[int, int, int, int]]) -> FloatArray:

@@ -70,6 +70,11 @@ class PolynomialSurface(Surface):
         self.x_range = (float(x_range[0]), float(x_range[1]))
         self.y_range = (-np.inf, np.inf) if y_range is None else (float(y_range[0]),
                                                                   float(y_range[1]))
+        # Horner's scheme (``_Horner``); the former np.power evaluation, unchanged, for
+        # negative exponents, which only the Python API lets through (it takes such a
+        # power as 1: ``_powers`` clamps exponents at 0)
+        self._general = bool(np.any(self._p < 0) or np.any(self._q < 0))
+        self._horners: dict[tuple[int, int], _Horner] = {}
 
     @property
     def degree(self) -> int:
@@ -77,7 +82,9 @@ class PolynomialSurface(Surface):
         return int(np.max(self._p + self._q, initial=0))
 
     def _powers(self, v: FloatArray, e: FloatArray, d: int) -> FloatArray:
-        """d-th derivative factor of v^e: e!/(e-d)! v^(e-d), shape ``(n, terms)``."""
+        """d-th derivative factor of v^e: e!/(e-d)! v^(e-d), shape ``(n, terms)``.
+
+        The former evaluation by ``np.power``, kept for negative exponents."""
         coef = np.ones_like(e)
         for i in range(d):
             coef = coef * (e - i)
@@ -86,23 +93,157 @@ class PolynomialSurface(Surface):
             out = coef[None, :] * np.power(v[:, None], exp[None, :])
         return np.where(coef[None, :] == 0.0, 0.0, out)
 
-    def _derivative(self, xy: ArrayLike, dx: int, dy: int) -> FloatArray:
+    def _general_derivatives(self, xy: ArrayLike, orders: tuple[tuple[int, int], ...]
+                             ) -> FloatArray:
         p = as_xy(xy)
         x, y = p[:, 0], (p[:, 1] if self.dim == 3 else np.zeros(len(p)))
-        return (self._powers(x, self._p, dx) * self._powers(y, self._q, dy)) @ self._c
+        return np.column_stack([
+            (self._powers(x, self._p, dx) * self._powers(y, self._q, dy)) @ self._c
+            for dx, dy in orders])
+
+    def _horner(self, dx: int, dy: int) -> _Horner:
+        h = self._horners.get((dx, dy))
+        if h is None:
+            h = self._horners[(dx, dy)] = _Horner(self.terms, dx, dy)
+        return h
+
+    def _derivatives(self, xy: ArrayLike, orders: tuple[tuple[int, int], ...]) -> FloatArray:
+        """The partial derivatives d^(dx+dy) h / dx^dx dy^dy for ``orders`` ``((dx, dy), ...)``
+        at ``xy`` ``(n, 2)`` [m]: ``(n, len(orders))``."""
+        if self._general:
+            return self._general_derivatives(xy, orders)
+        p = as_xy(xy)
+        horners = [self._horner(dx, dy) for dx, dy in orders]
+        if len(p) <= _SCALAR_POINTS:
+            return np.array([[h.scalar(x, y) for h in horners] for x, y in p.tolist()],
+                            dtype=float).reshape(len(p), len(orders))
+        x, y = p[:, 0], p[:, 1]
+        out = np.empty((len(p), len(orders)))
+        for k, h in enumerate(horners):
+            h.evaluate(x, y, out[:, k])
+        return out
+
+    def _derivative(self, xy: ArrayLike, dx: int, dy: int) -> FloatArray:
+        if self._general:
+            return self._general_derivatives(xy, ((dx, dy),))[:, 0]
+        p = as_xy(xy)
+        h = self._horner(dx, dy)
+        if len(p) <= _SCALAR_POINTS:
+            return np.array([h.scalar(x, y) for x, y in p.tolist()], dtype=float)
+        return h.evaluate(p[:, 0], p[:, 1], np.empty(len(p)))
 
     def height(self, xy: ArrayLike) -> FloatArray:
         return self._derivative(xy, 0, 0)
 
     def gradient(self, xy: ArrayLike) -> FloatArray:
-        return np.column_stack([self._derivative(xy, 1, 0), self._derivative(xy, 0, 1)])
+        return self._derivatives(xy, _GRADIENT)
 
     def hessian(self, xy: ArrayLike) -> FloatArray:
-        hxx = self._derivative(xy, 2, 0)
-        hxy = self._derivative(xy, 1, 1)
-        hyy = self._derivative(xy, 0, 2)
-        return np.stack([np.stack([hxx, hxy], -1), np.stack([hxy, hyy], -1)], -2)
+        d = self._derivatives(xy, _HESSIAN)  # hxx, hxy, hyy
+        return d[:, [0, 1, 1, 2]].reshape(-1, 2, 2)
 
     def text(self) -> str:
         """The polynomial as a readable string."""
         return " + ".join(f"{c:g}*{format_monomial(p, q)}" for (p, q), c in self.terms.items())
+
+
+_GRADIENT = ((1, 0), (0, 1))
+_HESSIAN = ((2, 0), (1, 1), (0, 2))
+#: Up to this many points, ``_Horner`` runs on Python floats: the same operations in the
+#: same order (so the same results), without numpy's per-call overhead.
+_SCALAR_POINTS = 4
+
+
+def _falling(e: int, d: int) -> int:
+    """e (e - 1) ... (e - d + 1): the factor of d x^(e-d) / dx^d for x^e (0 when d > e)."""
+    out = 1
+    for i in range(d):
+        out *= e - i
+    return out
+
+
+class _Horner:
+    """One partial derivative d^(dx+dy) h / dx^dx dy^dy of a polynomial with non-negative
+    integer exponents, by Horner's scheme: in y over polynomials in x, each in turn by
+    Horner's scheme, with in-place operations on ``(n,)`` arrays (no ``(n, terms)`` tables,
+    whose fresh memory costs more than the arithmetic on large batches)."""
+
+    def __init__(self, terms: Mapping[tuple[int, int], float], dx: int, dy: int):
+        by_y: dict[int, dict[int, float]] = {}
+        for (p, q), c in terms.items():
+            f = _falling(p, dx) * _falling(q, dy)
+            if f != 0:
+                by_y.setdefault(q - dy, {})[p - dx] = c * f
+        #: for y^m down to y^0 (m the highest power of y): the coefficients of the polynomial
+        #: in x that multiplies it, highest power of x first; () where there is none. Empty
+        #: for a zero derivative.
+        self.rows: list[tuple[float, ...]] = [
+            tuple(by_y[j].get(i, 0.0) for i in range(max(by_y[j]), -1, -1)) if j in by_y else ()
+            for j in range(max(by_y, default=-1), -1, -1)]
+
+    @staticmethod
+    def _in_x(coef: tuple[float, ...], x: FloatArray, out: FloatArray) -> FloatArray:
+        """sum coef[k] x^(m-k) into ``out``."""
+        if len(coef) == 1:
+            out.fill(coef[0])
+            return out
+        np.multiply(x, coef[0], out=out)
+        for c in coef[1:-1]:
+            if c != 0.0:
+                out += c
+            out *= x
+        if coef[-1] != 0.0:
+            out += coef[-1]
+        return out
+
+    @staticmethod
+    def _scalar_in_x(coef: tuple[float, ...], x: float) -> float:
+        """``_in_x`` of one point."""
+        if len(coef) == 1:
+            return coef[0]
+        out = x * coef[0]
+        for c in coef[1:-1]:
+            if c != 0.0:
+                out += c
+            out *= x
+        if coef[-1] != 0.0:
+            out += coef[-1]
+        return out
+
+    def scalar(self, x: float, y: float) -> float:
+        """``evaluate`` of one point, operation for operation."""
+        rows = self.rows
+        if not rows:
+            return 0.0
+        out = self._scalar_in_x(rows[0], x)
+        for row in rows[1:]:
+            out *= y
+            if not row:
+                continue
+            if len(row) == 1:
+                if row[0] != 0.0:
+                    out += row[0]
+                continue
+            out += self._scalar_in_x(row, x)
+        return out
+
+    def evaluate(self, x: FloatArray, y: FloatArray, out: FloatArray) -> FloatArray:
+        """The derivative at ``(x, y)`` ``(n,)`` [m] into ``out`` ``(n,)``, which it returns."""
+        rows = self.rows
+        if not rows:
+            out.fill(0.0)
+            return out
+        self._in_x(rows[0], x, out)
+        tmp = None
+        for row in rows[1:]:
+            out *= y
+            if not row:
+                continue
+            if len(row) == 1:
+                if row[0] != 0.0:
+                    out += row[0]
+                continue
+            if tmp is None:
+                tmp = np.empty(len(out))
+            out += self._in_x(row, x, tmp)
+        return out

@@ -66,8 +66,13 @@ class Surface(ABC):
     def normal(self, xy: ArrayLike) -> FloatArray:
         """Upward unit normal at ``xy`` ``(n, 2)`` [m] -> ``(n, 3)`` [-]."""
         g = self.gradient(xy)
-        n = np.column_stack([-g[:, 0], -g[:, 1], np.ones(len(g))])
-        return n / np.linalg.norm(n, axis=1, keepdims=True)
+        gx, gy = g[:, 0], g[:, 1]
+        length = np.sqrt(gx * gx + gy * gy + 1.0)  # |(-gx, -gy, 1)|
+        n = np.empty((len(g), 3))
+        np.divide(gx, -length, out=n[:, 0])  # = -gx / length exactly
+        np.divide(gy, -length, out=n[:, 1])
+        np.divide(1.0, length, out=n[:, 2])
+        return n
 
     def vertical_distance(self, points: ArrayLike) -> FloatArray:
         """Signed height z - h(x, y) ``(n,)`` [m] of ``points`` ``(n, 3)`` [m] above the surface."""
