@@ -10,6 +10,7 @@ will wrinkle or bridge (paper Sec. 3.2, Fig. 9).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,7 +83,8 @@ class SeedPatch:
     it before the gripper lands, at points the net does not connect although the fabric
     between them lies on the same patch of mold. Contact intervals on the seed gripper's
     own cables whose end nearer the seed lies within ``radius`` (plan view) of the seed
-    point are therefore counted with the seed gripper as one segment.
+    point are therefore counted with the seed gripper as one segment. The drape uses the
+    same patch around every gripper the contact has reached (``_Drape.patches``).
     """
 
     gripper: int  #: the seed gripper
@@ -91,8 +93,8 @@ class SeedPatch:
 
 
 def commit_contact(model: PlyModel, state: ContactState, ev: PlyEvaluation, *,
-                   con_tol: float, grp_tol: float, patch: SeedPatch | None = None
-                   ) -> CommitResult:
+                   con_tol: float, grp_tol: float,
+                   patch: SeedPatch | Sequence[SeedPatch] | None = None) -> CommitResult:
     """The contact state after evaluation ``ev`` (ConTol, GrpTol [m], paper Table 2);
     ``patch``: the seed patch of a 3D drape, for the segment count."""
     surface = model.surface
@@ -182,13 +184,14 @@ def _merge(intervals: list[ContactInterval]) -> list[ContactInterval]:
 
 
 def contact_segments(model: PlyModel, state: ContactState, ev: PlyEvaluation | None = None,
-                     patch: SeedPatch | None = None) -> tuple[Segment, ...]:
+                     patch: SeedPatch | Sequence[SeedPatch] | None = None
+                     ) -> tuple[Segment, ...]:
     """Connected contact segments of a state.
 
     Intervals and placed grippers are nodes; an interval reaching a cable end joins the
     placed gripper there, and intervals holding the midpoints of both diagonals of a cell
-    join at the crossover; with a ``patch``, the intervals of the seed patch join the seed
-    gripper (placed or not; see ``SeedPatch``).
+    join at the crossover; with a ``patch`` (or several), the intervals of the patch join
+    its gripper (placed or not; see ``SeedPatch``).
     """
     ivs = list(state.intervals)
     n_iv = len(ivs)
@@ -213,7 +216,8 @@ def contact_segments(model: PlyModel, state: ContactState, ev: PlyEvaluation | N
             union(k, n_iv + c.a)
         if iv.s1 >= L - END_TOL and state.is_placed(c.b):
             union(k, n_iv + c.b)
-    if patch is not None:
+    patches = () if patch is None else (patch,) if isinstance(patch, SeedPatch) else patch
+    for patch in patches:
         centre = np.asarray(patch.point[:2], dtype=float)
         for k, iv in enumerate(ivs):
             c = model.cables[iv.cable]

@@ -245,6 +245,13 @@ class OptimizationModel(Strict):
     seed_patch_radius: float | None = Field(
         None, ge=0.0, le=1.0, description="3D: contact on the seed gripper's cables this "
         "close to the seed point (plan view) is one segment with the seed [m]; 0: off")
+    w_front_alignment: float | None = Field(
+        None, ge=0.0, description="3D drape phase: weight of each free gripper's plan-view "
+        "distance to the line from the contact front on its edge cables to its target [1/m]")
+    land_when_reached: bool | None = Field(
+        None, description="3D: a gripper the contact has reached (its own ply point laid) "
+        "lands without constraint (a)'s floor, and contact around it is one segment with it "
+        "(default true)")
     linear_step: Length | None = Field(None, description="step of the linear strategy [m]")
     max_iterations: int | None = Field(None, ge=1, le=100000, description="iteration budget [-]")
     max_wall_time: float | None = Field(None, gt=0.0, description="wall-clock budget [s]")

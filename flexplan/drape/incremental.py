@@ -29,7 +29,13 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize
 
-from flexplan.cable.advance import CommitResult, SeedPatch, Segment, commit_contact
+from flexplan.cable.advance import (
+    CommitResult,
+    SeedPatch,
+    Segment,
+    commit_contact,
+    contact_segments,
+)
 from flexplan.cable.contact import ContactState
 from flexplan.cable.ply_model import PlyEvaluation, PlyModel
 from flexplan.drape.constraints import ConstraintSet, EdgeSegment
@@ -69,6 +75,11 @@ UNCONVERGED_PENALTY = 10.0
 SMOOTH_LENGTH = 1e-4
 SMOOTH_SHEAR = 1e-3
 SMOOTH_ANGLE = 1e-3
+
+
+#: Fabric left between a contact front and a gripper below which the contact has reached
+#: the gripper's own point of the ply (``_Drape.reached``) [m].
+REACHED_FABRIC = 2e-3
 
 
 def _hinge(x: FloatArray, delta: float) -> FloatArray:
@@ -227,12 +238,34 @@ class _Drape:
                 f += s.w_compression * float(np.sum(np.maximum(-H, 0.0)))
             cs = self._cs if self._cs is not None else self.constraints(P, ev_state(ev))
             free = cs.free
+            if s.w_front_alignment and ev.fronts and not self.is_2d:
+                f += s.w_front_alignment * self.front_alignment(P, ev, free)
             w = np.where(cs.active, s.w_target, s.w_target_near)
             f += float(np.sum(w * np.linalg.norm(P[free] - self.T[free], axis=1)))
             if not self.is_2d:
                 gaps = ev.crossover_gap[np.isfinite(ev.crossover_gap)]
                 f += s.w_diag_sag * float(np.sum(_hinge(s.c_diag_sag - gaps, SMOOTH_LENGTH)))
         return float(f)
+
+    def front_alignment(self, P: FloatArray, ev: PlyEvaluation, free: np.ndarray) -> float:
+        """Sum over the edge spans from a contact front to a free gripper of the plan-view
+        distance of the gripper to the line from the front to its target [m], smoothed
+        at zero (``SMOOTH_LENGTH``)."""
+        lay = ev.layout
+        total = 0.0
+        for fr in ev.fronts:
+            g = int(lay.grip[fr.span, 1 - fr.end])
+            if g < 0 or g not in free or not lay.edge[fr.span]:
+                continue
+            o = np.asarray(fr.point[:2])
+            d = self.T[g, :2] - o
+            n = float(np.linalg.norm(d))
+            if n < self.settings.L_tol:
+                continue
+            d = d / n
+            r = P[g, :2] - o
+            total += math.hypot(r[0] * d[1] - r[1] * d[0], SMOOTH_LENGTH)
+        return total
 
     def clearance_shortfall(self, ev: PlyEvaluation) -> float:
         """Sum over the ply's samples of how far each lies below the height that rule (a)
@@ -306,13 +339,13 @@ class _Drape:
             if g == self.seed and not self.is_2d:
                 near_front = self.seed_point  # as in ``constraints``: the seed's own contact
             d_con = float(np.linalg.norm(near_front - P[g]))
-            floor = min(s.c_dist_mold * d_con, s.c_sat_mold) if s.keep_height_near_target \
-                else 0.0
+            keep = s.keep_height_near_target and not self.reached(g, state)
+            floor = min(s.c_dist_mold * d_con, s.c_sat_mold) if keep else 0.0
             goal = self.T[g] + n * min(h, max(h - s.move_limit, floor))
             step = goal - P[g]
             big = float(np.max(np.abs(step)))
             out[g] = goal if big <= s.move_limit else P[g] + step * (s.move_limit / big)
-            if s.keep_height_near_target:
+            if keep:
                 # (a) as it is checked, vertically at the new position, which may lie off the
                 # normal line (a clipped step) or farther from the front: lift to it (a
                 # contraction, c_dist,mold < 1; a few passes reach round-off)
@@ -329,6 +362,41 @@ class _Drape:
                 # constraint (c) to the seed's new position makes them follow
                 out[g] = self._within_fabric(g, P[g], out[g], out, state)
         return out, frozenset(near)
+
+    def reached_point(self, g: int, state: ContactState) -> tuple[float, float, float] | None:
+        """The mold point where the contact has reached gripper ``g``'s own point of the
+        ply (an interval on one of its edge cables ending within ``REACHED_FABRIC`` of its
+        fabric end), or None (also when ``land_when_reached`` is off). The ply under the
+        gripper then lies on the mold: constraint (a)'s floor, which exists to let the front
+        arrive first, has done its work, and contact around the gripper is one segment
+        with it (``patches``)."""
+        if not self.settings.land_when_reached or self.is_2d:
+            return None
+        for iv in state.intervals:
+            c = self.model.cables[iv.cable]
+            if c.kind != "edge":
+                continue
+            if c.a == g and iv.s0 <= REACHED_FABRIC:
+                return iv.p0
+            if c.b == g and iv.s1 >= c.length - REACHED_FABRIC:
+                return iv.p1
+        return None
+
+    def reached(self, g: int, state: ContactState) -> bool:
+        """Whether the contact has reached gripper ``g`` (``reached_point``)."""
+        return self.reached_point(g, state) is not None
+
+    def patches(self, state: ContactState) -> tuple[SeedPatch, ...]:
+        """The seed patch and one patch (same radius) around every unplaced gripper the
+        contact has reached, for the segment count (``SeedPatch``)."""
+        out = [] if self.patch is None else [self.patch]
+        for g in range(self.grid.count):
+            if g == self.seed or state.is_placed(g):
+                continue
+            p = self.reached_point(g, state)
+            if p is not None:
+                out.append(SeedPatch(g, p, self.settings.seed_patch_radius))
+        return tuple(out)
 
     def _within_fabric(self, g: int, p0: FloatArray, p1: FloatArray, P: FloatArray,
                        state: ContactState) -> FloatArray:
@@ -459,9 +527,22 @@ class _Drape:
                        bounds=[(-1.0, 1.0)] * n,
                        constraints=[{"type": "ineq", "fun": fun, "jac": jac}],
                        options={"maxiter": 60, "ftol": 1e-8})
-        res.x = to_x(res.x)
-        x = np.clip(res.x, x0 - dg, x0 + dg)
-        viol = cs.violation(x)
+        u = np.clip(res.x, -1.0, 1.0)
+        viol = cs.violation(to_x(u))
+        if viol > FEASIBILITY_TOL:
+            # SLSQP stopped short of feasibility (iteration limit, incompatible local
+            # constraints): project its point onto the constraints, nearest in the step, a
+            # problem of the cheap constraints alone (no ply evaluation)
+            proj = minimize(lambda v: float(np.sum((v - u) ** 2)), u,
+                            jac=lambda v: 2.0 * (v - u), method="SLSQP",
+                            bounds=[(-1.0, 1.0)] * n,
+                            constraints=[{"type": "ineq", "fun": fun, "jac": jac}],
+                            options={"maxiter": 100, "ftol": 1e-12})
+            v = np.clip(proj.x, -1.0, 1.0)
+            if cs.violation(to_x(v)) < viol:
+                u, viol = v, cs.violation(to_x(v))
+        res.x = to_x(u)
+        x = res.x
         viol0 = cs.violation(x0)
         if viol > max(FEASIBILITY_TOL, viol0):
             x, viol = x0, viol0  # SLSQP made things worse: stay (flagged by the caller)
@@ -496,13 +577,16 @@ class _Drape:
         placed: list[int] = []
         for _ in range(SETTLE_ROUNDS):
             commit = commit_contact(self.model, state, ev, con_tol=s.con_tol,
-                                    grp_tol=s.grp_tol, patch=self.patch)
+                                    grp_tol=s.grp_tol, patch=self.patches(state))
             placed += [g for g in commit.newly_placed if g not in placed]
             if commit.state == state:
                 break
             state = commit.state
             ev = self.model.evaluate(P, state)
-        return replace(commit, newly_placed=tuple(placed)), ev
+        # the count with the patches of the committed state: a gripper the contact reached
+        # in this very commit joins what lies around it
+        segments = contact_segments(self.model, commit.state, ev, self.patches(commit.state))
+        return replace(commit, newly_placed=tuple(placed), segments=segments), ev
 
     def run(self, t0: float) -> DrapePlan:
         s = self.settings

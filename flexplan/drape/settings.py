@@ -1,7 +1,8 @@
 """Settings of the incremental draping optimizer (paper Tables 2-4) and of plan quality.
 
-Defaults are the paper's common settings (Table 2) with the 3D settings of Table 4; the
-2D settings of Table 3 are the preset ``paper-2d``. Lengths [m], angles [rad].
+Defaults are the paper's common settings (Table 2) with the 3D settings of Table 4, except
+where a comment says "beyond the paper" (c_min,seg among them); the 2D settings of Table 3
+are the preset ``paper-2d``. Lengths [m], angles [rad].
 """
 
 from __future__ import annotations
@@ -24,7 +25,10 @@ class DrapeSettings:
     L_tol: float = 20e-3  #: L_tol, constraints vanish this close to a target [m]
     move_limit: float = 5e-3  #: Delta G, move limit per iteration and coordinate [m]
     c_dist_mold: float = 0.25  #: c_dist,mold (Eq. 4) [-]
-    c_min_seg: float = 0.96  #: c_min,seg (Eq. 5) [-]
+    #: c_min,seg (Eq. 5) [-]; beyond the paper (Table 4: 0.96): with 4 % slack a span sags
+    #: onto the mold ahead of its gripper and the contact front outruns the gripper until
+    #: the ply is taut and the gripper wedged (Example 1); 1.5 % keeps the wave behind it
+    c_min_seg: float = 0.985
     beta: float = math.radians(35.0)  #: beta, opening of the target cone (Eq. 3b) [rad]
     c_diag_sag: float = 15e-3  #: c_diag,sag, diagonal crossover clearance [m]
     # objective weights (the paper does not print them; chosen so each term is O(1))
@@ -69,12 +73,26 @@ class DrapeSettings:
     #: the seed; beyond the paper (its cable net does not connect such contacts); one
     #: gripper diameter by default; 0 turns it off
     seed_patch_radius: float = 40e-3
+    #: weight of the 3D drape-phase alignment term [1/m]: the plan-view distance of each
+    #: free gripper to the line from the contact front on each of its edge cables to its
+    #: own target; beyond the paper (its alignment term stops at seed contact): an edge
+    #: cable hangs in the vertical plane through its ends, so where the gripper strays
+    #: sideways the fabric is laid off the line to the target (Example 1: 2-12 mm, and the
+    #: last gripper then cannot reach its target against the taut ply)
+    w_front_alignment: float = 100.0
+    #: 3D: a gripper whose own point of the ply the contact has reached (an edge interval
+    #: within 2 mm of its fabric end) lands on its final approach with no floor from
+    #: constraint (a), and contact around it (``seed_patch_radius``) is one segment with
+    #: it; beyond the paper: otherwise it hovers above the ply's laid point, held by (a)
+    #: at c_dist,mold times its distance to that point, and the fabric next to it,
+    #: touching down, counts as a second contact segment
+    land_when_reached: bool = True
     #: step of the linear strategy [m]: the paper's Fig. 9 shows first contact at
     #: iteration 12 of a 44 mm descent, i.e. about 1 mm per iteration
     linear_step: float = 1e-3
     # budgets and recovery (beyond the paper, its Sec. 6)
     max_iterations: int = 400  #: iteration budget of one plan
-    max_wall_time: float = 300.0  #: wall-clock budget of one plan [s]
+    max_wall_time: float = 900.0  #: wall-clock budget of one plan [s]
     max_backtracks: int = 8  #: recovery events allowed before the plan is declared infeasible
     backtrack_steps: int = 3  #: iterations stepped back on a recovery event
 

@@ -29,6 +29,24 @@ def fronts_of(state, seed_point):
     return np.array(pts) if pts else np.asarray(seed_point)[None]
 
 
+#: Fabric left between a contact interval and a gripper's own end of its edge cable below
+#: which the contact has reached the gripper (``DrapeSettings.land_when_reached``) [m].
+REACHED = 2e-3
+
+
+def reached(state, grid, g):
+    """Whether an interval on one of ``g``'s edge cables ends within ``REACHED`` of it."""
+    pairs = edge_pairs(grid)
+    for iv in state.intervals:
+        if iv.cable >= len(pairs):
+            continue  # a diagonal
+        a, b = pairs[iv.cable]
+        L = grid.pitch_x if iv.cable < len(grid.x_edges) else grid.pitch_y
+        if (a == g and iv.s0 <= REACHED) or (b == g and iv.s1 >= L - REACHED):
+            return True
+    return False
+
+
 def edge_pairs(grid):
     return grid.x_edges + grid.y_edges
 
@@ -64,7 +82,9 @@ def check(plan, problem):
                 near = plan.seed_point
             far = np.linalg.norm(P0[g] - T[g]) > s.L_tol
             height = P[g, 2] - surface.height(P[g:g + 1, :2])[0]
-            if far or s.keep_height_near_target:
+            landing = s.land_when_reached and problem.surface.dim == 3 \
+                and reached(state, grid, g)
+            if (far or s.keep_height_near_target) and not landing:
                 dmin = min(s.c_dist_mold * np.linalg.norm(P[g] - near), s.c_sat_mold)
                 if height < dmin - TOL:
                     bad.append((w.k, f"(a) gripper {g}", dmin - height))

@@ -1,0 +1,137 @@
+"""Rules of the 3D drape phase beyond the paper (``DrapeSettings.land_when_reached`` and
+``w_front_alignment``), on Example 1 (paper Fig. 17), checked on hand-made contact states.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexplan.cable.advance import contact_segments
+from flexplan.cable.contact import ContactInterval, ContactState
+from flexplan.config import load_problem
+from flexplan.drape.incremental import REACHED_FABRIC, _Drape
+from flexplan.targets import compute_targets
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def ex1(**changes) -> _Drape:
+    problem = load_problem(ROOT / "molds/krogh2019-3d.yaml", ROOT / "plies/krogh2019-ex1.yaml")
+    problem = replace(problem, settings=replace(problem.settings, **changes))
+    return _Drape(problem, compute_targets(problem), None)
+
+
+def laid_edge(d: _Drape, g: int, left: float) -> tuple[int, ContactInterval]:
+    """The edge cable from the seed to ``g`` laid on the mold along the straight line
+    between their targets (plan view) up to ``left`` [m] of fabric before ``g``."""
+    k = next(i for i, c in enumerate(d.model.cables) if c.kind == "edge"
+             and {c.a, c.b} == {d.seed, g})
+    c = d.model.cables[k]
+    s_end = c.length - left
+    a, b = d.T[c.a], d.T[c.b]
+    if c.a == g:  # the laid part runs from the seed end, fabric coordinates from end A
+        iv_s = (left, c.length)
+        p_near, p_seed = a + (b - a) * (left / c.length), b
+        return k, ContactInterval(k, iv_s[0], iv_s[1], tuple(p_near), tuple(p_seed))
+    p_near = a + (b - a) * (s_end / c.length)
+    return k, ContactInterval(k, 0.0, s_end, tuple(a), tuple(p_near))
+
+
+def on_mold(d: _Drape, p):
+    p = np.asarray(p, dtype=float)
+    return (float(p[0]), float(p[1]), float(d.surface.height(p[None, :2])[0]))
+
+
+def state_with(d: _Drape, g: int, left: float) -> ContactState:
+    _, iv = laid_edge(d, g, left)
+    iv = ContactInterval(iv.cable, iv.s0, iv.s1, on_mold(d, iv.p0), on_mold(d, iv.p1))
+    return ContactState(placed=(d.seed,), placed_at=(tuple(d.T[d.seed]),), intervals=(iv,))
+
+
+@pytest.mark.parametrize("left", [0.5e-3, 30e-3])
+def test_reached_when_the_contact_is_within_reach_of_the_gripper(left):
+    d = ex1()
+    g = d.grid.ids.index("g2_1")
+    state = state_with(d, g, left)
+    assert d.reached(g, state) == (left <= REACHED_FABRIC)
+    assert not d.reached(d.grid.ids.index("g2_2"), state)
+    assert not ex1(land_when_reached=False).reached(g, state)
+
+
+def test_a_reached_gripper_lands_without_the_floor_of_constraint_a():
+    """3 mm above its target, 1.5 mm of fabric from the laid ply: with the rule it goes
+    down the normal onto its target; without it constraint (a)'s floor, c_dist,mold times
+    its distance to the laid point, holds it above GrpTol for good: never placed."""
+    g_id = "g2_1"
+    heights = {}
+    for rule in (True, False):
+        d = ex1(land_when_reached=rule)
+        g = d.grid.ids.index(g_id)
+        state = state_with(d, g, 1.5e-3)
+        P = d.T.copy()
+        n = d.surface.normal(d.T[g : g + 1, :2])[0]
+        P[g] = d.T[g] + 3e-3 * n
+        for _ in range(8):
+            P, held = d.approach(P, state)
+            assert g in held
+        heights[rule] = float(np.dot(P[g] - d.T[g], n))
+    assert heights[True] == pytest.approx(0.0, abs=1e-12)
+    assert heights[False] > d.settings.grp_tol
+
+
+def test_contact_next_to_a_reached_gripper_is_one_segment_with_it():
+    """The fabric of the gripper's other edge touching down 10 mm from it is one contact
+    segment with the laid ply (patch around the gripper), two without the rule."""
+    counts = {}
+    for rule in (True, False):
+        d = ex1(land_when_reached=rule)
+        g = d.grid.ids.index("g2_1")
+        h = d.grid.ids.index("g2_2")
+        state = state_with(d, g, 0.5e-3)
+        k = next(i for i, c in enumerate(d.model.cables) if c.kind == "edge"
+                 and {c.a, c.b} == {g, h})
+        c = d.model.cables[k]
+        a, b = d.T[c.a], d.T[c.b]
+        s0, s1 = (10e-3, 40e-3) if c.a == g else (c.length - 40e-3, c.length - 10e-3)
+        iv = ContactInterval(k, s0, s1, on_mold(d, a + (b - a) * s0 / c.length),
+                             on_mold(d, a + (b - a) * s1 / c.length))
+        both = replace(state, intervals=tuple(sorted((*state.intervals, iv),
+                                                     key=lambda v: v.cable)))
+        counts[rule] = len(contact_segments(d.model, both, None, d.patches(both)))
+    assert counts == {True: 1, False: 2}
+
+
+def test_front_alignment_is_the_plan_view_distance_to_the_front_target_line():
+    """Moving the gripper along the line from the front to its target costs nothing;
+    moving it across by 3 mm costs 3 mm (finite, smoothed at zero)."""
+    d = ex1()
+    g = d.grid.ids.index("g2_1")
+    state = state_with(d, g, 60e-3)
+    P = d.T.copy()
+    P[g, 2] += 30e-3
+    ev = d.model.evaluate(P, state)
+    fronts = [fr for fr in ev.fronts if int(ev.layout.grip[fr.span, 1 - fr.end]) == g
+              and ev.layout.edge[fr.span]]
+    assert len(fronts) == 1
+    free = np.array([g])
+    o = np.asarray(fronts[0].point[:2])
+    u = (d.T[g, :2] - o) / np.linalg.norm(d.T[g, :2] - o)
+
+    def off_line(X):
+        r = X[g, :2] - o
+        return float(np.hypot(r[0] * u[1] - r[1] * u[0], 1e-4))  # SMOOTH_LENGTH
+
+    base = d.front_alignment(P, ev, free)
+    assert base == pytest.approx(off_line(P), rel=1e-9)
+    assert base < 2e-4
+    Q = P.copy()
+    Q[g, :2] += 3e-3 * np.array([-u[1], u[0]])
+    assert d.front_alignment(Q, ev, free) == pytest.approx(off_line(Q), rel=1e-9)
+    assert off_line(Q) == pytest.approx(3e-3, abs=2e-4)
+    R = P.copy()
+    R[g, :2] += 3e-3 * u
+    assert d.front_alignment(R, ev, free) == pytest.approx(base, abs=1e-9)
