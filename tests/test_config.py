@@ -318,8 +318,9 @@ def _table4(s: DrapeSettings) -> None:
     assert s.L_tol == pytest.approx(20e-3)
     assert s.move_limit == pytest.approx(5e-3)
     assert s.c_dist_mold == pytest.approx(0.25)
-    # beyond the paper (Table 4: 0.96; see DrapeSettings.c_min_seg)
-    assert s.c_min_seg == pytest.approx(0.985)
+    assert s.c_min_seg == pytest.approx(0.96)
+    # beyond the paper: the spans from a contact front (see DrapeSettings.c_min_front)
+    assert s.c_min_front == pytest.approx(0.985)
     assert s.beta == pytest.approx(math.radians(35.0))
     assert s.c_diag_sag == pytest.approx(15e-3)
 
@@ -327,8 +328,7 @@ def _table4(s: DrapeSettings) -> None:
 def test_default_settings_are_tables_2_and_4() -> None:
     """Paper Table 2 (common: ConTol 0.3 mm, GrpTol 0.35 mm, c_sat,mold 50 mm, c_max,seg
     0.99, gamma 35 deg) and Table 4 (3D examples, Figs. 17-18: L_tol 20 mm, Delta G +-5 mm,
-    c_dist,mold 0.25, beta 35 deg, c_diag,sag 15 mm); c_min,seg is 0.985, not the paper's 0.96
-    (beyond the paper, see ``DrapeSettings.c_min_seg``)."""
+    c_dist,mold 0.25, c_min,seg 0.96, beta 35 deg, c_diag,sag 15 mm)."""
     for s in (DrapeSettings(), preset("paper-3d")):
         _common_table2(s)
         _table4(s)
@@ -371,7 +371,7 @@ def test_ply_overrides_the_preset(tmp_path: Path) -> None:
     p = _override_problem(tmp_path, None)
     assert p.settings.beta == pytest.approx(math.radians(50.0))
     assert p.settings.L_tol == pytest.approx(0.015)
-    assert p.settings.c_min_seg == pytest.approx(0.985)  # untouched: the 3D default
+    assert p.settings.c_min_seg == pytest.approx(0.96)  # untouched: Table 4
     assert p.quality.max_target_error == pytest.approx(0.003)
     assert p.quality.max_tilt == pytest.approx(math.radians(40.0))  # grippers.max_tilt_deg
     assert p.limits.rate_hz == pytest.approx(100.0)

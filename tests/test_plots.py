@@ -132,6 +132,11 @@ def test_choose_frames_default_spreads_six_with_first_and_last() -> None:
     assert choose_frames(45, [44, 1, 12, 12]) == [1, 12, 44]
     with pytest.raises(Exception, match=r"--iterations: 45 is not a waypoint \(0\.\.44\)"):
         choose_frames(45, [45])
+    # waypoint numbers with a gap (a recovery event stepped back from 14 to 10)
+    ks = [*range(11), *range(15, 30)]
+    assert choose_frames(ks, [15, 0]) == [0, 11]
+    with pytest.raises(Exception, match=r"12 is not a waypoint \(0\.\.29, with gaps"):
+        choose_frames(ks, [12])
     assert parse_iterations("1, 12,24") == [1, 12, 24]
     assert parse_iterations(None) is None
     with pytest.raises(Exception, match="comma-separated"):
@@ -205,6 +210,27 @@ def test_every_figure_kind_example1(timed_ex1: Path) -> None:
     figures = plot_folder(timed_ex1, [0, 60, 98], color_by="shear")
     check_figures(figures, 3, timed_ex1)
     assert len([f for f in figures if f.kind == "setpoints"]) == 4
+
+
+def test_waypoint_numbers_with_gaps_draw(timed_ex1: Path, tmp_path: Path) -> None:
+    """A plan with recovery events keeps waypoints numbered with gaps (plan.json ``k``);
+    the figures pick waypoints by that number (``flexplan plan --plots`` crashed on an
+    optimized Example 1 plan that looked them up by position)."""
+    import shutil
+
+    from flexplan.plots import plot_folder
+
+    folder = tmp_path / "out"
+    shutil.copytree(timed_ex1, folder)
+    doc = json.loads((folder / "plan.json").read_text())
+    for w in doc["waypoints"][40:]:
+        w["k"] += 7
+    (folder / "plan.json").write_text(json.dumps(doc))
+    last = doc["waypoints"][-1]["k"]
+    figures = plot_folder(folder, [0, 47, last])
+    check_figures(figures, 3, folder)
+    with pytest.raises(Exception, match="is not a waypoint"):
+        plot_folder(folder, [41])
 
 
 def test_3d_drape_panels_come_in_rows_of_three_then_four() -> None:

@@ -221,6 +221,8 @@ class OptimizationModel(Strict):
     move_limit: Length | None = Field(None, description="Delta G, move limit [m]")
     c_dist_mold: float | None = Field(None, gt=0.0, le=10.0, description="c_dist,mold [-]")
     c_min_seg: float | None = Field(None, gt=0.0, le=1.0, description="c_min,seg [-]")
+    c_min_front: float | None = Field(None, gt=0.0, le=1.0, description="c_min,seg of the "
+                                      "spans from a contact front to a gripper [-]")
     beta_deg: float | None = Field(None, gt=0.0, lt=180.0, description="beta, cone [deg]")
     c_diag_sag: float | None = Field(None, ge=0.0, description="c_diag,sag [m]")
     w_penetration: float | None = Field(None, ge=0.0, description="weight of Phi [1/m]")
@@ -264,6 +266,9 @@ class OptimizationModel(Strict):
         if (self.c_min_seg is not None and self.c_max_seg is not None
                 and self.c_min_seg > self.c_max_seg):
             raise ValueError("c_min_seg must not exceed c_max_seg")
+        if (self.c_min_front is not None and self.c_max_seg is not None
+                and self.c_min_front > self.c_max_seg):
+            raise ValueError("c_min_front must not exceed c_max_seg")
         return self
 
     def overrides(self) -> dict[str, float]:

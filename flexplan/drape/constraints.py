@@ -30,6 +30,7 @@ class EdgeSegment:
     point: FloatArray  #: (3,) the fixed other end when ``b`` is -1 (front or placed gripper)
     length: float  #: fabric length of the segment L_seg [m]
     relaxed: bool  #: L_tol rule: only the upper bound, relaxed to the fabric length
+    c_min: float | None = None  #: c_min,seg of this segment [-]; None: the settings'
 
 
 @dataclass(frozen=True)
@@ -113,7 +114,8 @@ class ConstraintSet:
             vals.append(cmax * seg.length - dist)
             rows.append(self._pair_row(seg, col, -u))
             if not seg.relaxed:
-                vals.append(dist - s.c_min_seg * seg.length)
+                c_min = s.c_min_seg if seg.c_min is None else seg.c_min
+                vals.append(dist - c_min * seg.length)
                 rows.append(self._pair_row(seg, col, u))
                 horiz2 = d[0] ** 2 + d[1] ** 2
                 vals.append(tg2 * horiz2 - d[2] ** 2)

@@ -475,8 +475,10 @@ class _Drape:
                 and near_target[int(lay.grip[i, 1 - ea])]
             relaxed = bool(length < s.L_tol or near_target[a] or (b >= 0 and near_target[b])
                            or held_near)
+            to_front = b < 0 and int(lay.grip[i, 1 - ea]) < 0
             segs.append(EdgeSegment(a=int(a), b=int(b), point=np.asarray(point, dtype=float),
-                                    length=length, relaxed=relaxed))
+                                    length=length, relaxed=relaxed,
+                                    c_min=s.c_min_front if to_front else s.c_min_seg))
         return ConstraintSet(surface=self.surface, free=free, axes=self.axes, base=P.copy(),
                              targets=self.T, near_front=near, active=active,
                              segments=tuple(segs), settings=s)
@@ -631,7 +633,8 @@ class _Drape:
                     first_second = segments_report(k, commit.segments)
             elif viol > FEASIBILITY_TOL and viol >= viol0 * (1 - 1e-3):
                 trouble = ("no-feasible-step", f"largest constraint violation {viol:.3g} at "
-                           f"iteration {k}", {"c_min_seg": max(0.5, s.c_min_seg - 0.03)})
+                           f"iteration {k}", {"c_min_seg": max(0.5, s.c_min_seg - 0.03),
+                            "c_min_front": max(0.5, s.c_min_front - 0.03)})
             elif step < STALL_STEP and not commit.newly_placed:
                 stall += 1
                 if stall >= STALL_ITERATIONS:

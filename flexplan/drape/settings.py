@@ -25,10 +25,13 @@ class DrapeSettings:
     L_tol: float = 20e-3  #: L_tol, constraints vanish this close to a target [m]
     move_limit: float = 5e-3  #: Delta G, move limit per iteration and coordinate [m]
     c_dist_mold: float = 0.25  #: c_dist,mold (Eq. 4) [-]
-    #: c_min,seg (Eq. 5) [-]; beyond the paper (Table 4: 0.96): with 4 % slack a span sags
-    #: onto the mold ahead of its gripper and the contact front outruns the gripper until
-    #: the ply is taut and the gripper wedged (Example 1); 1.5 % keeps the wave behind it
-    c_min_seg: float = 0.985
+    c_min_seg: float = 0.96  #: c_min,seg (Eq. 5) [-]
+    #: c_min,seg of the spans from a contact front to a gripper [-]; beyond the paper (it
+    #: has one c_min,seg, 0.96): with 4 % slack such a span sags onto the mold ahead of its
+    #: gripper and the front outruns the gripper until the ply is taut and the gripper
+    #: wedged (Example 1); 1.5 % keeps the wave behind it. Between two grippers the paper's
+    #: value stays: a band of 0.75 mm on every edge would lock a 3x2 grid into a mechanism
+    c_min_front: float = 0.985
     beta: float = math.radians(35.0)  #: beta, opening of the target cone (Eq. 3b) [rad]
     c_diag_sag: float = 15e-3  #: c_diag,sag, diagonal crossover clearance [m]
     # objective weights (the paper does not print them; chosen so each term is O(1))
@@ -109,6 +112,7 @@ PRESETS: dict[str, dict[str, float]] = {
         "move_limit": 4e-3,
         "c_dist_mold": 0.2,
         "c_min_seg": 0.93,
+        "c_min_front": 0.93,
         "beta": math.radians(70.0),
         # beyond Table 3, tuned on the paper's 2D case (see the weights above): the strip
         # has no sag next to its seed to keep off the mold, and a firmer final approach

@@ -95,7 +95,7 @@ def draw_figures(folder: PlanFolder, iterations: list[int] | None = None, *,
     if color_by not in COLOR_BY:
         raise InputError(f"must be one of {', '.join(COLOR_BY)}, got {color_by!r}",
                          field="--color")
-    frames = choose_frames(len(folder.waypoints), iterations)
+    frames = choose_frames([w["k"] for w in folder.waypoints], iterations)
     out = folder.path / FIGURES_DIR
     dim = "2d" if folder.is_2d else "3d"
     written = [FigureFile("drape", drape_figure(folder, frames, out / "drape.png", color_by),

@@ -207,8 +207,9 @@ def _cell_colours(shape: PlyShape, by: str, cmap: Any, norm: Any) -> tuple[np.nd
         np.zeros((0, 4, 3)), np.zeros((0, 4)))
 
 
-def _panel(ax: Any, folder: PlanFolder, shape: PlyShape, mold: np.ndarray | None,
-           outline: np.ndarray | None, colour: tuple[str, Any, Any]) -> None:
+def _panel(ax: Any, folder: PlanFolder, shape: PlyShape, placed_ids: list[str],
+           mold: np.ndarray | None, outline: np.ndarray | None,
+           colour: tuple[str, Any, Any]) -> None:
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     by, cmap, norm = colour
@@ -227,7 +228,7 @@ def _panel(ax: Any, folder: PlanFolder, shape: PlyShape, mold: np.ndarray | None
         o = (outline + np.array([0.0, 0.0, LINE_LIFT])) * MM
         ax.plot(*o.T, color=canvas.BOUNDARY, ls="--", lw=1.2, zorder=4)
     diameter = folder.problem.ply.grid.diameter if folder.problem else 0.04
-    placed = set(folder.waypoints[shape.k].get("placed", []))
+    placed = set(placed_ids)
     for gid, g in zip(folder.ids, shape.grippers, strict=True):
         ring = gripper_circle(g, diameter) * MM
         ax.plot(*ring.T, color="k", lw=1.1, zorder=5)
@@ -281,12 +282,13 @@ def drape_3d(folder: PlanFolder, frames: list[int], path: Path, color_by: str = 
         axes.append(ax)
         w = folder.waypoints[k]
         if shapes:
-            _panel(ax, folder, shapes[i], mold, outline, (color_by, cmap, norm))
+            _panel(ax, folder, shapes[i], w.get("placed", []), mold, outline,
+                   (color_by, cmap, norm))
         else:
             ax.plot(*(P[k] * MM).T, "o", color="k")
         set_3d_box(ax, box, (z_lo, z_hi))
         ax.view_init(elev=32, azim=-120)
-        ax.set_title(f"({chr(97 + i)}) iteration {k}: {w['phase']}, placed "
+        ax.set_title(f"({chr(97 + i)}) iteration {w['k']}: {w['phase']}, placed "
                      f"{len(w['placed'])}/{len(folder.ids)}, {w['contact_segments']} "
                      "segment(s)", fontsize=9)
         ax.tick_params(labelsize=6, pad=0)

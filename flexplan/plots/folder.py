@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -200,19 +201,26 @@ def load_folder(path: str | Path, *, mold: str | None = None, ply: str | None = 
                       input_paths=resolve_inputs(plan, folder, overrides)[0])
 
 
-def choose_frames(count: int, requested: list[int] | None = None,
+def choose_frames(ks: int | Sequence[int], requested: list[int] | None = None,
                   frames: int = DEFAULT_FRAMES) -> list[int]:
-    """Waypoint indices to draw: ``requested`` (checked) or ``frames`` spread evenly.
+    """Positions in the waypoint list to draw: those of the ``requested`` waypoint numbers
+    (checked) or ``frames`` spread evenly.
 
-    ``count`` is the number of waypoints K; indices are waypoint ``k`` (0 = start).
+    ``ks`` are the waypoints' numbers ``k`` as plan.json gives them (0 = start; a recovery
+    event steps back and leaves a gap), or their count K when they are 0..K-1.
     The default always includes the first and the last waypoint.
     """
+    ks = list(range(ks)) if isinstance(ks, int) else [int(k) for k in ks]
+    count = len(ks)
     if requested:
-        bad = [k for k in requested if not 0 <= k < count]
+        index = {k: i for i, k in enumerate(ks)}
+        bad = [k for k in requested if k not in index]
         if bad:
-            raise InputError(f"{bad[0]} is not a waypoint (0..{count - 1})",
+            gaps = "" if ks == list(range(count)) else \
+                ", with gaps where recovery events stepped back"
+            raise InputError(f"{bad[0]} is not a waypoint ({ks[0]}..{ks[-1]}{gaps})",
                              field="--iterations")
-        return sorted(set(requested))
+        return sorted({index[k] for k in requested})
     return sorted({round(float(v)) for v in np.linspace(0, count - 1, min(frames, count))})
 
 
