@@ -26,6 +26,8 @@ from tests.drape.test_waypoint_constraints import check
 ROOT = Path(__file__).resolve().parents[2]
 #: The paper's result (Table 4, Fig. 17): every gripper within 1.8 mm of its target [m].
 PAPER_ERROR = 1.8e-3
+#: ~3 min on a fast 2-core machine: with FLEXPLAN_DEEP=1 only (tests/conftest.py)
+pytestmark = [pytest.mark.slow, pytest.mark.deep]
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +39,6 @@ def example_1():
     return problem, plan_drape(problem)
 
 
-@pytest.mark.slow
 def test_fig17_one_contact_segment_and_grippers_on_target(example_1, capsys):
     problem, plan = example_1
     q = plan.quality
@@ -56,13 +57,11 @@ def test_fig17_one_contact_segment_and_grippers_on_target(example_1, capsys):
     assert len(plan.waypoints[-1].placed) == problem.ply.grid.count
 
 
-@pytest.mark.slow
 def test_fig17_waypoints_satisfy_constraints(example_1):
     problem, plan = example_1
     assert check(plan, problem) == []
 
 
-@pytest.mark.slow
 def test_fig17_plan_becomes_verified_streams(example_1):
     """The robot program of the 3D plan: time_parametrize runs the independent verifier
     and raises on any failure; every gripper ends on its final waypoint at rest."""
