@@ -263,7 +263,15 @@ class CableShape:
         if self._fit is not None:
             return _tension_end_values(self._fit)
         ends = self.span[:, None] * np.array([0.0, 1.0])
-        return np.array([self.dz(ends, 1).T, self.dz(ends, 2).T])
+        if len(self.groups) == 1:  # dz(ends, 1) and dz(ends, 2), the basis evaluated once
+            reg, idx = self.groups[0]
+            d1, d2 = _EVAL12[reg](self, idx, ends)
+        else:
+            dtype = np.result_type(self.A, ends)
+            d1, d2 = np.empty(ends.shape, dtype=dtype), np.empty(ends.shape, dtype=dtype)
+            for reg, idx in self.groups:
+                d1[idx], d2[idx] = _EVAL12[reg](self, idx, ends[idx])
+        return np.array([d1.T, d2.T])
 
     def end_slopes(self) -> FloatArray:
         """z' at x = 0 and x = L: ``(n, 2)`` [-]."""
@@ -622,6 +630,42 @@ def _eval_tension(sh: CableShape, idx: Index, t: NDArray, d: int) -> NDArray:
     return _poly(sh, idx, t - 0.5 * span, d) + (k**d * hom if d else hom)
 
 
+# ``_eval_*`` for orders 1 and 2 at once, sharing the basis functions (for the end values):
+# the same expressions, so the same numbers, bit for bit, as two ``_eval_*`` calls.
+
+
+def _eval12_series(sh: CableShape, idx: Index, t: NDArray) -> tuple[NDArray, NDArray]:
+    a = 0.5 * sh.span[idx, None]
+    lam = (sh.H[idx] / sh.EI[idx])[:, None]
+    p = (sh.q[idx] / sh.EI[idx])[:, None]
+    c1, c2 = sh.c1[idx, None], sh.c2[idx, None]
+    phi0, phi1, phi2, phi3, _ = _phis(lam, t - a)
+    return (sh.B[idx, None] + c1 * phi1 + c2 * phi2 - p * phi3,
+            c1 * phi0 + c2 * phi1 - p * phi2)
+
+
+def _eval12_compression(sh: CableShape, idx: Index, t: NDArray) -> tuple[NDArray, NDArray]:
+    k = sh.k[idx, None]
+    u = t - 0.5 * sh.span[idx, None]
+    c1, c2 = sh.c1[idx, None], sh.c2[idx, None]
+    th = k * u
+    cs, sn = np.cos(th), np.sin(th)
+    hom1 = c2 * cs + (-c1) * sn
+    hom2 = (-c1) * cs + (-c2) * sn
+    return (_poly(sh, idx, u, 1) + k**1 * hom1, _poly(sh, idx, u, 2) + k**2 * hom2)
+
+
+def _eval12_tension(sh: CableShape, idx: Index, t: NDArray) -> tuple[NDArray, NDArray]:
+    k = sh.k[idx, None]
+    span = sh.span[idx, None]
+    f = np.exp(-k * t)
+    g = np.exp(-k * (span - t))
+    c1, c2 = sh.c1[idx, None], sh.c2[idx, None]
+    u = t - 0.5 * span
+    return (_poly(sh, idx, u, 1) + k**1 * (c2 * g + (-c1) * f),
+            _poly(sh, idx, u, 2) + k**2 * (c2 * g + c1 * f))
+
+
 def _slope_series(sh: CableShape, idx: Index, grid: _Grid) -> NDArray:
     return _eval_series(sh, idx, sh.span[idx, None] * grid.tau, 1)
 
@@ -699,6 +743,9 @@ def _needs_tension(sh: CableShape, idx: Index) -> tuple[NDArray, NDArray]:
 
 _EVAL: dict[int, Callable[..., NDArray]] = {
     SERIES: _eval_series, COMPRESSION: _eval_compression, TENSION: _eval_tension,
+}
+_EVAL12: dict[int, Callable[..., tuple[NDArray, NDArray]]] = {
+    SERIES: _eval12_series, COMPRESSION: _eval12_compression, TENSION: _eval12_tension,
 }
 _SLOPE_AT: dict[int, Callable[..., NDArray]] = {
     SERIES: _slope_series, COMPRESSION: _slope_compression, TENSION: _slope_tension,
@@ -1555,11 +1602,20 @@ def solve_length(
 
 
 def _newton_length(span, rise, q, EI, fabric, s0, s1, f0, f1, guess, chord):
-    """Branch selection and safeguarded Newton for slack cables; all ``(n,)``."""
+    """Branch selection and safeguarded Newton for slack cables; all ``(n,)``.
+
+    With a warm start ``guess`` [N] on branch 1 for every cable, Newton on branch 1 runs
+    first, without the branch test (``_branch1_untested``); only when some cable does not
+    converge within ``_WARM_NEWTON`` steps does the full search below run, from scratch.
+    """
     n = span.shape[0]
     poles = singular_loads(span, EI, f0, f1)
     p1, p2 = poles[:, 0], poles[:, 1]
-    cab = (span, rise, q, EI)
+    excess = fabric - chord
+    quick = _branch1_untested(span, rise, q, EI, fabric, s0, s1, f0, f1, guess, chord, p1,
+                              excess)
+    if quick is not None:
+        return quick
 
     def length_at(h: NDArray, sel: Index) -> NDArray:
         shape = _solve(span[sel], rise[sel], q[sel], EI[sel], h, s0[sel], s1[sel],
@@ -1592,8 +1648,21 @@ def _newton_length(span, rise, q, EI, fabric, s0, s1, f0, f1, guess, chord):
         hi_len = length_at(p1[sel] * (1.0 + BRANCH_MARGIN), sel)
         ok[sel] = lo_longer & (hi_len < fabric[sel])
 
-    # start: the guess if it lies in the branch, else a parabolic-cable estimate
-    excess = fabric - chord
+    w = _newton_start(span, rise, q, excess, guess, second, pole, w_lo, w_hi)
+    if not second.any():  # all on branch 1: the lean loop, when the batch stays in tension
+        lean = _newton_branch1(span, rise, q, EI, fabric, s0, s1, f0, f1, chord, p1, w, w_lo,
+                               _MAX_NEWTON)
+        if lean is not None:
+            return lean[0], ok, lean[1], np.ones(n, np.int_), lean[2]
+    H, ok, its = _newton_loop(span, rise, q, EI, fabric, s0, s1, f0, f1, chord, excess,
+                              pole, w, w_lo, w_hi, ok, _MAX_NEWTON)
+    branch = np.where(second, 2, 1)
+    return H, ok, its, branch, None
+
+
+def _newton_start(span, rise, q, excess, guess, second, pole, w_lo, w_hi) -> FloatArray:
+    """Start w = log(H - pole) of ``_newton_length``: the guess if it lies in the branch,
+    else a parabolic-cable estimate (all ``(n,)``; ``excess`` = fabric - chord [m])."""
     m2 = (rise / span) ** 2
     h_par = np.abs(q) * span**1.5 / np.sqrt(24.0 * excess * (1.0 + m2) ** 1.5)
     w_default = np.where(second, w_hi - 1.0, np.log(np.maximum(h_par, 0.0) - pole))
@@ -1602,21 +1671,69 @@ def _newton_length(span, rise, q, EI, fabric, s0, s1, f0, f1, guess, chord):
         w_guess = np.log(guess - pole)
     use_guess = np.isfinite(w_guess) & (w_guess > w_lo) & (w_guess < w_hi)
     w = np.where(use_guess, w_guess, w_default)
-    w = np.minimum(np.maximum(w, w_lo + 1e-3), np.where(second, w_hi - 1e-3, np.inf))
-    if not second.any():  # all on branch 1: the lean loop, when the batch stays in tension
-        lean = _newton_branch1(span, rise, q, EI, fabric, s0, s1, f0, f1, chord, p1, w, w_lo,
-                               _MAX_NEWTON)
-        if lean is not None:
-            return lean[0], ok, lean[1], np.ones(n, np.int_), lean[2]
+    return np.minimum(np.maximum(w, w_lo + 1e-3), np.where(second, w_hi - 1e-3, np.inf))
 
+
+def _branch1_untested(span, rise, q, EI, fabric, s0, s1, f0, f1, guess, chord, p1, excess):
+    """``_newton_length`` without its branch test, for warm starts on branch 1: the result
+    when every cable converges on branch 1 within ``_WARM_NEWTON`` steps, else None.
+
+    Converging on branch 1 is the branch test's answer: there the length falls
+    monotonically from the pole to the chord (as the bracketing assumes), so a root above
+    the test point H = p1 (1 - margin) means the length there exceeds the fabric. With
+    every cable on branch 1 the start and the iterates are those of the tested search, so
+    the result is the same, bit for bit; only the test's two or three shape solves and
+    samples are saved (in the 2D kit's spans with compression, the common case).
+    """
+    n = span.shape[0]
+    if not np.minimum.reduce(guess - p1) > 0.0:  # (False for NaN: no warm start)
+        return None
+    second = np.zeros(n, np.bool_)
+    w_lo = np.log(np.abs(p1) * BRANCH_MARGIN)
+    w_hi = np.full(n, np.inf)
+    with np.errstate(invalid="ignore"):
+        w_guess = np.log(guess - p1)
+    if not np.minimum.reduce(w_guess - w_lo) > 0.0:
+        return None
+    w = _newton_start(span, rise, q, excess, guess, second, p1, w_lo, w_hi)
+    lean = _newton_branch1(span, rise, q, EI, fabric, s0, s1, f0, f1, chord, p1, w, w_lo,
+                           _MAX_NEWTON)
+    ones = np.ones(n, np.int_)
+    if lean is not None:
+        return lean[0], np.ones(n, bool), lean[1], ones, lean[2]
+    H, ok, its = _newton_loop(span, rise, q, EI, fabric, s0, s1, f0, f1, chord, excess,
+                              p1, w, w_lo, w_hi, np.ones(n, bool), _WARM_NEWTON,
+                              give_up_low=True)
+    if not np.logical_and.reduce(ok):
+        return None
+    return H, ok, its, ones, None
+
+
+def _newton_loop(span, rise, q, EI, fabric, s0, s1, f0, f1, chord, excess, pole, w, w_lo,
+                 w_hi, ok, max_iter: int, give_up_low: bool = False
+                 ) -> tuple[FloatArray, BoolArray, IntArray]:
+    """The safeguarded Newton of ``_newton_length`` on w = log(H - pole) inside the
+    brackets (``w_lo``, ``w_hi``), for the cables with ``ok`` (the others are left as
+    failed); at most ``max_iter`` steps. Returns H [N], converged and iterations, ``(n,)``.
+    ``w``, ``w_lo``, ``w_hi`` and ``ok`` are updated in place.
+
+    ``give_up_low``: stop, every cable failed, as soon as a Newton step of a cable that
+    has not yet been longer than its fabric leaves the bracket at its lower end, towards
+    the pole: the sign of a root on the other branch (``_branch1_untested``), else of a
+    search the caller repeats anyway."""
+    n = span.shape[0]
+    w_lo0 = w_lo.copy() if give_up_low else w_lo
+    cab = (span, rise, q, EI)
     H = pole + np.exp(w)
     done = ~ok
     its = np.zeros(n, int)
-    for _ in range(_MAX_NEWTON):
+    for _ in range(max_iter):
         act = np.flatnonzero(~done)
         if act.size == 0:
             break
-        wa = w[act]
+        if act.size == n:  # every cable active: views, not gathers (the same values)
+            act = slice(None)
+        wa = w[act].copy()
         ha = pole[act] + np.exp(wa)
         la, dla = _length_and_derivative(*(v[act] for v in cab), ha, s0[act], s1[act],
                                          f0[act], f1[act])
@@ -1631,8 +1748,11 @@ def _newton_length(span, rise, q, EI, fabric, s0, s1, f0, f1, guess, chord):
             r = np.log((la - chord[act]) / excess[act])
             dr = dla * np.exp(wa) / (la - chord[act])
             step = -r / dr
-        step = np.clip(step, -10.0, 10.0)
+        step = np.minimum(np.maximum(step, _MINUS_TEN), _TEN)  # np.clip, without its overhead
         w_new = wa + step
+        if give_up_low and np.logical_or.reduce((lo <= w_lo0[act]) & ~(w_new > lo)):
+            ok[:] = False
+            return H, ok, its
         bad = ~np.isfinite(w_new) | (w_new <= lo) | (w_new >= hi)
         bisect = np.where(np.isfinite(hi), 0.5 * (lo + hi), np.maximum(wa, lo) + 2.0)
         w_new = np.where(bad, bisect, w_new)
@@ -1642,8 +1762,7 @@ def _newton_length(span, rise, q, EI, fabric, s0, s1, f0, f1, guess, chord):
         ok[act] = np.where(newly, conv, ok[act])
         done[act] = newly
     ok &= done & np.isfinite(H)
-    branch = np.where(second, 2, 1)
-    return H, ok, its, branch, None
+    return H, ok, its
 
 
 def solve_length_single(
