@@ -541,8 +541,9 @@ class _Drape:
                             constraints=[{"type": "ineq", "fun": fun, "jac": jac}],
                             options={"maxiter": 100, "ftol": 1e-12})
             v = np.clip(proj.x, -1.0, 1.0)
-            if cs.violation(to_x(v)) < viol:
-                u, viol = v, cs.violation(to_x(v))
+            viol_v = cs.violation(to_x(v))
+            if viol_v < viol:
+                u, viol = v, viol_v
         res.x = to_x(u)
         x = res.x
         viol0 = cs.violation(x0)
