@@ -123,17 +123,8 @@ class PolynomialSurface(Surface):
             h.evaluate(x, y, out[:, k])
         return out
 
-    def _derivative(self, xy: ArrayLike, dx: int, dy: int) -> FloatArray:
-        if self._general:
-            return self._general_derivatives(xy, ((dx, dy),))[:, 0]
-        p = as_xy(xy)
-        h = self._horner(dx, dy)
-        if len(p) <= _SCALAR_POINTS:
-            return np.array([h.scalar(x, y) for x, y in p.tolist()], dtype=float)
-        return h.evaluate(p[:, 0], p[:, 1], np.empty(len(p)))
-
     def height(self, xy: ArrayLike) -> FloatArray:
-        return self._derivative(xy, 0, 0)
+        return self._derivatives(xy, _HEIGHT)[:, 0]
 
     def gradient(self, xy: ArrayLike) -> FloatArray:
         return self._derivatives(xy, _GRADIENT)
@@ -147,6 +138,7 @@ class PolynomialSurface(Surface):
         return " + ".join(f"{c:g}*{format_monomial(p, q)}" for (p, q), c in self.terms.items())
 
 
+_HEIGHT = ((0, 0),)
 _GRADIENT = ((1, 0), (0, 1))
 _HESSIAN = ((2, 0), (1, 1), (0, 2))
 #: Up to this many points, ``_Horner`` runs on Python floats: the same operations in the
