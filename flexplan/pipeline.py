@@ -163,7 +163,12 @@ def setpoints_document(stream: Any, ids: list[str]) -> dict[str, Any]:
 
 def time_parametrize(problem: Problem, plan: DrapePlan) -> tuple[Any, dict[str, Any]]:
     """Synchronized jerk-limited streams of a plan, verified independently."""
-    from flexplan.timing import duration_lower_bound, parametrize, verify_stream
+    from flexplan.timing import (
+        duration_lower_bound,
+        parametrize,
+        polyline_traversal_time,
+        verify_stream,
+    )
 
     traj = problem.trajectory
     wps = plan.path()
@@ -187,6 +192,8 @@ def time_parametrize(problem: Problem, plan: DrapePlan) -> tuple[Any, dict[str, 
         "samples": len(stream.t),
         "duration_lower_bound_s": float(bound),
         "duration_ratio": drape / bound if bound > 0 else None,
+        # issue 5's reference: the time-optimal v/a-limited exact traversal of the polyline
+        "polyline_traversal_s": polyline_traversal_time(wps, problem.limits),
         # how closely the stream keeps to the waypoints the ply model was checked at
         "deviation_tol_m": float(tol),
         "simplification_tol_m": float(stream.simplify_tol),

@@ -214,6 +214,8 @@ def _trajectory(folder: PlanFolder) -> str:
              ("duration [s]", _num(traj.get("duration_s"), 1.0, 3)),
              ("duration lower bound [s]", _num(traj.get("duration_lower_bound_s"), 1.0, 3)),
              ("duration / bound", _num(traj.get("duration_ratio"), 1.0, 3)),
+             ("exact v/a polyline traversal [s]",
+              _num(traj.get("polyline_traversal_s"), 1.0, 3)),
              ("samples", _num(traj.get("samples")))]
     pairs += [(f"{k} [x, y, z]", _num(v)) for k, v in limits.items()]
     return out + _kv(pairs)

@@ -101,6 +101,13 @@ def test_plan_json_keys(planned):
                        "max_path_deviation_m"}
     K = len(plan["waypoints"])
     assert tr["duration_lower_bound_s"] <= tr["duration_s"] * (1 + 1e-9)
+    # a straight stream follows the polyline exactly with a jerk limit on top of the exact
+    # v/a-limited traversal's limits: never faster (the jerk-limited lower bound may exceed
+    # the traversal, which has no jerk limit)
+    assert tr["drape_duration_s"] == pytest.approx(
+        tr["waypoint_times_s"][-1] - tr["waypoint_times_s"][0], abs=1e-9)
+    if tr["mode"] == "straight":
+        assert tr["drape_duration_s"] >= tr["polyline_traversal_s"] * (1 - 1e-9)
     assert 0.0 <= tr["simplification_tol_m"] <= tr["deviation_tol_m"]
     for key in ("path_waypoints", "exact_waypoints"):
         ks = tr[key]

@@ -5,7 +5,7 @@
 ``duration_lower_bound`` says how far from time-optimal a stream is.
 """
 
-from flexplan.timing.bounds import bound_ratio, duration_lower_bound
+from flexplan.timing.bounds import bound_ratio, duration_lower_bound, polyline_traversal_time
 from flexplan.timing.limits import MotionLimits
 from flexplan.timing.parametrize import MODES, MoldLike, Stream, TimingStats, parametrize
 from flexplan.timing.verify import Failure, VerificationReport, verify_stream
@@ -21,5 +21,6 @@ __all__ = [
     "bound_ratio",
     "duration_lower_bound",
     "parametrize",
+    "polyline_traversal_time",
     "verify_stream",
 ]

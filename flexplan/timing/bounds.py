@@ -32,16 +32,28 @@ The bound is the larger of two:
    ``D(E_j, E_j+1)`` from one such rest to the next, so T >= sum_j T_rr(D(E_j, E_j+1)).
    (Choose the rest instants inductively in [previous rest, time of E_j+1]: the extreme of
    the axis there is not at either end, so its velocity vanishes.)
+
+**The polyline reference** (``polyline_traversal_time``, issue 5's example of a bound) is a
+different figure: the least time to follow the waypoint polyline EXACTLY with the velocity
+and acceleration limits (no jerk limit). Following a kink exactly with a finite
+acceleration means passing it at rest (the velocity must be parallel to both segments), so
+it is a sum of rest-to-rest straight moves, one per run of collinear segments, each
+time-optimal (bang-bang in the segment fraction s, whose limits are the tightest axis's
+``v_i / |d_i|`` and ``a_i / |d_i|``). It bounds every stream that follows the polyline
+exactly (straight mode: the jerk limit only adds time) but not one that rounds its
+corners: blended mode may beat it. ``duration_lower_bound`` bounds both.
 """
 
 from __future__ import annotations
+
+import itertools
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from flexplan.errors import InputError
 from flexplan.timing.limits import MotionLimits
-from flexplan.timing.parametrize import Stream
+from flexplan.timing.parametrize import DUPLICATE_WAYPOINT_TOL, Stream, _merge_collinear
 
 FloatArray = NDArray[np.float64]
 
@@ -154,6 +166,37 @@ def duration_lower_bound(waypoints: ArrayLike, limits: MotionLimits, *, tol: flo
     P = w.reshape(len(w), -1)
     v, a, j = limits.tiled(w.shape[1])
     return max(path_bound(P, v, a, tol, j if jerk else None), axis_bound(P, v, a, tol))
+
+
+def polyline_traversal_time(waypoints: ArrayLike, limits: MotionLimits) -> float:
+    """Least time [s] to follow the waypoint polyline exactly, from rest to rest, within
+    the per-axis velocity and acceleration limits (see module doc; no jerk limit).
+
+    Runs of collinear waypoints (every gripper within 1e-9 m of the same fraction of its
+    chord, as in blended mode) are one move; repeated waypoints (within 1e-12 m) take no
+    time. ``waypoints`` ``(K, N, 3)`` [m].
+    """
+    w = np.asarray(waypoints, dtype=float)
+    if w.ndim != 3 or w.shape[2] != 3 or len(w) < 1:
+        raise InputError(f"must have shape (K, N, 3), got {w.shape}", field="waypoints")
+    P = w.reshape(len(w), -1)
+    v, a, _ = limits.tiled(w.shape[1])
+    keep = [0]
+    for i in range(1, len(P)):
+        if np.max(np.abs(P[i] - P[keep[-1]])) > DUPLICATE_WAYPOINT_TOL:
+            keep.append(i)
+    pts = P[keep]
+    rest = np.zeros(len(pts), dtype=bool)
+    rest[[0, -1]] = True
+    corners = _merge_collinear(pts, rest, w.shape[1])
+    total = 0.0
+    for i, k in itertools.pairwise(corners):
+        d = np.abs(pts[k] - pts[i])
+        moving = d > 0.0
+        v_s = float(np.min(v[moving] / d[moving]))
+        a_s = float(np.min(a[moving] / d[moving]))
+        total += float(_rest_to_rest(np.array(1.0), v_s, a_s))
+    return total
 
 
 def bound_ratio(stream: Stream, waypoints: ArrayLike, *, tol: float = 0.0,

@@ -18,6 +18,7 @@ import pytest
 
 from flexplan.config import load_problem
 from flexplan.drape.incremental import plan_drape
+from flexplan.timing import parametrize, polyline_traversal_time, verify_stream
 from tests.drape.test_waypoint_constraints import check
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -40,3 +41,16 @@ def test_fig15_one_contact_segment_and_grippers_on_target(capsys):
     assert np.all(err <= 0.5e-3)
     assert len(plan.waypoints[-1].placed) == 3
     assert check(plan, problem) == []
+    # issue 5's trajectory-quality goal on this drape: blended within 1.5x of the
+    # time-optimal v/a-limited exact traversal of the polyline (measured 1.36; straight
+    # mode 1.61: it rests at every waypoint with the jerk limit)
+    wps, tol = plan.path(), problem.trajectory.deviation_tol
+    stream = parametrize(wps, problem.limits, mode="blended", deviation_tol=tol,
+                         surface=problem.surface)
+    assert verify_stream(stream, wps, problem.limits, surface=problem.surface,
+                         deviation_tol=tol).ok
+    ratio = stream.drape_duration / polyline_traversal_time(wps, problem.limits)
+    with capsys.disabled():
+        print(f"blended drape {stream.drape_duration:.2f} s, {ratio:.2f}x the exact "
+              "polyline traversal")
+    assert ratio <= 1.5

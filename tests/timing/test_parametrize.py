@@ -14,6 +14,7 @@ from flexplan.timing import (
     bound_ratio,
     duration_lower_bound,
     parametrize,
+    polyline_traversal_time,
     verify_stream,
 )
 from flexplan.timing.bounds import axis_bound, path_bound, swing_extremes
@@ -282,6 +283,28 @@ def test_lower_bound_counts_reversals() -> None:
     assert swing_extremes(np.array([0.0, 1e-5, 0.0, 1.0]), 1e-4).tolist() == [0.0, 1.0]
 
 
+def test_polyline_traversal_of_one_move_and_of_a_corner() -> None:
+    """Closed forms: one diagonal move is limited by its tightest axis (segment fraction s
+    with v_s = min v_i / |d_i|, a_s = min a_i / |d_i|); collinear waypoints on it change
+    nothing; a 90-degree corner is passed at rest, so an L is the sum of its two legs."""
+    lim = MotionLimits(v_max=[0.05, 0.1, 1.0], a_max=[0.25, 0.1, 1.0])
+    d = np.array([0.1, 0.02, 0.0])
+    v_s, a_s = min(0.05 / 0.1, 0.1 / 0.02), min(0.25 / 0.1, 0.1 / 0.02)
+    one = 1.0 / v_s + v_s / a_s  # long enough to cruise: v_s^2 / a_s < 1
+    w = np.array([[[0.0, 0.0, 0.0]], [d]])
+    assert polyline_traversal_time(w, lim) == pytest.approx(one, rel=1e-12)
+    run = np.linspace(0.0, 1.0, 11)[:, None, None] * d[None, None, :]
+    run = np.concatenate([run[:4], run[3:4], run[4:]])  # a repeated waypoint too
+    assert polyline_traversal_time(run, lim) == pytest.approx(one, rel=1e-12)
+    up = np.array([[[0.0, 0.0, 0.0]], [[0.0, 0.0, 0.004]]])  # short: 2 sqrt(D / a)
+    assert polyline_traversal_time(up, lim) == pytest.approx(2 * np.sqrt(0.004), rel=1e-12)
+    ell = np.array([[[0.0, 0.0, 0.0]], [d], [d + np.array([0.0, 0.0, 0.004])]])
+    assert polyline_traversal_time(ell, lim) == pytest.approx(one + 2 * np.sqrt(0.004),
+                                                              rel=1e-12)
+    with pytest.raises(InputError, match="waypoints"):
+        polyline_traversal_time(np.zeros((3, 2)), lim)
+
+
 # -- seeded random polylines ---------------------------------------------------------------
 
 
@@ -323,6 +346,14 @@ def _check_random(seed: int, n: int) -> None:
         tol = c["tol"] if c["mode"] == "blended" else STRAIGHT_PATH_TOL
         bound = duration_lower_bound(c["w"], c["lim"], tol=tol)
         assert s.drape_duration >= bound * (1 - 1e-9), (i, s.drape_duration, bound)
+        # the exact traversal passes every waypoint within 1e-9 m (it merges runs collinear
+        # to that tolerance), so the bound for that tolerance holds for it; a straight
+        # stream is an exact traversal with a jerk limit on top: never faster
+        exact = polyline_traversal_time(c["w"], c["lim"])
+        near = duration_lower_bound(c["w"], c["lim"], tol=STRAIGHT_PATH_TOL, jerk=False)
+        assert exact >= near * (1 - 1e-9), (i, exact, near)
+        if c["mode"] == "straight":
+            assert s.drape_duration >= exact * (1 - 1e-9), (i, s.drape_duration, exact)
 
 
 def test_random_polylines_verify() -> None:
