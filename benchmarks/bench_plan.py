@@ -42,6 +42,7 @@ CASES: dict[str, tuple[str, str, float | None]] = {
     "saddle-3x2": ("saddle", "saddle-3x2", None),
     "dome-3x3": ("dome", "dome-3x3", None),
     "dome-4x4": ("dome", "dome-4x4", None),
+    "gentle-3x2": ("gentle", "gentle-3x2", None),
     "gentle-6x4": ("gentle", "gentle-6x4", 60.0),
 }
 MEMORY_GOAL_MB = 300.0

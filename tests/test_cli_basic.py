@@ -28,6 +28,7 @@ KITS = [
     ("dome", "dome-3x3"),
     ("dome", "dome-4x4"),
     ("gentle", "gentle-6x4"),
+    ("gentle", "gentle-3x2"),
     ("saddle", "saddle-3x2"),
 ]
 KIT_IDS = [ply for _, ply in KITS]

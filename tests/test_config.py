@@ -38,6 +38,7 @@ KITS = {
     "dome-3x3": "dome",
     "dome-4x4": "dome",
     "gentle-6x4": "gentle",
+    "gentle-3x2": "gentle",
     "saddle-3x2": "saddle",
 }
 

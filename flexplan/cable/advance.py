@@ -184,14 +184,18 @@ def _merge(intervals: list[ContactInterval]) -> list[ContactInterval]:
 
 
 def contact_segments(model: PlyModel, state: ContactState, ev: PlyEvaluation | None = None,
-                     patch: SeedPatch | Sequence[SeedPatch] | None = None
-                     ) -> tuple[Segment, ...]:
+                     patch: SeedPatch | Sequence[SeedPatch] | None = None,
+                     crossover_radius: float = 0.0) -> tuple[Segment, ...]:
     """Connected contact segments of a state.
 
     Intervals and placed grippers are nodes; an interval reaching a cable end joins the
     placed gripper there, and intervals holding the midpoints of both diagonals of a cell
     join at the crossover; with a ``patch`` (or several), the intervals of the patch join
-    its gripper (placed or not; see ``SeedPatch``).
+    its gripper (placed or not; see ``SeedPatch``). With ``crossover_radius`` [m of
+    fabric] > 0, where one diagonal of a cell lies on the mold through its midpoint (the
+    cell's crossover, a point of the fabric both diagonals share), an interval of the other
+    diagonal ending within that distance of its own midpoint joins it: the fabric around
+    a laid crossover is one patch, whichever diagonal cable touches there first.
     """
     ivs = list(state.intervals)
     n_iv = len(ivs)
@@ -234,6 +238,16 @@ def contact_segments(model: PlyModel, state: ContactState, ev: PlyEvaluation | N
     for members in mids.values():
         for k in members[1:]:
             union(members[0], k)
+    if crossover_radius > 0.0:
+        for cell, members in mids.items():
+            holders = {ivs[k].cable for k in members}
+            for k, iv in enumerate(ivs):
+                c = model.cables[iv.cable]
+                if c.kind != "diagonal" or c.cell != cell or iv.cable in holders:
+                    continue
+                mid = 0.5 * lengths[k]
+                if min(abs(iv.s0 - mid), abs(iv.s1 - mid)) <= crossover_radius:
+                    union(members[0], k)
     groups: dict[int, tuple[list[ContactInterval], list[int]]] = {}
     for k, iv in enumerate(ivs):
         groups.setdefault(find(k), ([], []))[0].append(iv)

@@ -237,6 +237,12 @@ class OptimizationModel(Strict):
                                         "weight within L_tol of the target [1/m]")
     w_clearance: float | None = Field(None, ge=0.0, description="ply clearance penalty "
                                       "weight [1/m]")
+    c_sat_front: Length | None = Field(None, description="saturation of the clearance "
+                                       "rule on edge spans from a contact front to a "
+                                       "gripper [m]; c_sat_mold: as on the other spans")
+    crossover_patch_radius: float | None = Field(
+        None, ge=0.0, le=1.0, description="contact on a diagonal this close (fabric) to a "
+        "crossover laid by the other diagonal is one segment with it [m]; 0: off")
     approach_radius: float | None = Field(
         None, ge=0.0, le=1.0, description="final approach radius: a gripper this close to "
         "its target goes down the mold normal onto it [m]; 0: off")

@@ -280,8 +280,13 @@ class _Drape:
         gap = ev.gap[keep].ravel()
         fronts = self._fronts if self._fronts is not None else self.seed_point[None]
         d = np.sqrt(np.min(np.sum((pts[:, None, :] - fronts[None, :, :]) ** 2, axis=2), axis=1))
+        cap = np.full(int(np.sum(keep)), s.c_sat_mold)
+        if s.c_sat_front is not None:
+            lay = ev.layout
+            cap[(lay.edge & lay.is_fixed.any(axis=1))[keep]] = min(s.c_sat_front, s.c_sat_mold)
+        cap = np.repeat(cap, ev.points.shape[1])
         # within L_tol of a front the ply is free to lay down (it must, around the seed)
-        need = np.minimum(s.c_dist_mold * np.maximum(d - s.L_tol, 0.0), s.c_sat_mold)
+        need = np.minimum(s.c_dist_mold * np.maximum(d - s.L_tol, 0.0), cap)
         return float(np.sum(_hinge(need - gap, SMOOTH_LENGTH))) / ev.points.shape[1]
 
     def _line_distance(self, P: FloatArray, a: int) -> float:
@@ -588,7 +593,8 @@ class _Drape:
             ev = self.model.evaluate(P, state)
         # the count with the patches of the committed state: a gripper the contact reached
         # in this very commit joins what lies around it
-        segments = contact_segments(self.model, commit.state, ev, self.patches(commit.state))
+        segments = contact_segments(self.model, commit.state, ev, self.patches(commit.state),
+                                    crossover_radius=s.crossover_patch_radius)
         return replace(commit, newly_placed=tuple(placed), segments=segments), ev
 
     def run(self, t0: float) -> DrapePlan:

@@ -51,6 +51,14 @@ class DrapeSettings:
     #: the ply, not only to the grippers, as a penalty on the shortfall; it keeps sagging
     #: fabric away from the mold far from the fronts (a second contact segment otherwise)
     w_clearance: float = 1.0e3
+    #: the clearance rule's saturation on the edge spans from a contact front (or placed
+    #: gripper) to a free gripper [m], in place of c_sat,mold; beyond the paper: the rule's
+    #: slope from the front (c_dist,mold) held such a span's middle above a 14 deg cone,
+    #: steeper than the span can leave a front it is tangent to, so its gripper could
+    #: neither descend nor let the front advance (3x2 grids: the seed's neighbours stayed
+    #: taut at c_max,seg 49 mm up; with the cap the gentle 3x2 kit plans ok and Example 1
+    #: takes 65 iterations instead of 74). c_sat,mold or None: as on every other span
+    c_sat_front: float | None = 1e-3
     #: weight of compression in the ply's edge spans [1/N]; beyond the paper: prepreg
     #: in compression buckles (wrinkles), and the pinned sub-cable at a front buckles first
     w_compression: float = 0.0
@@ -76,6 +84,13 @@ class DrapeSettings:
     #: the seed; beyond the paper (its cable net does not connect such contacts); one
     #: gripper diameter by default; 0 turns it off
     seed_patch_radius: float = 40e-3
+    #: fabric distance [m] from a cell's crossover within which contact on one diagonal
+    #: joins the other diagonal lying on the mold through the crossover (one contact
+    #: segment: ``flexplan.cable.advance.contact_segments``); beyond the paper: Example 2's
+    #: diagonal (1,1)-(2,2) touched 15 mm short of the laid crossover of (2,1)-(1,2), a
+    #: second segment of the cable net that is one patch of the fabric (three recovery
+    #: events and a stalled plan without the rule). 0: off
+    crossover_patch_radius: float = 30e-3
     #: weight of the 3D drape-phase alignment term [1/m]: the plan-view distance of each
     #: free gripper to the line from the contact front on each of its edge cables to its
     #: own target; beyond the paper (its alignment term stops at seed contact): an edge

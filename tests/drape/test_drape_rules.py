@@ -20,7 +20,11 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def ex1(**changes) -> _Drape:
-    problem = load_problem(ROOT / "molds/krogh2019-3d.yaml", ROOT / "plies/krogh2019-ex1.yaml")
+    return kit("krogh2019-3d", "krogh2019-ex1", **changes)
+
+
+def kit(mold: str, ply: str, **changes) -> _Drape:
+    problem = load_problem(ROOT / f"molds/{mold}.yaml", ROOT / f"plies/{ply}.yaml")
     problem = replace(problem, settings=replace(problem.settings, **changes))
     return _Drape(problem, compute_targets(problem), None)
 
@@ -135,3 +139,80 @@ def test_front_alignment_is_the_plan_view_distance_to_the_front_target_line():
     R = P.copy()
     R[g, :2] += 3e-3 * u
     assert d.front_alignment(R, ev, free) == pytest.approx(base, abs=1e-9)
+
+
+def _front_span_pose(d: _Drape, g: int, elevation_deg: float) -> np.ndarray:
+    """The seed placed, gripper ``g`` on its edge from the seed at c_max,seg of the fabric
+    and ``elevation_deg`` above the seed-target line; the others 50 mm above their
+    targets."""
+    P = d.T + np.array([0.0, 0.0, 0.05])
+    P[d.seed] = d.T[d.seed]
+    k = next(i for i, c in enumerate(d.model.cables) if c.kind == "edge"
+             and {c.a, c.b} == {d.seed, g})
+    u = d.T[g] - d.T[d.seed]
+    u /= np.linalg.norm(u)
+    side = np.cross(u, [0.0, 0.0, 1.0])
+    side /= np.linalg.norm(side)
+    up = np.cross(side, u)
+    a = np.radians(elevation_deg)
+    r = d.settings.c_max_seg * d.model.cables[k].length
+    P[g] = d.T[d.seed] + r * (np.cos(a) * u + np.sin(a) * up)
+    return P
+
+
+def test_clearance_cap_lets_a_taut_front_span_come_down():
+    """The wedge of 3x2 grids (``DrapeSettings.c_sat_front``; seen on the gentle 3x2 kit,
+    its seed's neighbours taut 49 mm up for 25 iterations): a gripper on a taut edge from
+    the placed seed, 20 deg up. Lowering it to 16 deg drops the middle of the span below
+    the clearance rule's cone of slope c_dist,mold from the seed (shortfall grows), though
+    the span only reaches the mold next to the seed; with the cap of 1 mm on such spans
+    the lowered span costs nothing, and the rule still holds spans between two free
+    grippers to c_sat,mold."""
+    for cap, grows in ((None, True), (1e-3, False)):
+        d = kit("gentle", "gentle-3x2", c_sat_front=cap)
+        seeded = ContactState(placed=(d.seed,), placed_at=(tuple(d.T[d.seed]),))
+        d._fronts = d.front_points(seeded)
+        g = next(c.b if c.a == d.seed else c.a for c in d.model.cables
+                 if c.kind == "edge" and d.seed in (c.a, c.b))
+        high, low = (d.model.evaluate(_front_span_pose(d, g, e), seeded) for e in (20.0, 16.0))
+        span = next(i for i, c in enumerate(low.layout.cable)
+                    if {d.model.cables[c].a, d.model.cables[c].b} == {d.seed, g})
+        beyond = np.linalg.norm(low.points[span] - d.T[d.seed], axis=1) > d.settings.L_tol
+        # the lowered span comes down to the mold next to the seed (the wave), no further
+        assert np.min(low.gap[span][beyond]) > -d.settings.con_tol
+        assert np.max(low.gap[span][beyond]) > 10e-3
+        rise = d.clearance_shortfall(low) - d.clearance_shortfall(high)
+        assert (rise > 1e-5) == grows, (cap, rise)
+    # the cap leaves gripper-gripper spans alone: a sagging span between two free grippers
+    # 10 mm above the mold, 100 mm from any front, falls short either way
+    for cap in (None, 1e-3):
+        d = kit("gentle", "gentle-3x2", c_sat_front=cap)
+        d._fronts = np.array([d.T[d.seed]])
+        far = d.T + np.array([0.0, 0.0, 0.01])
+        ev = d.model.evaluate(far, ContactState())
+        assert d.clearance_shortfall(ev) > 1e-3
+
+
+@pytest.mark.parametrize(("short", "radius", "segments"),
+                         [(15e-3, 0.0, 2), (15e-3, 30e-3, 1), (45e-3, 30e-3, 2)])
+def test_contact_near_a_laid_crossover_is_one_segment(short, radius, segments):
+    """One diagonal of the cell lies on the mold through its midpoint (the crossover); the
+    other touches down ending ``short`` [m] of fabric before its own midpoint: one contact
+    segment within ``crossover_radius``, two beyond it or without the rule (Example 2's
+    second segments, 15 mm from the crossover)."""
+    d = ex1()
+    diag = [k for k, c in enumerate(d.model.cables) if c.kind == "diagonal" and c.cell == 0]
+    assert len(diag) == 2
+    laid, other = diag
+
+    def interval(k, s0, s1):
+        c = d.model.cables[k]
+        a, b = d.T[c.a], d.T[c.b]
+        return ContactInterval(k, s0, s1, on_mold(d, a + (b - a) * s0 / c.length),
+                               on_mold(d, a + (b - a) * s1 / c.length))
+
+    L_laid, L_other = (d.model.cables[k].length for k in diag)
+    state = ContactState(intervals=(interval(laid, 0.3 * L_laid, 0.7 * L_laid),
+                                    interval(other, 0.5 * L_other - short - 30e-3,
+                                             0.5 * L_other - short)))
+    assert len(contact_segments(d.model, state, crossover_radius=radius)) == segments

@@ -1,0 +1,49 @@
+"""Optimized drapes of shipped kits beyond the paper's (issue 4: "at least two other
+shipped molds with a 3x2 and a 3x3 grid plan to status ok").
+
+Each kit is planned with its shipped settings and no wall-clock budget; the plan must be
+``ok`` (every gripper within ``max_target_error`` of its target, one contact segment
+throughout, bridging and penetration within their thresholds), every waypoint must pass
+the independent check of constraints (a)-(d) and the move limit, and the plan must
+time-parametrize into streams the independent verifier accepts. Minutes per kit: with
+FLEXPLAN_DEEP=1 only (tests/conftest.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexplan.config import load_problem
+from flexplan.drape.incremental import plan_drape
+from flexplan.pipeline import time_parametrize
+from tests.drape.test_waypoint_constraints import check
+
+ROOT = Path(__file__).resolve().parents[2]
+pytestmark = [pytest.mark.slow, pytest.mark.deep]
+KITS = [("gentle", "gentle-3x2")]
+
+
+@pytest.mark.parametrize(("mold", "ply"), KITS, ids=[p for _, p in KITS])
+def test_kit_plans_ok(mold, ply, capsys):
+    problem = load_problem(ROOT / f"molds/{mold}.yaml", ROOT / f"plies/{ply}.yaml")
+    problem = replace(problem, settings=replace(problem.settings, max_wall_time=1e5))
+    plan = plan_drape(problem)
+    q = plan.quality
+    err = np.linalg.norm(plan.waypoints[-1].positions - plan.targets, axis=1)
+    with capsys.disabled():
+        print(f"\n{ply}: status {plan.status}, {q.iterations} iterations, target errors "
+              f"{np.round(err * 1e3, 2).tolist()} mm, max contact segments "
+              f"{q.max_contact_segments}, bridging {q.max_bridging_gap * 1e3:.2f} mm, "
+              f"penetration {q.max_penetration * 1e3:.2f} mm, {len(plan.events)} recovery "
+              f"events, {plan.evaluations} evaluations, {plan.wall_time:.0f} s")
+    assert plan.status == "ok", plan.reason
+    assert len(plan.waypoints[-1].placed) == problem.ply.grid.count
+    assert np.all(err <= plan.thresholds.max_target_error)
+    assert q.max_contact_segments == 1
+    assert check(plan, problem) == []
+    _, doc = time_parametrize(problem, plan)
+    assert doc["drape_duration_s"] >= doc["duration_lower_bound_s"] > 0.0
