@@ -240,6 +240,9 @@ class OptimizationModel(Strict):
     c_sat_front: Length | None = Field(None, description="saturation of the clearance "
                                        "rule on edge spans from a contact front to a "
                                        "gripper [m]; c_sat_mold: as on the other spans")
+    land_on_fabric: bool | None = Field(
+        None, description="3D: a gripper the contact has reached lands where its fabric "
+        "reaches, not on its target (default false)")
     crossover_patch_radius: float | None = Field(
         None, ge=0.0, le=1.0, description="contact on a diagonal this close (fabric) to a "
         "crossover laid by the other diagonal is one segment with it [m]; 0: off")

@@ -320,16 +320,20 @@ class _Drape:
         s = self.settings
         dist = np.linalg.norm(self.T - P, axis=1)
         descending = self.seed_descent(phase, state)
+        landing = {g: self.landing_point(g, state) for g in range(self.grid.count)
+                   if not state.is_placed(g) and not (descending and g == self.seed)}
+        landing = {g: p for g, p in landing.items() if p is not None}
         near = [g for g in range(self.grid.count) if not state.is_placed(g)
                 and ((s.approach_radius > 0.0 and dist[g] <= s.approach_radius)
-                     or (descending and g == self.seed))]
+                     or (descending and g == self.seed) or g in landing)]
         out = P.copy()
         if not near:
             return out, frozenset()
-        normals = self.surface.normal(self.T[near, :2])
+        goals = np.array([landing.get(g, self.T[g]) for g in near])
+        normals = self.surface.normal(goals[:, :2])
         fronts = self.front_points(state)
-        for g, n in zip(near, normals, strict=True):
-            if dist[g] > s.approach_radius:
+        for g, n, aim in zip(near, normals, goals, strict=True):
+            if dist[g] > s.approach_radius and g not in landing:
                 # the seed descent, outside the approach radius: the straight line to the
                 # target, which stays inside the target cone (b) the start lies in
                 step = self.T[g] - P[g]
@@ -339,14 +343,14 @@ class _Drape:
             # onto the mold normal through the target, then down it: the gripper lands
             # face-on, and the ply leaves it along the mold (a slanted line can drag it in);
             # no lower than constraint (a) allows, so the fronts reach it before it lands
-            h = max(float(np.dot(P[g] - self.T[g], n)), 0.0)
+            h = max(float(np.dot(P[g] - aim, n)), 0.0)
             near_front = fronts[np.argmin(np.linalg.norm(fronts - P[g], axis=1))]
             if g == self.seed and not self.is_2d:
                 near_front = self.seed_point  # as in ``constraints``: the seed's own contact
             d_con = float(np.linalg.norm(near_front - P[g]))
             keep = s.keep_height_near_target and not self.reached(g, state)
             floor = min(s.c_dist_mold * d_con, s.c_sat_mold) if keep else 0.0
-            goal = self.T[g] + n * min(h, max(h - s.move_limit, floor))
+            goal = aim + n * min(h, max(h - s.move_limit, floor))
             step = goal - P[g]
             big = float(np.max(np.abs(step)))
             out[g] = goal if big <= s.move_limit else P[g] + step * (s.move_limit / big)
@@ -385,6 +389,37 @@ class _Drape:
                 return iv.p0
             if c.b == g and iv.s1 >= c.length - REACHED_FABRIC:
                 return iv.p1
+        return None
+
+    def landing_point(self, g: int, state: ContactState) -> FloatArray | None:
+        """Where a gripper the contact has reached lands [m] (``reached_point``; None when
+        it has not been reached or ``land_on_fabric`` is off): its target when the fabric
+        left between the laid ply and the gripper (at most ``REACHED_FABRIC``) reaches it,
+        else the mold point that far from the laid end towards the target. The ply is laid
+        up to the gripper's own point: where the laying put it is where the gripper must
+        put it down (a target the fabric cannot reach would stretch the ply; Example 2 and
+        the dome hovered so, 2-8 mm off, for tens of iterations)."""
+        if not (self.settings.land_when_reached and self.settings.land_on_fabric) \
+                or self.is_2d:
+            return None
+        for iv in state.intervals:
+            c = self.model.cables[iv.cable]
+            if c.kind != "edge":
+                continue
+            length = state.frozen_length(iv.cable) or c.length
+            if c.a == g and iv.s0 <= REACHED_FABRIC:
+                q, r = np.asarray(iv.p0, dtype=float), iv.s0
+            elif c.b == g and iv.s1 >= c.length - REACHED_FABRIC:
+                q, r = np.asarray(iv.p1, dtype=float), max(length - iv.s1, 0.0)
+            else:
+                continue
+            d = self.T[g] - q
+            n = float(np.linalg.norm(d))
+            if n <= r:
+                return self.T[g].copy()
+            p = q + d * (r / n)
+            p[2] = float(self.surface.height(p[None, :2])[0])
+            return p
         return None
 
     def reached(self, g: int, state: ContactState) -> bool:

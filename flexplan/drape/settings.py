@@ -105,6 +105,15 @@ class DrapeSettings:
     #: at c_dist,mold times its distance to that point, and the fabric next to it,
     #: touching down, counts as a second contact segment
     land_when_reached: bool = True
+    #: 3D, with ``land_when_reached``: a reached gripper lands where its fabric reaches
+    #: (``_Drape.landing_point``: its target, or the mold point the remaining fabric
+    #: reaches towards it when the model laid the ply off target), at any distance from
+    #: the target, instead of down the normal through its target. Off by default: Example 1
+    #: then ends 2.75 and 4.4 mm off (infeasible); with it off its last grippers land on
+    #: their targets with the last millimetres of fabric before them stretched by that
+    #: much (the laid ply is fixed for good in the model; constraint (c) is relaxed to the
+    #: fabric within L_tol and a span already overstretched may stay so)
+    land_on_fabric: bool = False
     #: step of the linear strategy [m]: the paper's Fig. 9 shows first contact at
     #: iteration 12 of a 44 mm descent, i.e. about 1 mm per iteration
     linear_step: float = 1e-3

@@ -87,6 +87,40 @@ def test_a_reached_gripper_lands_without_the_floor_of_constraint_a():
     assert heights[False] > d.settings.grp_tol
 
 
+def test_a_reached_gripper_lands_where_its_fabric_reaches():
+    """The ply laid up to 1.5 mm of fabric before the gripper, but along a line 6 mm to the
+    side of its target: the target is out of the fabric's reach, so the gripper lands on
+    the mold 1.5 mm from the laid end towards the target, not on the target (which would
+    stretch the ply), and is held out of the optimization while it descends
+    (``land_on_fabric``; off by default: no landing point)."""
+    assert ex1().landing_point(ex1().grid.ids.index("g2_1"),
+                               state_with(ex1(), ex1().grid.ids.index("g2_1"), 0.5e-3)) is None
+    d = ex1(land_on_fabric=True)
+    g = d.grid.ids.index("g2_1")
+    k, iv = laid_edge(d, g, 1.5e-3)
+    c = d.model.cables[k]
+    near = np.asarray(iv.p0 if c.a == g else iv.p1, dtype=float)
+    side = np.cross(d.T[g] - d.T[d.seed], [0.0, 0.0, 1.0])
+    side /= np.linalg.norm(side)
+    q = on_mold(d, near + 6e-3 * side)
+    iv = ContactInterval(iv.cable, iv.s0, iv.s1, q if c.a == g else on_mold(d, iv.p0),
+                         q if c.b == g else on_mold(d, iv.p1))
+    state = ContactState(placed=(d.seed,), placed_at=(tuple(d.T[d.seed]),), intervals=(iv,))
+    land = d.landing_point(g, state)
+    q = np.asarray(q)
+    assert np.linalg.norm(land - q) == pytest.approx(1.5e-3, rel=1e-2)  # then onto the mold
+    assert land[2] == pytest.approx(float(d.surface.height(land[None, :2])[0]), abs=1e-15)
+    assert np.linalg.norm(land - d.T[g]) == pytest.approx(np.linalg.norm(q - d.T[g]) - 1.5e-3,
+                                                          abs=5e-5)
+    P = d.T.copy()
+    P[g] = land + np.array([0.0, 0.0, 4e-3])
+    for _ in range(4):
+        P, held = d.approach(P, state)
+        assert g in held
+    assert np.linalg.norm(P[g] - land) < 1e-9
+    assert d.landing_point(d.grid.ids.index("g2_2"), state) is None
+
+
 def test_contact_next_to_a_reached_gripper_is_one_segment_with_it():
     """The fabric of the gripper's other edge touching down 10 mm from it is one contact
     segment with the laid ply (patch around the gripper), two without the rule."""
