@@ -365,11 +365,18 @@ class _Drape:
                     if lift <= 0.0:
                         break
                     out[g, 2] = min(out[g, 2] + lift, P[g, 2] + s.move_limit)
-        for g in near:
-            if not (descending and g == self.seed):
-                # the seed's descent leads: its neighbours are design variables, and their
-                # constraint (c) to the seed's new position makes them follow
-                out[g] = self._within_fabric(g, P[g], out[g], out, state)
+        # the moves one after the other, each against where its neighbours are at that
+        # point (a neighbour's goal may yet be cut back), none lengthening a span that is
+        # already too long at the start: checked against the neighbours' tentative goals,
+        # the held (1,2) of the gentle 3x2 kit stretched its edge to the held (2,2) 0.2 mm
+        # beyond the fabric over six iterations
+        goals = out.copy()
+        movers = [g for g in near if not (descending and g == self.seed)]
+        out[movers] = P[movers]
+        for g in movers:
+            # the seed's descent leads: its neighbours are design variables, and their
+            # constraint (c) to the seed's new position makes them follow
+            out[g] = self._within_fabric(g, P[g], goals[g], out, state, start=P)
         return out, frozenset(near)
 
     def reached_point(self, g: int, state: ContactState) -> tuple[float, float, float] | None:
@@ -439,22 +446,26 @@ class _Drape:
         return tuple(out)
 
     def _within_fabric(self, g: int, p0: FloatArray, p1: FloatArray, P: FloatArray,
-                       state: ContactState) -> FloatArray:
+                       state: ContactState, start: FloatArray | None = None) -> FloatArray:
         """The farthest of ``p1`` and points back towards ``p0`` (halving the move) at which
         no edge span of gripper ``g`` is longer than constraint (c) allows: c_max,seg times
         its fabric, the fabric itself within L_tol of the target (an inextensible ply
         cannot follow a prescribed move that would stretch it); the other ends of its
-        spans at ``P`` [m]."""
+        spans at ``P`` [m]. A span already longer than that with both ends at ``start``
+        (the iteration's start positions; default ``P``) may stay as long, no longer."""
         lay = self.model.layout(state)
         spans = [(i, e) for i in np.flatnonzero(lay.edge) for e in (0, 1)
                  if lay.grip[i, e] == g and not lay.is_fixed[i, e]]
         if not spans:
             return p1
         ends = np.empty((len(spans), 3))
+        ends0 = np.empty((len(spans), 3))
         fabric = np.empty(len(spans))
+        base = P if start is None else start
         for k, (i, e) in enumerate(spans):
             o = 1 - e
             ends[k] = lay.fixed[i, o] if lay.is_fixed[i, o] else P[lay.grip[i, o]]
+            ends0[k] = lay.fixed[i, o] if lay.is_fixed[i, o] else base[lay.grip[i, o]]
             s1 = lay.s1[i] if np.isfinite(lay.s1[i]) else self.model.cables[lay.cable[i]].length
             fabric[k] = s1 - lay.s0[i]
 
@@ -465,7 +476,8 @@ class _Drape:
         def excess(p: FloatArray) -> FloatArray:
             return np.linalg.norm(ends - p, axis=1) - fabric
 
-        allowed = np.maximum(excess(p0), 0.0) + 1e-12  # a span already taut may stay so
+        # a span already too long at the start may stay as long
+        allowed = np.maximum(np.linalg.norm(ends0 - p0, axis=1) - fabric, 0.0) + 1e-12
         for f in (1.0, 0.5, 0.25, 0.125, 0.0625):
             p = p0 + f * (p1 - p0)
             if np.all(excess(p) <= allowed):

@@ -250,3 +250,30 @@ def test_contact_near_a_laid_crossover_is_one_segment(short, radius, segments):
                                     interval(other, 0.5 * L_other - short - 30e-3,
                                              0.5 * L_other - short)))
     assert len(contact_segments(d.model, state, crossover_radius=radius)) == segments
+
+
+@pytest.mark.parametrize("over", [0.0, 0.1e-3])
+def test_held_neighbours_do_not_stretch_their_edge(over):
+    """Two edge neighbours on their final approach at once (both within approach_radius,
+    held out of the optimization), their edge ``over`` [m] longer than its fabric at the
+    start: after the approach moves it is no longer than at the start. (Each move is
+    checked against where the other actually is; checked against its tentative goal, a
+    neighbour that was then cut back left the edge longer: the gentle 3x2 kit's (1,2)-(2,2)
+    grew 0.2 mm beyond its fabric so.)"""
+    d = kit("gentle", "gentle-3x2", c_dist_mold=0.12)
+    a, b = d.grid.ids.index("g1_2"), d.grid.ids.index("g2_2")
+    k = next(i for i, c in enumerate(d.model.cables) if c.kind == "edge"
+             and {c.a, c.b} == {a, b})
+    L = d.model.cables[k].length
+    n = d.surface.normal(d.T[[a, b], :2])
+    P = d.T + np.array([0.0, 0.0, 0.03])
+    P[[a, b]] = d.T[[a, b]] + 5e-3 * n
+    mid = 0.5 * (P[a] + P[b])
+    u = (P[b] - P[a]) / np.linalg.norm(P[b] - P[a])
+    P[a], P[b] = mid - 0.5 * (L + over) * u, mid + 0.5 * (L + over) * u
+    state = ContactState(placed=(d.seed,), placed_at=(tuple(d.T[d.seed]),))
+    for _ in range(3):
+        start = float(np.linalg.norm(P[a] - P[b]))
+        P, held = d.approach(P, state)
+        assert {a, b} <= held
+        assert np.linalg.norm(P[a] - P[b]) <= max(start, L) + 1e-9
