@@ -54,9 +54,9 @@ def test_kit_plans_ok(planned, capsys):
 
 
 @pytest.mark.xfail(strict=True, reason="gentle 3x2 (session 5): the independent check finds "
-                   "edge (1,2)-(2,2) 0.21 mm longer than its fabric at waypoints 55-60 "
-                   "(both grippers on their final approach) and (b) exceeded by up to "
-                   "0.24 mm at waypoint 31")
+                   "the cone (b) exceeded by up to 0.79 mm and (c) by up to 0.08 mm at "
+                   "waypoints 31 and 36 (SLSQP runs ending at their iteration limit a "
+                   "little outside the constraints)")
 def test_kit_waypoints_pass_the_independent_check(planned):
     _, problem, plan = planned
     assert check(plan, problem) == []
