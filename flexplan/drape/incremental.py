@@ -386,6 +386,12 @@ class _Drape:
         gripper then lies on the mold: constraint (a)'s floor, which exists to let the front
         arrive first, has done its work, and contact around the gripper is one segment
         with it (``patches``)."""
+        reach = self._reach(g, state)
+        return None if reach is None else reach[0]
+
+    def _reach(self, g: int, state: ContactState
+               ) -> tuple[tuple[float, float, float], float] | None:
+        """``reached_point`` and the fabric left between it and the gripper [m]."""
         if not self.settings.land_when_reached or self.is_2d:
             return None
         for iv in state.intervals:
@@ -393,9 +399,10 @@ class _Drape:
             if c.kind != "edge":
                 continue
             if c.a == g and iv.s0 <= REACHED_FABRIC:
-                return iv.p0
+                return iv.p0, iv.s0
             if c.b == g and iv.s1 >= c.length - REACHED_FABRIC:
-                return iv.p1
+                length = state.frozen_length(iv.cable) or c.length
+                return iv.p1, max(length - iv.s1, 0.0)
         return None
 
     def landing_point(self, g: int, state: ContactState) -> FloatArray | None:
@@ -406,28 +413,17 @@ class _Drape:
         up to the gripper's own point: where the laying put it is where the gripper must
         put it down (a target the fabric cannot reach would stretch the ply; Example 2 and
         the dome hovered so, 2-8 mm off, for tens of iterations)."""
-        if not (self.settings.land_when_reached and self.settings.land_on_fabric) \
-                or self.is_2d:
+        reach = self._reach(g, state) if self.settings.land_on_fabric else None
+        if reach is None:
             return None
-        for iv in state.intervals:
-            c = self.model.cables[iv.cable]
-            if c.kind != "edge":
-                continue
-            length = state.frozen_length(iv.cable) or c.length
-            if c.a == g and iv.s0 <= REACHED_FABRIC:
-                q, r = np.asarray(iv.p0, dtype=float), iv.s0
-            elif c.b == g and iv.s1 >= c.length - REACHED_FABRIC:
-                q, r = np.asarray(iv.p1, dtype=float), max(length - iv.s1, 0.0)
-            else:
-                continue
-            d = self.T[g] - q
-            n = float(np.linalg.norm(d))
-            if n <= r:
-                return self.T[g].copy()
-            p = q + d * (r / n)
-            p[2] = float(self.surface.height(p[None, :2])[0])
-            return p
-        return None
+        q, r = np.asarray(reach[0], dtype=float), reach[1]
+        d = self.T[g] - q
+        n = float(np.linalg.norm(d))
+        if n <= r:
+            return self.T[g].copy()
+        p = q + d * (r / n)
+        p[2] = float(self.surface.height(p[None, :2])[0])
+        return p
 
     def reached(self, g: int, state: ContactState) -> bool:
         """Whether the contact has reached gripper ``g`` (``reached_point``)."""
