@@ -53,7 +53,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from flexplan.errors import InputError
 from flexplan.timing.limits import MotionLimits
-from flexplan.timing.parametrize import DUPLICATE_WAYPOINT_TOL, Stream, _merge_collinear
+from flexplan.timing.parametrize import Stream, distinct_points, merge_collinear
 
 FloatArray = NDArray[np.float64]
 
@@ -181,14 +181,10 @@ def polyline_traversal_time(waypoints: ArrayLike, limits: MotionLimits) -> float
         raise InputError(f"must have shape (K, N, 3), got {w.shape}", field="waypoints")
     P = w.reshape(len(w), -1)
     v, a, _ = limits.tiled(w.shape[1])
-    keep = [0]
-    for i in range(1, len(P)):
-        if np.max(np.abs(P[i] - P[keep[-1]])) > DUPLICATE_WAYPOINT_TOL:
-            keep.append(i)
-    pts = P[keep]
+    pts = P[distinct_points(P)]
     rest = np.zeros(len(pts), dtype=bool)
     rest[[0, -1]] = True
-    corners = _merge_collinear(pts, rest, w.shape[1])
+    corners = merge_collinear(pts, rest, w.shape[1])
     total = 0.0
     for i, k in itertools.pairwise(corners):
         d = np.abs(pts[k] - pts[i])

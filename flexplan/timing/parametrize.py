@@ -277,7 +277,17 @@ def _collinear(a: FloatArray, inner: FloatArray, b: FloatArray, n_grippers: int)
     return bool(np.max(np.linalg.norm(off, axis=2)) <= STRAIGHT_PATH_TOL)
 
 
-def _merge_collinear(pts: FloatArray, rest: NDArray[np.bool_], n_grippers: int) -> list[int]:
+def distinct_points(raw: FloatArray) -> list[int]:
+    """Indices of the points ``(P, D)`` that differ from the previous kept one by more than
+    ``DUPLICATE_WAYPOINT_TOL`` on some axis (the first always kept)."""
+    keep = [0]
+    for i in range(1, len(raw)):
+        if np.max(np.abs(raw[i] - raw[keep[-1]])) > DUPLICATE_WAYPOINT_TOL:
+            keep.append(i)
+    return keep
+
+
+def merge_collinear(pts: FloatArray, rest: NDArray[np.bool_], n_grippers: int) -> list[int]:
     """Indices of ``pts`` that stay path points when collinear runs become one segment."""
     out = [0]
     i = 0
@@ -304,12 +314,8 @@ def _build_path(w: FloatArray, approach: float, retract: float, mode: str,
     rest[[0, first, first + K - 1, -1]] = True
     if mode == "straight":
         rest[:] = True
-    keep: list[int] = [0]
-    index = np.zeros(len(raw), dtype=np.int64)
-    for i in range(1, len(raw)):
-        if np.max(np.abs(raw[i] - raw[keep[-1]])) > DUPLICATE_WAYPOINT_TOL:
-            keep.append(i)
-        index[i] = len(keep) - 1
+    keep = distinct_points(raw)
+    index = np.cumsum(np.isin(np.arange(len(raw)), keep)) - 1
     dedup_rest = np.zeros(len(keep), dtype=bool)
     np.logical_or.at(dedup_rest, index, rest)
     dedup = raw[keep]
@@ -317,7 +323,7 @@ def _build_path(w: FloatArray, approach: float, retract: float, mode: str,
     if simplified:
         kept = simplify(dedup, simplify_tol, N, forced=dedup_rest, surface=surface).kept.tolist()
     elif mode == "blended":
-        kept = _merge_collinear(dedup, dedup_rest, N)
+        kept = merge_collinear(dedup, dedup_rest, N)
     else:
         kept = list(range(len(dedup)))
     point_of = np.full(len(dedup), -1, dtype=np.int64)
