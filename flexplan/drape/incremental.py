@@ -329,10 +329,10 @@ class _Drape:
         out = P.copy()
         if not near:
             return out, frozenset()
-        goals = np.array([landing.get(g, self.T[g]) for g in near])
-        normals = self.surface.normal(goals[:, :2])
+        aims = np.array([landing.get(g, self.T[g]) for g in near])
+        normals = self.surface.normal(aims[:, :2])
         fronts = self.front_points(state)
-        for g, n, aim in zip(near, normals, goals, strict=True):
+        for g, n, aim in zip(near, normals, aims, strict=True):
             if dist[g] > s.approach_radius and g not in landing:
                 # the seed descent, outside the approach radius: the straight line to the
                 # target, which stays inside the target cone (b) the start lies in
@@ -370,13 +370,13 @@ class _Drape:
         # already too long at the start: checked against the neighbours' tentative goals,
         # the held (1,2) of the gentle 3x2 kit stretched its edge to the held (2,2) 0.2 mm
         # beyond the fabric over six iterations
-        goals = out.copy()
+        tentative = out.copy()
         movers = [g for g in near if not (descending and g == self.seed)]
         out[movers] = P[movers]
         for g in movers:
             # the seed's descent leads: its neighbours are design variables, and their
             # constraint (c) to the seed's new position makes them follow
-            out[g] = self._within_fabric(g, P[g], goals[g], out, state, start=P)
+            out[g] = self._within_fabric(g, P[g], tentative[g], out, state, start=P)
         return out, frozenset(near)
 
     def reached_point(self, g: int, state: ContactState) -> tuple[float, float, float] | None:
