@@ -119,8 +119,10 @@ def state_from_json(model: PlyModel, doc: Any, source: str) -> ContactState:
                         intervals=tuple(ivs), frozen_lengths=tuple(sorted(frozen)))
 
 
-def positions_from_json(model: PlyModel, doc: Any, source: str, is_2d: bool) -> np.ndarray:
-    """Gripper positions ``(N, 3)`` [m] from ``{id: [x, y, z]}``."""
+def positions_from_json(model: PlyModel, doc: Any, source: str, is_2d: bool, *,
+                        check_stretch: bool = True) -> np.ndarray:
+    """Gripper positions ``(N, 3)`` [m] from ``{id: [x, y, z]}``; with ``check_stretch``
+    no edge cable's chord may exceed its fabric by more than ``STRETCH_TOL``."""
     if not isinstance(doc, dict):
         raise InputError("must be a JSON object {gripper id: [x, y, z]}", file=source)
     ids = model.grid.ids
@@ -143,7 +145,7 @@ def positions_from_json(model: PlyModel, doc: Any, source: str, is_2d: bool) -> 
                              "model (Eq. 1) needs a horizontal span", file=source,
                              field=ids[c.b])
         chord = float(np.linalg.norm(P[c.b] - P[c.a]))
-        if c.kind == "edge" and chord > c.length * (1 + STRETCH_TOL):
+        if check_stretch and c.kind == "edge" and chord > c.length * (1 + STRETCH_TOL):
             raise InputError(f"grippers {ids[c.a]} and {ids[c.b]} are {chord * 1e3:.2f} mm "
                              f"apart, more than the {c.length * 1e3:.2f} mm of fabric between "
                              "them (woven prepreg does not stretch)", file=source,
@@ -213,11 +215,15 @@ def evaluation_document(model: PlyModel, state: ContactState, ev: PlyEvaluation,
 
 
 def simulate(problem: Problem, positions: Any, contact: Any | None, *,
-             positions_source: str = "grippers", contact_source: str = "contact"
-             ) -> dict[str, Any]:
-    """Evaluate the cable model for JSON gripper positions and an optional contact state."""
+             positions_source: str = "grippers", contact_source: str = "contact",
+             check_stretch: bool = True) -> dict[str, Any]:
+    """Evaluate the cable model for JSON gripper positions and an optional contact state.
+    ``check_stretch=False`` (a plan's own waypoints, redrawn) accepts edge cables whose
+    grippers are farther apart than their fabric: the planner's laid ply may be (README,
+    Example 1's last millimetres), and a figure of such a plan must still be drawn."""
     model = PlyModel(problem.ply, problem.surface)
-    P = positions_from_json(model, positions, positions_source, problem.surface.dim == 2)
+    P = positions_from_json(model, positions, positions_source, problem.surface.dim == 2,
+                            check_stretch=check_stretch)
     state = state_from_json(model, contact, contact_source) if contact is not None else (
         ContactState())
     try:

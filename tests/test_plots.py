@@ -233,6 +233,25 @@ def test_waypoint_numbers_with_gaps_draw(timed_ex1: Path, tmp_path: Path) -> Non
         plot_folder(folder, [41])
 
 
+def test_a_waypoint_with_a_stretched_edge_still_draws() -> None:
+    """A plan's waypoint whose edge grippers are 0.4 % farther apart than their fabric
+    (an infeasible Example 2 plan ended so): ``flexplan simulate`` refuses such input,
+    the figures of the plan redraw it (``plan --plots`` once failed on it as if it were
+    a user's input error)."""
+    from flexplan.errors import InputError
+    from flexplan.plots.shapes import ply_shape
+    from flexplan.simulate import simulate
+    problem = load_problem(*KIT_EX1)
+    ids = list(problem.ply.grid.ids)
+    P = {g: [0.1 + 0.15 * (i % 2), 0.05 + 0.15 * (i // 2), 0.25] for i, g in enumerate(ids)}
+    a, b = problem.ply.grid.x_edges[0]
+    P[ids[b]][0] = P[ids[a]][0] + problem.ply.grid.pitch_x * 1.004
+    with pytest.raises(InputError, match="woven prepreg does not stretch"):
+        simulate(problem, P, None)
+    shape = ply_shape(problem, {"k": 7, "positions": P, "contact_state": {}}, ids)
+    assert np.all(np.isfinite(shape.grippers))
+
+
 def test_3d_drape_panels_come_in_rows_of_three_then_four() -> None:
     from flexplan.plots.drape import drape_3d_layout
 

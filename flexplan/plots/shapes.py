@@ -127,7 +127,7 @@ def ply_shape(problem: Problem, waypoint: dict[str, Any], ids: list[str],
               samples: int = PATCH_SAMPLES) -> PlyShape:
     """Re-simulate the ply at a ``plan.json`` waypoint (its positions and contact state)."""
     state = waypoint.get("contact_state") or {}
-    doc = simulate(problem, waypoint["positions"], state)
+    doc = simulate(problem, waypoint["positions"], state, check_stretch=False)
     points, arc, contact = assemble_cables(problem, doc, state)
     cells = []
     for a, b, c, d in problem.ply.grid.cells:
