@@ -243,6 +243,16 @@ class OptimizationModel(Strict):
     land_on_fabric: bool | None = Field(
         None, description="3D: a gripper the contact has reached lands where its fabric "
         "reaches, not on its target (default false)")
+    stay_near_target: bool | None = Field(
+        None, description="a gripper within L_tol of its target stays within L_tol "
+        "(default true)")
+    elastic_steps: bool | None = Field(
+        None, description="an infeasible iteration breaks no constraint its start met "
+        "(default true)")
+    landing_slack_shift: float | None = Field(
+        None, ge=0.0, le=0.1, description="3D: how far from its target a gripper may land "
+        "so that its edge spans to the laid ply have as much fabric as the mold section "
+        "under them (no taut bridge) [m]; 0: off")
     crossover_patch_radius: float | None = Field(
         None, ge=0.0, le=1.0, description="contact on a diagonal this close (fabric) to a "
         "crossover laid by the other diagonal is one segment with it [m]; 0: off")

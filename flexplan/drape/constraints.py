@@ -35,7 +35,8 @@ class EdgeSegment:
 
 @dataclass(frozen=True)
 class ConstraintSet:
-    """Constraints (a)-(d) for one iteration, plus physical bounds (not below the mold)."""
+    """Constraints (a)-(d) for one iteration, plus physical bounds (not below the mold) and
+    the L_tol ball (``_ball``)."""
 
     surface: Surface
     free: np.ndarray  #: (n_free,) storage positions of the free grippers
@@ -135,6 +136,25 @@ class ConstraintSet:
                 r[col[seg.b] * na + k] -= vec[ax]
         return r
 
+    # ---- beyond the paper: a gripper within L_tol of its target stays so
+    def _ball(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """L_tol minus the distance to the target of every free gripper within L_tol of it
+        at the start [m]. The paper's constraints vanish within L_tol, so nothing stopped a
+        gripper there from being drawn out again, where (b) and (c) then hold at once from
+        a start that violates them (the gentle 3x2 kit's (1,1) left at 21.3 mm and its
+        next waypoint missed the cone by 0.8 mm)."""
+        near = ~self.active & self.settings.stay_near_target
+        P = self.positions(x)[self.free][near]
+        d = P - self.targets[self.free][near]
+        dist = np.sqrt(np.sum(d**2, axis=1) + CONE_EPS**2)
+        val = self.settings.L_tol - dist
+        nf, na = len(self.free), len(self.axes)
+        jac = np.zeros((nf, nf * na))
+        rows = np.flatnonzero(near)
+        for k, ax in enumerate(self.axes):
+            jac[rows, rows * na + k] = -d[:, ax] / dist
+        return val, jac[near]
+
     def _floor(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Every free gripper stays on or above the mold (it cannot enter it) [m]."""
         P = self.positions(x)[self.free]
@@ -156,12 +176,14 @@ class ConstraintSet:
         parts = [np.full(len(self.free), dg), np.full(int(np.sum(self.active)), dg)]
         for seg in self.segments:
             parts.append(np.array([dg] if seg.relaxed else [dg, dg, dg * seg.length]))
+        parts.append(np.full(int(np.sum(~self.active & self.settings.stay_near_target)), dg))
         parts.append(np.full(len(self.free), dg))
         return np.concatenate(parts)
 
     def evaluate(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
         """All constraint values ``(m,)`` and their Jacobian ``(m, n)``."""
-        parts = [self._height(x), self._cone(x), self._segments(x), self._floor(x)]
+        parts = [self._height(x), self._cone(x), self._segments(x), self._ball(x),
+                 self._floor(x)]
         return (np.concatenate([p[0] for p in parts]),
                 np.concatenate([p[1].reshape(-1, len(x)) for p in parts]))
 
@@ -173,4 +195,4 @@ class ConstraintSet:
     def named_values(self, x: FloatArray) -> dict[str, FloatArray]:
         """Values of each family, for diagnostics and independent checks."""
         return {"a": self._height(x)[0], "b": self._cone(x)[0], "cd": self._segments(x)[0],
-                "floor": self._floor(x)[0]}
+                "ball": self._ball(x)[0], "floor": self._floor(x)[0]}

@@ -77,6 +77,13 @@ SMOOTH_SHEAR = 1e-3
 SMOOTH_ANGLE = 1e-3
 
 
+#: Fabric [m] a landing gripper leaves beyond the mold section under each of its edge
+#: spans to the laid ply (``_Drape.slack_aim``): enough to sag onto the mold, too little
+#: to wrinkle; and the iterations of that search and the samples of a section.
+LANDING_SLACK = 5e-5
+LANDING_ROUNDS = 20
+SECTION_SAMPLES = 201
+
 #: Fabric left between a contact front and a gripper below which the contact has reached
 #: the gripper's own point of the ply (``_Drape.reached``) [m].
 REACHED_FABRIC = 2e-3
@@ -329,7 +336,8 @@ class _Drape:
         out = P.copy()
         if not near:
             return out, frozenset()
-        aims = np.array([landing.get(g, self.T[g]) for g in near])
+        aims = np.array([landing[g] if g in landing else self.slack_aim(g, state)
+                         for g in near])
         normals = self.surface.normal(aims[:, :2])
         fronts = self.front_points(state)
         for g, n, aim in zip(near, normals, aims, strict=True):
@@ -424,6 +432,64 @@ class _Drape:
         p = q + d * (r / n)
         p[2] = float(self.surface.height(p[None, :2])[0])
         return p
+
+    def slack_aim(self, g: int, state: ContactState) -> FloatArray:
+        """Where gripper ``g`` lands on its final approach [m]: its target, or, where a
+        whole edge span from it to a placed gripper (no contact on it yet) has less fabric
+        than the mold section under the span is long, the mold point nearest the target at
+        which every such span has that much fabric, at most
+        ``DrapeSettings.landing_slack_shift`` from the target in plan view (then as far as
+        that goes).
+
+        An edge cable hangs in the vertical plane through its ends; with less fabric than
+        the mold curve in that plane it lands taut over the mold and bridges. Example 2's
+        (3,2) landed on its target 149.9 mm from the placed (2,2), whose 150 mm edge
+        spans a 150.7 mm section there: a 5.1 mm bridge (the paper's Fig. 18 shows 3 mm
+        at that gripper). Spans to a contact front are left alone: the laid fabric moves
+        the front every iteration, and so would the aim (on Example 1 (1,2) aimed 0.9 mm
+        off its target while 7 mm away, then hovered 0.45 mm above the mold, wedged)."""
+        cap = self.settings.landing_slack_shift
+        target = self.T[g]
+        if cap <= 0.0 or self.is_2d:
+            return target.copy()
+        lay = self.model.layout(state)
+        ends, fabric = [], []
+        for i in np.flatnonzero(lay.edge):
+            for e in (0, 1):
+                o = 1 - e
+                if (lay.grip[i, e] == g and not lay.is_fixed[i, e] and lay.is_fixed[i, o]
+                        and lay.grip[i, o] >= 0):
+                    s1 = lay.s1[i] if np.isfinite(lay.s1[i]) else \
+                        self.model.cables[lay.cable[i]].length
+                    ends.append(lay.fixed[i, o])
+                    fabric.append(s1 - lay.s0[i] - LANDING_SLACK)
+        if not ends:
+            return target.copy()
+        E, F = np.array(ends), np.array(fabric)
+        xy = target[:2].copy()
+        for _ in range(LANDING_ROUNDS):
+            excess = self._section_lengths(xy, E) - F
+            worst = int(np.argmax(excess))
+            if excess[worst] <= LANDING_SLACK * 0.1:
+                break
+            # towards that end, by the excess (the section grows about as fast as the
+            # plan-view distance there, more steeply on a slope: several rounds)
+            d = E[worst, :2] - xy
+            xy = xy + d / max(float(np.linalg.norm(d)), 1e-12) * excess[worst]
+        shift = xy - target[:2]
+        n = float(np.linalg.norm(shift))
+        if n > cap:
+            xy = target[:2] + shift * (cap / n)
+        return np.array([xy[0], xy[1], float(self.surface.height(xy[None, :])[0])])
+
+    def _section_lengths(self, xy: FloatArray, ends: FloatArray) -> FloatArray:
+        """Length [m] of the mold curve in the vertical plane from plan point ``xy`` to
+        each of ``ends`` (k, 3), sampled every millimetre or so."""
+        t = np.linspace(0.0, 1.0, SECTION_SAMPLES)[None, :, None]
+        pts = xy[None, None, :] + t * (ends[:, None, :2] - xy[None, None, :])
+        z = self.surface.height(pts.reshape(-1, 2)).reshape(len(ends), -1)
+        curve = np.concatenate([pts, z[..., None]], axis=2)
+        return np.sum(np.linalg.norm(np.diff(curve, axis=1), axis=2), axis=1)
 
     def reached(self, g: int, state: ContactState) -> bool:
         """Whether the contact has reached gripper ``g`` (``reached_point``)."""
@@ -592,6 +658,28 @@ class _Drape:
             viol_v = cs.violation(to_x(v))
             if viol_v < viol:
                 u, viol = v, viol_v
+        if viol > FEASIBILITY_TOL and self.settings.elastic_steps:
+            # still infeasible (the iteration's own start may be: a contact commit
+            # shortens a front span's fabric): never trade a violation away for a new one.
+            # Project onto the elastic set, each constraint relaxed to its value at the
+            # start where that violates it, which the start itself satisfies: what held
+            # at the start holds after the step, nothing violated gets worse (the gentle
+            # 3x2 kit's waypoint 31 broke the cone and (c) between free grippers, which
+            # its start met, to ease front spans the commit had made too short)
+            c0 = np.minimum(cs.evaluate(x0)[0], 0.0) / cs.scale
+            c_at = fun(u)
+            if np.any(c_at < c0 - FEASIBILITY_TOL / dg):
+                el = minimize(lambda v: float(np.sum((v - u) ** 2)), u,
+                              jac=lambda v: 2.0 * (v - u), method="SLSQP",
+                              bounds=[(-1.0, 1.0)] * n,
+                              constraints=[{"type": "ineq", "fun": lambda v: fun(v) - c0,
+                                            "jac": jac}],
+                              options={"maxiter": 100, "ftol": 1e-12})
+                v = np.clip(el.x, -1.0, 1.0)
+                if np.all(fun(v) >= c0 - FEASIBILITY_TOL / dg):
+                    u, viol = v, cs.violation(to_x(v))
+                else:
+                    u, viol = np.zeros(n), cs.violation(x0)
         res.x = to_x(u)
         x = res.x
         viol0 = cs.violation(x0)
@@ -616,6 +704,45 @@ class _Drape:
                 return P
             P = P0 + 0.5 * (P - P0)
         return P
+
+    def _settle_step(self, P0: FloatArray, P1: FloatArray, state: ContactState
+                     ) -> tuple[FloatArray, CommitResult, PlyEvaluation]:
+        """The move ``P0`` -> ``P1`` with its contact committed (``_settle``) so that the
+        committed ply penetrates the mold by at most ``PENETRATION_STEP_LIMIT``. A commit
+        may leave a short sub-cable that buckles into the mold (Example 2, iteration 59: a
+        21 mm diagonal span from its front to gripper (2,2) at -5 N leaving the front 48
+        deg down, 2.5 mm deep, where the uncommitted ply did not penetrate): more commit
+        rounds first (that fabric touches the mold and stays: one more round laid it
+        there), then the move shortened by halving, as ``_limit_penetration`` does. When
+        neither helps the whole move stands (the penetration is then the commit's,
+        whatever the step). Returns the positions, commit and evaluation."""
+        limit = min(PENETRATION_STEP_LIMIT, self.problem.quality.max_penetration)
+        full = (P1, *self._settle_deep(P1, state, limit))
+        if full[2].max_penetration <= limit or np.array_equal(P1, P0):
+            return full
+        P = P1
+        for _ in range(5):
+            P = P0 + 0.5 * (P - P0)
+            commit, ev = self._settle_deep(P, state, limit)
+            if ev.max_penetration <= limit:
+                return P, commit, ev
+        return full
+
+    def _settle_deep(self, P: FloatArray, state: ContactState, limit: float
+                     ) -> tuple[CommitResult, PlyEvaluation]:
+        """``_settle``, then up to ``SETTLE_ROUNDS`` more rounds while the committed ply
+        penetrates deeper than ``limit`` [m]."""
+        commit, ev = self._settle(P, state, self.model.evaluate(P, state))
+        for _ in range(SETTLE_ROUNDS):
+            if ev.max_penetration <= limit:
+                break
+            more, ev_more = self._settle(P, commit.state, ev)
+            if more.state == commit.state:
+                break
+            placed = commit.newly_placed + tuple(g for g in more.newly_placed
+                                                 if g not in commit.newly_placed)
+            commit, ev = replace(more, newly_placed=placed), ev_more
+        return commit, ev
 
     def _settle(self, P: FloatArray, state: ContactState, ev: PlyEvaluation
                 ) -> tuple[CommitResult, PlyEvaluation]:
@@ -666,8 +793,7 @@ class _Drape:
             k += 1
             t_it = time.perf_counter()
             P_new, res, fval, viol, viol0 = self._step(P, state, phase)
-            ev = self.model.evaluate(P_new, state)
-            commit, ev = self._settle(P_new, state, ev)
+            P_new, commit, ev = self._settle_step(P, P_new, state)
             nseg = len(commit.segments)
             step = float(np.max(np.abs(P_new - P)))
             infos.append(IterationInfo(k=k, phase=phase, success=bool(res.success),

@@ -114,6 +114,20 @@ class DrapeSettings:
     #: much (the laid ply is fixed for good in the model; constraint (c) is relaxed to the
     #: fabric within L_tol and a span already overstretched may stay so)
     land_on_fabric: bool = False
+    #: 3D: how far from its target (plan view) a gripper may land [m] so that every whole
+    #: edge span from it to a placed gripper has at least as much fabric as the mold
+    #: section under the span is long (``_Drape.slack_aim``); beyond the paper: landing
+    #: on the target put a taut edge over a concave section in Example 2, a 5.1 mm
+    #: bridge (paper: 3 mm). 0: off
+    landing_slack_shift: float = 1.0e-3
+    #: keep a gripper within L_tol of its target at the start of an iteration within
+    #: L_tol (``ConstraintSet._ball``); beyond the paper, whose constraints vanish there:
+    #: a gripper drawn out again meets (b) and (c) at once, from a start that violates them
+    stay_near_target: bool = True
+    #: when an iteration ends infeasible, project onto the elastic set (each constraint
+    #: relaxed to its value at the start where that violates it) rather than accept a point
+    #: that breaks a constraint the start met (``_Drape._step``); beyond the paper
+    elastic_steps: bool = True
     #: step of the linear strategy [m]: the paper's Fig. 9 shows first contact at
     #: iteration 12 of a 44 mm descent, i.e. about 1 mm per iteration
     linear_step: float = 1e-3

@@ -4,7 +4,7 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -73,7 +73,7 @@ def test_a_reached_gripper_lands_without_the_floor_of_constraint_a():
     g_id = "g2_1"
     heights = {}
     for rule in (True, False):
-        d = ex1(land_when_reached=rule)
+        d = ex1(land_when_reached=rule, landing_slack_shift=0.0)
         g = d.grid.ids.index(g_id)
         state = state_with(d, g, 1.5e-3)
         P = d.T.copy()
@@ -277,3 +277,106 @@ def test_held_neighbours_do_not_stretch_their_edge(over):
         P, held = d.approach(P, state)
         assert {a, b} <= held
         assert np.linalg.norm(P[a] - P[b]) <= max(start, L) + 1e-9
+
+
+def mold_section(d: _Drape, p, q, samples: int = 20001) -> float:
+    """Length [m] of the mold curve in the vertical plane from ``p`` to ``q`` (plan view),
+    sampled densely (independent of ``_Drape._section_lengths``)."""
+    t = np.linspace(0.0, 1.0, samples)[:, None]
+    xy = np.asarray(p)[None, :2] + t * (np.asarray(q)[None, :2] - np.asarray(p)[None, :2])
+    curve = np.column_stack([xy, d.surface.height(xy)])
+    return float(np.sum(np.linalg.norm(np.diff(curve, axis=0), axis=1)))
+
+
+def ex2_last_gripper(away: float, **changes):
+    """Example 2 (paper Fig. 18) with (2,2) placed on the mold ``away`` [m] (plan view)
+    beyond its target from (3,2), whose 150 mm edge to it is then the only span from (3,2)
+    to the laid ply: the drape, (3,2), the placed position and the state."""
+    d = kit("krogh2019-3d", "krogh2019-ex2", **changes)
+    g, o = d.grid.ids.index("g3_2"), d.grid.ids.index("g2_2")
+    u = d.T[o, :2] - d.T[g, :2]
+    xy = d.T[o, :2] + away * u / np.linalg.norm(u)
+    p_o = on_mold(d, xy)
+    return d, g, p_o, ContactState(placed=(o,), placed_at=(p_o,))
+
+
+def test_a_landing_gripper_leaves_its_span_to_the_laid_ply_enough_fabric():
+    """The mold under Example 2's edge (2,2)-(3,2) is concave: its section between the
+    targets is longer than the 150 mm of fabric, more so with (2,2) placed 0.6 mm beyond
+    its target (the 5.1 mm bridge of a plan that landed (3,2) on its target). The landing
+    point is on the mold, within the shift cap of the target, and the section from it to
+    (2,2) is no longer than the fabric (the span can sag onto the mold)."""
+    d, g, p_o, state = ex2_last_gripper(0.6e-3)
+    fabric = next(c.length for c in d.model.cables if c.kind == "edge"
+                  and {c.a, c.b} == {g, d.grid.ids.index("g2_2")})
+    assert mold_section(d, d.T[g], p_o) > fabric + 0.5e-3  # the premise: it would bridge
+    aim = d.slack_aim(g, state)
+    assert aim[2] == pytest.approx(float(d.surface.height(aim[None, :2])[0]), abs=1e-12)
+    shift = float(np.linalg.norm(aim - d.T[g]))
+    assert 0.5e-3 < shift <= d.settings.landing_slack_shift + 1e-9
+    assert mold_section(d, aim, p_o) <= fabric + 1e-6
+
+
+def test_the_landing_shift_is_capped_and_vanishes_with_slack():
+    """With the cap at 0.2 mm the gripper lands 0.2 mm from its target (as far as the cap
+    goes); with (2,2) placed 2 mm nearer than its target the span has fabric to spare and
+    the gripper lands on its target; with the rule off, on its target too."""
+    d, g, _, state = ex2_last_gripper(0.6e-3, landing_slack_shift=0.2e-3)
+    assert np.linalg.norm(d.slack_aim(g, state)[:2] - d.T[g, :2]) == pytest.approx(0.2e-3)
+    d, g, _, state = ex2_last_gripper(-2e-3)
+    assert np.array_equal(d.slack_aim(g, state), d.T[g])
+    d, g, _, state = ex2_last_gripper(0.6e-3, landing_slack_shift=0.0)
+    assert np.array_equal(d.slack_aim(g, state), d.T[g])
+
+
+@dataclass(frozen=True)
+class _FakeCommit:
+    state: ContactState
+    newly_placed: tuple = ()
+
+
+class _FakeEv:
+    def __init__(self, depth):
+        self.max_penetration = depth
+
+
+def test_a_step_whose_commit_penetrates_is_shortened(monkeypatch):
+    """``_settle_step`` keeps the longest of the move halvings whose committed ply
+    penetrates at most PENETRATION_STEP_LIMIT (here: moves up to a quarter of the way),
+    and the whole move when none does (the penetration is then the commit's own). The
+    fake commits never change the state, so no further round can help."""
+    d = ex1()
+    P0 = d.start.copy()
+    P1 = P0 + np.array([0.0, 0.0, -4e-3])
+    deep = {"from": 0.3}
+
+    def fake_settle(P, state, ev):
+        frac = float(np.max(np.abs(P - P0))) / 4e-3
+        return _FakeCommit(state), _FakeEv(2.5e-3 if frac > deep["from"] else 0.0)
+
+    monkeypatch.setattr(d, "_settle", fake_settle)
+    monkeypatch.setattr(d.model, "evaluate", lambda P, state: None)
+    P, _commit, ev = d._settle_step(P0, P1, ContactState())
+    assert np.allclose(P, P0 + 0.25 * (P1 - P0)) and ev.max_penetration == 0.0
+    deep["from"] = -1.0  # every move penetrates
+    P, _commit, ev = d._settle_step(P0, P1, ContactState())
+    assert np.array_equal(P, P1) and ev.max_penetration == 2.5e-3
+
+
+def test_a_penetrating_commit_is_settled_further_before_the_step_is_cut(monkeypatch):
+    """When one more commit round lays the penetrating fabric on the mold (Example 2's
+    iteration 59), the whole move stands with that deeper commit."""
+    d = ex1()
+    P0 = d.start.copy()
+    P1 = P0 + np.array([0.0, 0.0, -4e-3])
+    once, twice = ContactState(placed=(0,), placed_at=((0.0, 0.0, 0.0),)), \
+        ContactState(placed=(0, 1), placed_at=((0.0, 0.0, 0.0), (0.1, 0.0, 0.0)))
+
+    def fake_settle(P, state, ev):
+        nxt = {ContactState(): once, once: twice}.get(state, state)
+        return _FakeCommit(nxt), _FakeEv(0.0 if nxt == twice else 2.5e-3)
+
+    monkeypatch.setattr(d, "_settle", fake_settle)
+    monkeypatch.setattr(d.model, "evaluate", lambda P, state: None)
+    P, commit, ev = d._settle_step(P0, P1, ContactState())
+    assert np.array_equal(P, P1) and commit.state == twice and ev.max_penetration == 0.0

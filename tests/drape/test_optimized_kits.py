@@ -53,10 +53,11 @@ def test_kit_plans_ok(planned, capsys):
     assert doc["drape_duration_s"] >= doc["duration_lower_bound_s"] > 0.0
 
 
-@pytest.mark.xfail(strict=True, reason="gentle 3x2 (session 5): the independent check finds "
-                   "the cone (b) exceeded by up to 0.79 mm and (c) by up to 0.08 mm at "
-                   "waypoints 31 and 36 (SLSQP runs ending at their iteration limit a "
-                   "little outside the constraints)")
 def test_kit_waypoints_pass_the_independent_check(planned):
+    """Session 5's plan of the gentle 3x2 kit missed the cone (b) by up to 0.79 mm and
+    (c) by 0.08 mm at waypoints 31 and 36: an infeasible start (a contact commit, a
+    gripper drawn out of L_tol) and an SLSQP point that traded one violation for another.
+    With the elastic projection and the L_tol ball (``DrapeSettings.elastic_steps``,
+    ``stay_near_target``) no waypoint violates anything."""
     _, problem, plan = planned
     assert check(plan, problem) == []

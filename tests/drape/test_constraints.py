@@ -1,0 +1,99 @@
+"""Constraints (a)-(d) of one iteration (paper Eqs. 3-6) and the L_tol ball beyond the
+paper: exact Jacobians against central finite differences, the ball's meaning, and the
+rule that a step never trades a violation away for a new one."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexplan.cable.contact import ContactState
+from flexplan.config import load_problem
+from flexplan.drape.incremental import FEASIBILITY_TOL, _Drape
+from flexplan.targets import compute_targets
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def ex1(**changes) -> _Drape:
+    problem = load_problem(ROOT / "molds/krogh2019-3d.yaml", ROOT / "plies/krogh2019-ex1.yaml")
+    problem = replace(problem, settings=replace(problem.settings, **changes))
+    return _Drape(problem, compute_targets(problem), None)
+
+
+def seed_placed(d: _Drape) -> ContactState:
+    return ContactState(placed=(d.seed,), placed_at=(tuple(d.T[d.seed]),))
+
+
+def positions(d: _Drape, near: int, offset: float) -> np.ndarray:
+    """The grippers 30 mm above their targets, unsheared; ``near`` ``offset`` [m] beside
+    its target (plan view) and 2 mm up."""
+    P = d.T + np.array([0.0, 0.0, 0.03])
+    P[d.seed] = d.T[d.seed]
+    P[near] = d.T[near] + np.array([offset, 0.0, 2e-3])
+    return P
+
+
+def test_constraint_jacobians_match_finite_differences():
+    d = ex1()
+    g = d.grid.ids.index("g2_2")
+    cs = d.constraints(positions(d, g, 5e-3), seed_placed(d))
+    assert not cs.active[list(cs.free).index(g)]  # within L_tol: the ball applies to it
+    x0 = cs.x0()
+    val, jac = cs.evaluate(x0)
+    h = 1e-7
+    fd = np.column_stack([(cs.evaluate(x0 + h * e)[0] - cs.evaluate(x0 - h * e)[0]) / (2 * h)
+                          for e in np.eye(len(x0))])
+    assert np.max(np.abs(fd - jac)) < 1e-6 * max(1.0, np.max(np.abs(jac)))
+    assert len(val) == len(cs.scale)
+
+
+@pytest.mark.parametrize("offset", [5e-3, 19e-3])
+def test_the_ball_keeps_a_near_gripper_within_l_tol(offset):
+    """A gripper within L_tol of its target at the start: the ball's value is L_tol minus
+    its distance to the target, negative once a move would take it farther; a gripper
+    outside L_tol has no such constraint."""
+    d = ex1()
+    g = d.grid.ids.index("g2_2")
+    P = positions(d, g, offset)
+    cs = d.constraints(P, seed_placed(d))
+    ball = cs.named_values(cs.x0())["ball"]
+    assert ball == pytest.approx([d.settings.L_tol - np.linalg.norm(P[g] - d.T[g])], abs=1e-9)
+    Q = P.copy()
+    Q[g, 0] += 5e-3
+    x = Q[np.ix_(cs.free, cs.axes)].ravel()
+    assert (cs.named_values(x)["ball"][0] < 0) == (np.linalg.norm(Q[g] - d.T[g]) > d.settings.L_tol)
+    far = d.constraints(positions(d, g, 25e-3), seed_placed(d))
+    assert len(far.named_values(far.x0())["ball"]) == 0
+
+
+@pytest.mark.parametrize("trial", range(5))
+def test_an_infeasible_start_breaks_nothing_that_held(trial, monkeypatch):
+    """Seeded random starts of Example 1 with the seed placed: the grippers 30 mm above
+    their targets with 8 mm of noise, one of them 0.5-3 mm above the mold, far below what
+    constraint (a) asks and more than one move limit can mend. The step stays infeasible,
+    but every constraint the start met holds after it and none it violated is violated
+    more (without the elastic projection four of these five starts break one, by up to
+    0.18 mm). The penetration step limit, which shortens the move afterwards, is a rule
+    of its own and is switched off here."""
+    d = ex1()
+    monkeypatch.setattr(d, "_limit_penetration", lambda state, P0, P1: P1)
+    state = seed_placed(d)
+    rng = np.random.default_rng(1)
+    for _ in range(trial + 1):
+        P = d.T + np.array([0.0, 0.0, 0.03]) + rng.normal(0.0, 8e-3, d.T.shape)
+        P[d.seed] = d.T[d.seed]
+        g = int(rng.integers(1, 4))
+        P[g, 2] = float(d.surface.height(P[g : g + 1, :2])[0]) + rng.uniform(0.5e-3, 3e-3)
+    P_new, _res, _f, _viol, viol0 = d._step(P, state, "drape")
+    cs = d._cs
+    c0 = cs.evaluate(cs.x0())[0]
+    c1 = cs.evaluate(P_new[np.ix_(cs.free, cs.axes)].ravel())[0]
+    assert viol0 > 5e-3
+    held = c0 >= 0.0
+    assert np.all(c1[held] >= -FEASIBILITY_TOL)
+    assert np.all(c1[~held] >= c0[~held] - FEASIBILITY_TOL)
+    assert np.max(np.abs(P_new - P)) <= d.settings.move_limit * (1 + 1e-9)
