@@ -249,6 +249,13 @@ class OptimizationModel(Strict):
     elastic_steps: bool | None = Field(
         None, description="an infeasible iteration breaks no constraint its start met "
         "(default true)")
+    c_land: float | None = Field(
+        None, ge=0.0, le=10.0, description="3D landing guard: a free gripper farther than "
+        "land_radius from its target stays c_land times that excess above the mold [-]; "
+        "0: off")
+    land_radius: float | None = Field(
+        None, ge=0.0, le=0.1, description="plan-view distance from its target within "
+        "which the landing guard lets a gripper come down [m]")
     landing_slack_shift: float | None = Field(
         None, ge=0.0, le=0.1, description="3D: how far from its target a gripper may land "
         "so that its edge spans to the laid ply have as much fabric as the mold section "

@@ -136,6 +136,42 @@ class ConstraintSet:
                 r[col[seg.b] * na + k] -= vec[ax]
         return r
 
+    # ---- beyond the paper: no touch-down away from the target (3D)
+    @cached_property
+    def _guarded(self) -> np.ndarray:
+        """Free grippers (positions in ``free``) the landing guard applies to: 3D, the
+        guard on, farther than ``land_radius`` from the target in plan view at the start."""
+        s = self.settings
+        if s.c_land <= 0.0 or len(self.axes) != 3:
+            return np.zeros(0, dtype=int)
+        P = self.base[self.free]
+        r = np.linalg.norm(P[:, :2] - self.targets[self.free, :2], axis=1)
+        return np.flatnonzero(r > s.land_radius)
+
+    def _landing(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Height above the mold minus c_land times the plan-view distance to the target
+        beyond ``land_radius`` [m], for the guarded grippers: a gripper comes down to the
+        mold (within GrpTol it is placed for good) only near its target. Example 2's
+        (2,2) came down 16-18 mm from its target where (a), measured from a front right
+        under it, asked almost nothing, and was placed there."""
+        s = self.settings
+        rows = self._guarded
+        nf, na = len(self.free), len(self.axes)
+        jac = np.zeros((len(rows), nf * na))
+        if len(rows) == 0:
+            return np.zeros(0), jac
+        P = self.positions(x)[self.free][rows]
+        dxy = P[:, :2] - self.targets[self.free][rows, :2]
+        r = np.sqrt(np.sum(dxy**2, axis=1) + CONE_EPS**2)
+        h = self.surface.height(P[:, :2])
+        g = self.surface.gradient(P[:, :2])
+        val = P[:, 2] - h - s.c_land * (r - s.land_radius)
+        full = np.column_stack([-g[:, 0] - s.c_land * dxy[:, 0] / r,
+                                -g[:, 1] - s.c_land * dxy[:, 1] / r, np.ones(len(rows))])
+        for k, ax in enumerate(self.axes):
+            jac[np.arange(len(rows)), rows * na + k] = full[:, ax]
+        return val, jac
+
     # ---- beyond the paper: a gripper within L_tol of its target stays so
     def _ball(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
         """L_tol minus the distance to the target of every free gripper within L_tol of it
@@ -177,13 +213,14 @@ class ConstraintSet:
         for seg in self.segments:
             parts.append(np.array([dg] if seg.relaxed else [dg, dg, dg * seg.length]))
         parts.append(np.full(int(np.sum(~self.active & self.settings.stay_near_target)), dg))
+        parts.append(np.full(len(self._guarded), dg))
         parts.append(np.full(len(self.free), dg))
         return np.concatenate(parts)
 
     def evaluate(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
         """All constraint values ``(m,)`` and their Jacobian ``(m, n)``."""
         parts = [self._height(x), self._cone(x), self._segments(x), self._ball(x),
-                 self._floor(x)]
+                 self._landing(x), self._floor(x)]
         return (np.concatenate([p[0] for p in parts]),
                 np.concatenate([p[1].reshape(-1, len(x)) for p in parts]))
 
@@ -195,4 +232,5 @@ class ConstraintSet:
     def named_values(self, x: FloatArray) -> dict[str, FloatArray]:
         """Values of each family, for diagnostics and independent checks."""
         return {"a": self._height(x)[0], "b": self._cone(x)[0], "cd": self._segments(x)[0],
-                "ball": self._ball(x)[0], "floor": self._floor(x)[0]}
+                "ball": self._ball(x)[0], "landing": self._landing(x)[0],
+                "floor": self._floor(x)[0]}

@@ -128,6 +128,16 @@ class DrapeSettings:
     #: relaxed to its value at the start where that violates it) rather than accept a point
     #: that breaks a constraint the start met (``_Drape._step``); beyond the paper
     elastic_steps: bool = True
+    #: 3D landing guard [-]: a free gripper farther than ``land_radius`` from its target
+    #: (plan view) stays c_land times that excess distance above the mold
+    #: (``ConstraintSet._landing``); beyond the paper: within GrpTol of the mold a gripper
+    #: is placed for good, and (a), measured from a front right under it, let Example 2's
+    #: (2,2) come down 8-18 mm from its target; with 0.25 (c_dist,mold's value) Example 2
+    #: plans ok and Example 1 takes 69 iterations instead of 88. 0: off
+    c_land: float = 0.25
+    #: plan-view distance from its target within which the landing guard lets a gripper
+    #: come down [m]
+    land_radius: float = 1.0e-3
     #: step of the linear strategy [m]: the paper's Fig. 9 shows first contact at
     #: iteration 12 of a 44 mm descent, i.e. about 1 mm per iteration
     linear_step: float = 1e-3

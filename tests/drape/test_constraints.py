@@ -38,10 +38,11 @@ def positions(d: _Drape, near: int, offset: float) -> np.ndarray:
 
 
 def test_constraint_jacobians_match_finite_differences():
-    d = ex1()
+    d = ex1(c_land=0.25)
     g = d.grid.ids.index("g2_2")
     cs = d.constraints(positions(d, g, 5e-3), seed_placed(d))
     assert not cs.active[list(cs.free).index(g)]  # within L_tol: the ball applies to it
+    assert len(cs.named_values(cs.x0())["landing"]) == 1  # the guard: only g is off-target
     x0 = cs.x0()
     val, jac = cs.evaluate(x0)
     h = 1e-7
@@ -68,6 +69,26 @@ def test_the_ball_keeps_a_near_gripper_within_l_tol(offset):
     assert (cs.named_values(x)["ball"][0] < 0) == (np.linalg.norm(Q[g] - d.T[g]) > d.settings.L_tol)
     far = d.constraints(positions(d, g, 25e-3), seed_placed(d))
     assert len(far.named_values(far.x0())["ball"]) == 0
+
+
+@pytest.mark.parametrize("off", [0.5e-3, 10e-3])
+def test_the_landing_guard_keeps_a_gripper_off_the_mold_away_from_its_target(off):
+    """1 mm above the mold and ``off`` [m] from its target (plan view): 10 mm off, the
+    guard (c_land 0.25 beyond land_radius 1 mm) asks for 2.25 mm and is violated by
+    1.25 mm; 0.5 mm off, it has no row for the gripper; with c_land 0 no row at all."""
+    d = ex1(c_land=0.25)
+    g = d.grid.ids.index("g2_2")
+    P = positions(d, g, off)
+    P[g, 2] = float(d.surface.height(P[g : g + 1, :2])[0]) + 1e-3
+    cs = d.constraints(P, seed_placed(d))
+    rows = list(cs.free[cs._guarded])
+    land = cs.named_values(cs.x0())["landing"]
+    if off > d.settings.land_radius:
+        assert land[rows.index(g)] == pytest.approx(1e-3 - 0.25 * (off - 1e-3), abs=1e-9)
+    else:
+        assert g not in rows
+    off_cs = ex1(c_land=0.0).constraints(P, seed_placed(d))
+    assert len(off_cs.named_values(off_cs.x0())["landing"]) == 0
 
 
 @pytest.mark.parametrize("trial", range(5))

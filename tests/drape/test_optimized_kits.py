@@ -1,5 +1,7 @@
-"""Optimized drapes of shipped kits beyond the paper's (issue 4: "at least two other
-shipped molds with a 3x2 and a 3x3 grid plan to status ok").
+"""Optimized drapes of shipped kits: the paper's Example 2 (Fig. 18, Table 4: every
+gripper within 2 mm, one contact segment throughout, bridging at most 3 mm, all of which
+status ``ok`` asserts with the default thresholds) and kits beyond the paper's (issue 4:
+"at least two other shipped molds with a 3x2 and a 3x3 grid plan to status ok").
 
 Each kit is planned once with its shipped settings and no wall-clock budget; the plan
 must be ``ok`` (every gripper within ``max_target_error`` of its target, one contact
@@ -11,8 +13,10 @@ kit here: with FLEXPLAN_DEEP=1 only (tests/conftest.py).
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -24,7 +28,7 @@ from tests.drape.test_waypoint_constraints import check
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = [pytest.mark.slow, pytest.mark.deep]
-KITS = [("gentle", "gentle-3x2")]
+KITS = [("gentle", "gentle-3x2"), ("krogh2019-3d", "krogh2019-ex2")]
 
 
 @pytest.fixture(scope="module", params=KITS, ids=[p for _, p in KITS])
@@ -53,11 +57,31 @@ def test_kit_plans_ok(planned, capsys):
     assert doc["drape_duration_s"] >= doc["duration_lower_bound_s"] > 0.0
 
 
+def start_violations(plan, problem) -> dict[str, float]:
+    """What the start configuration itself violates: the checker on the start taken as
+    its own successor (``{what: amount}``)."""
+    w0 = plan.waypoints[0]
+    return {what: amount for _, what, amount in
+            check(SimpleNamespace(**{**vars(plan), "waypoints": [w0, w0]}), problem)}
+
+
 def test_kit_waypoints_pass_the_independent_check(planned):
-    """Session 5's plan of the gentle 3x2 kit missed the cone (b) by up to 0.79 mm and
+    """Every waypoint within (a)-(d) and the move limit, except where the start
+    configuration itself violates a constraint: the move limit (Delta G per coordinate and
+    iteration) lets a gripper climb out of such a violation only so fast, so the same
+    violation, smaller than at the start, may remain for ceil(start / Delta G) waypoints.
+    (Example 2's start, the paper's level grid with the seed gripper 50 mm above its
+    target, puts (1,2) 9.0 mm below constraint (a); waypoint 1 is 1.9 mm below, 2 clear.)
+
+    Session 5's plan of the gentle 3x2 kit missed the cone (b) by up to 0.79 mm and
     (c) by 0.08 mm at waypoints 31 and 36: an infeasible start (a contact commit, a
     gripper drawn out of L_tol) and an SLSQP point that traded one violation for another.
     With the elastic projection and the L_tol ball (``DrapeSettings.elastic_steps``,
     ``stay_near_target``) no waypoint violates anything."""
     _, problem, plan = planned
-    assert check(plan, problem) == []
+    at_start = start_violations(plan, problem)
+    dg = problem.settings.move_limit
+    unexplained = [(k, what, amount) for k, what, amount in check(plan, problem)
+                   if not (what in at_start and amount < at_start[what]
+                           and k <= math.ceil(at_start[what] / dg))]
+    assert unexplained == []
