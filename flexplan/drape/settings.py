@@ -143,7 +143,9 @@ class DrapeSettings:
     linear_step: float = 1e-3
     # budgets and recovery (beyond the paper, its Sec. 6)
     max_iterations: int = 400  #: iteration budget of one plan
-    max_wall_time: float = 900.0  #: wall-clock budget of one plan [s]
+    #: wall-clock budget of one plan [s]; Example 2 needs 690-760 s on a 2-core machine
+    #: running other plans, so 900 s (the budget until session 6) was too tight
+    max_wall_time: float = 1800.0
     max_backtracks: int = 8  #: recovery events allowed before the plan is declared infeasible
     backtrack_steps: int = 3  #: iterations stepped back on a recovery event
 
