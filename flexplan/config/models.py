@@ -257,9 +257,9 @@ class OptimizationModel(Strict):
         None, ge=0.0, le=0.1, description="plan-view distance from its target within "
         "which the landing guard lets a gripper come down [m]")
     landing_slack_shift: float | None = Field(
-        None, ge=0.0, le=0.1, description="3D: how far from its target a gripper may land "
-        "so that its edge spans to the laid ply have as much fabric as the mold section "
-        "under them (no taut bridge) [m]; 0: off")
+        None, ge=0.0, le=0.1, description="3D: how far from its target (plan view) a "
+        "gripper may land so that its whole edges to placed grippers have as much fabric "
+        "as the mold section under them (no taut bridge) [m]; 0: off")
     crossover_patch_radius: float | None = Field(
         None, ge=0.0, le=1.0, description="contact on a diagonal this close (fabric) to a "
         "crossover laid by the other diagonal is one segment with it [m]; 0: off")
