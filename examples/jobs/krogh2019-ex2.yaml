@@ -4,4 +4,4 @@ mold: ../../molds/krogh2019-3d.yaml
 ply: ../../plies/krogh2019-ex2.yaml
 strategy: optimized
 optimization:
-  max_wall_time: 600   # [s]
+  max_wall_time: 1500  # [s]; the plan takes 690-760 s on a 2-core machine running other plans
