@@ -37,7 +37,7 @@ from flexplan.cable.advance import (
     contact_segments,
 )
 from flexplan.cable.contact import ContactState
-from flexplan.cable.ply_model import PlyEvaluation, PlyModel
+from flexplan.cable.ply_model import Layout, PlyEvaluation, PlyModel
 from flexplan.drape.constraints import ConstraintSet, EdgeSegment
 from flexplan.drape.feasibility import precheck
 from flexplan.drape.plan import DrapePlan, IterationInfo, RecoveryEvent, Waypoint, assess
@@ -459,10 +459,8 @@ class _Drape:
                 o = 1 - e
                 if (lay.grip[i, e] == g and not lay.is_fixed[i, e] and lay.is_fixed[i, o]
                         and lay.grip[i, o] >= 0):
-                    s1 = lay.s1[i] if np.isfinite(lay.s1[i]) else \
-                        self.model.cables[lay.cable[i]].length
                     ends.append(lay.fixed[i, o])
-                    fabric.append(s1 - lay.s0[i] - LANDING_SLACK)
+                    fabric.append(self._span_fabric(lay, i) - LANDING_SLACK)
         if not ends:
             return target.copy()
         E, F = np.array(ends), np.array(fabric)
@@ -481,6 +479,12 @@ class _Drape:
         if n > cap:
             xy = target[:2] + shift * (cap / n)
         return np.array([xy[0], xy[1], float(self.surface.height(xy[None, :])[0])])
+
+    def _span_fabric(self, lay: Layout, i: int) -> float:
+        """Fabric length of span ``i`` of layout ``lay`` [m] (an open end: the cable's
+        unsheared length)."""
+        s1 = lay.s1[i] if np.isfinite(lay.s1[i]) else self.model.cables[lay.cable[i]].length
+        return float(s1 - lay.s0[i])
 
     def _section_lengths(self, xy: FloatArray, ends: FloatArray) -> FloatArray:
         """Length [m] of the mold curve in the vertical plane from plan point ``xy`` to
@@ -528,8 +532,7 @@ class _Drape:
             o = 1 - e
             ends[k] = lay.fixed[i, o] if lay.is_fixed[i, o] else P[lay.grip[i, o]]
             ends0[k] = lay.fixed[i, o] if lay.is_fixed[i, o] else base[lay.grip[i, o]]
-            s1 = lay.s1[i] if np.isfinite(lay.s1[i]) else self.model.cables[lay.cable[i]].length
-            fabric[k] = s1 - lay.s0[i]
+            fabric[k] = self._span_fabric(lay, i)
 
         # constraint (c)'s bound: relaxed to the fabric within L_tol of the target
         relaxed = np.linalg.norm(p0 - self.T[g]) <= self.settings.L_tol
@@ -583,8 +586,7 @@ class _Drape:
                 b = -1
                 g_other = int(lay.grip[i, other])
                 point = P[g_other] if g_other in held else lay.fixed[i, other]
-            s1 = lay.s1[i] if np.isfinite(lay.s1[i]) else self.model.cables[lay.cable[i]].length
-            length = float(s1 - lay.s0[i])
+            length = self._span_fabric(lay, i)
             held_near = b < 0 and int(lay.grip[i, 1 - ea]) in held \
                 and near_target[int(lay.grip[i, 1 - ea])]
             relaxed = bool(length < s.L_tol or near_target[a] or (b >= 0 and near_target[b])
