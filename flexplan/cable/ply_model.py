@@ -47,9 +47,12 @@ MIN_SPAN_FABRIC = 1e-6
 MOMENT_RTOL = 1e-10
 MAX_TILT_NEWTON = 30
 #: Steps of the joint (H, tilt) Newton from a warm start before falling back.
-JOINT_NEWTON = 6
+JOINT_NEWTON = 10
 #: A joint Newton step below this (relative in H, absolute in slope) ends the solve.
 JOINT_ACCEPT_STEP = 1e-7
+#: Largest joint Newton change of log(H - H_pole) per step [-]; a copy that needs a
+#: larger one (or a tilt step above ``MAX_TILT_STEP``) takes the nested solve.
+MAX_LOG_STEP = 1.0
 #: Largest Newton change of a gripper slope per step [-] (keeps Newton on one branch).
 MAX_TILT_STEP = 0.25
 
@@ -570,6 +573,21 @@ class PlyModel:
                 np.add.at(J, (lay.grip[uf, e], slice(None), lay.grip[uf, f]),
                           (sign * dM[uf, e, f])[:, None, None] * dd[uf])
         idx = np.asarray(unknown, dtype=int)
+        if dim == 2:  # a gripper with one slack edge span: as ``_one_span_rows``
+            sp, en = np.nonzero(use[:, None] & ~lay.is_fixed)
+            gs = lay.grip[sp, en]
+            count = np.bincount(gs, minlength=n)
+            one = (count[gs] == 1) & np.isin(gs, idx)
+            if one.any():
+                g, e = gs[one], direction[sp[one]]
+                ex, ey = e[:, 0], e[:, 1]
+                scale = self.material.EI / max(self.grid.pitch_x, 1e-3)
+                R[g, 0] = ex * R[g, 0] + ey * R[g, 1]
+                R[g, 1] = scale * (ex * tilt[g, 1] - ey * tilt[g, 0])
+                J[g, 0] = ex[:, None, None] * J[g, 0] + ey[:, None, None] * J[g, 1]
+                J[g, 1] = 0.0
+                J[g, 1, g, 0] = -scale * ey
+                J[g, 1, g, 1] = scale * ex
         Rv = R[idx, :dim].ravel()
         Jm = J[np.ix_(idx, range(dim), idx, range(dim))].reshape(len(idx) * dim, -1)
         return Rv, Jm, sol
@@ -578,8 +596,18 @@ class PlyModel:
                      held=(), blocks=1) -> _JointResult:
         """Newton on H of every slack span and the tilts of the free grippers together
         (length constraints and moment balance), from a warm start. A copy that does not
-        converge within a few steps or leaves the first branch is not ``finished``; the
-        caller then falls back to the nested solve.
+        converge within ``JOINT_NEWTON`` steps, or whose step goes farther than
+        ``MAX_LOG_STEP`` / ``MAX_TILT_STEP``, is not ``finished``; the caller then falls
+        back to the nested solve.
+
+        The span unknowns are w = log(H - H_pole) and the length rows log(length -
+        chord) - log(fabric - chord), as in ``solve_length``: on branch 1 the length falls
+        from infinity at the pole to the chord roughly like (H - H_pole)^-2, which these
+        variables make nearly linear, and no step can leave the branch. Newton on H itself
+        overshot past the pole from slack warm starts (Example 1: 848 of 4,780 warm
+        evaluations fell back to the nested solve for it). A span slack now but taut in the
+        warm start (H = ``TAUT_H``) starts from the parabola's H = q L^2 / (8 sag), sag =
+        sqrt(3 L (fabric - chord) / 8).
 
         ``held``: grippers held at the tilt limit by the warm start. Their tilts stay
         fixed; at convergence, a full Newton step (their balance included) must not
@@ -597,10 +625,18 @@ class PlyModel:
         # no moment on their grippers
         taut = chord >= fabric * (1.0 - LENGTH_RTOL)
         slack = ~taut
-        H = np.where(taut, TAUT_H, H)
         free_end = free_end | taut[:, None]
         pole = singular_loads(span, mat.EI, free_end[:, 0], free_end[:, 1])[:, 0]
+        q = np.where(taut, 0.0, mat.mg * chord / np.maximum(span, 1e-12))
+        excess = np.maximum(fabric - chord, 1e-300)  # [m] slack spans: > 0
+        fresh_span = slack & ~(np.isfinite(H) & (H < 0.01 * TAUT_H))
+        if fresh_span.any():  # warm start taut (or none): the parabola
+            sag = np.sqrt(0.375 * span * excess)
+            H = np.where(fresh_span, q * span * span / (8.0 * np.maximum(sag, 1e-300)), H)
+        H = np.where(taut, TAUT_H, H)
         alive = ~_per_copy(slack & ~(np.isfinite(H) & (pole < H)), B)
+        log_excess = np.log(excess)
+        fresh_b = fresh_span.reshape(B, n1)
         done = np.zeros(B, dtype=bool)
         pat = self._joint_pattern(lay, unknown, held, taut, B)
         nc = pat.nc
@@ -609,7 +645,6 @@ class PlyModel:
         tol_m = MOMENT_RTOL * mat.EI / max(self.grid.pitch_x, 1e-3)
         d = direction[:, :dim]
         # what ``_shape`` needs besides H and the tilts, fixed during the solve
-        q = np.where(taut, 0.0, mat.mg * np.hypot(span, rise) / np.maximum(span, 1e-12))
         fe0, fe1 = free_end[:, 0].copy(), free_end[:, 1].copy()
         shape, fresh = None, False
         J_full = R_full = None
@@ -617,10 +652,14 @@ class PlyModel:
             slopes = self._slopes(lay, tilt, direction)
             shape = solve_shape(span, rise, q, mat.EI, H, slopes[:, 0], slopes[:, 1], fe0, fe1)
             fresh = True
-            r_len = np.where(taut, 0.0, shape.length() - fabric)
+            length = shape.length()
+            r_len = np.where(taut, 0.0, length - fabric)
+            over_chord = length - chord
+            r_log = np.where(taut, 0.0, np.log(np.where(taut, 1.0, over_chord)) - log_excess)
             M = np.where(taut[:, None], 0.0, shape.end_moments())
-            alive &= ~_per_copy(~(np.isfinite(r_len) & np.all(np.isfinite(M), axis=1)), B)
-            R = self._joint_residual(pat, r_len, M, d, B)
+            alive &= ~_per_copy(~(np.isfinite(r_log) & np.all(np.isfinite(M), axis=1)), B)
+            R = self._joint_residual(pat, r_log, M, d, B)
+            self._one_span_rows(pat, R, d, tilt)
             if len(held_local):
                 R_full = R.copy()
                 R[:, held_local] = 0.0
@@ -630,7 +669,16 @@ class PlyModel:
             if not len(held_local) and not (alive & ~done & ~conv).any():
                 done |= conv
                 break  # nothing left to step: the Jacobian is not needed
-            J = self._joint_jacobian(pat, shape.sensitivity_rows(), taut, d, B)
+            # to the log variables: d/dw = (H - H_pole) d/dH, length rows / (length - chord)
+            sens = shape.sensitivity_rows()
+            h_pole = np.where(taut, 1.0, H - pole)
+            inv_oc = np.where(taut, 1.0, 1.0 / np.where(taut, 1.0, over_chord))
+            sens[0] *= h_pole * inv_oc
+            sens[1:3] *= inv_oc
+            sens[3] *= h_pole
+            sens[6] *= h_pole
+            J = self._joint_jacobian(pat, sens, taut, d, B)
+            self._one_span_jacobian(pat, J, d)
             # a gripper whose edge spans are all taut carries no moment: its tilt stays
             empty = ~(J[:, n1:, :] != 0.0).any(axis=2)
             if empty.any():
@@ -666,9 +714,18 @@ class PlyModel:
             H_b = H.reshape(B, n1)
             pole_b = pole.reshape(B, n1)
             slack_b = slack.reshape(B, n1)
-            H_new = H_b[act] + np.where(slack_b[act], step[:, :n1], 0.0)
-            off_branch = slack_b[act] & (H_new <= pole_b[act] + 0.1 * (H_b[act] - pole_b[act]))
-            alive[act[off_branch.any(axis=1)]] = False
+            dw = np.where(slack_b[act], step[:, :n1], 0.0)
+            # a copy far from its warm start's solution is left to the nested solve: a
+            # long Newton step may land on another equilibrium (a buckled strip has
+            # several), where the damped nested solve stays on the warm start's
+            # (spans started from the parabola have no warm H to stay near)
+            dw_warm = np.where(fresh_b[act], 0.0, dw)
+            far = ((np.maximum.reduce(np.abs(dw_warm), axis=1, initial=0.0) > MAX_LOG_STEP)
+                   | (np.maximum.reduce(np.abs(step[:, n1:]), axis=1, initial=0.0)
+                      > MAX_TILT_STEP))
+            alive[act[far]] = False
+            H_new = np.where(slack_b[act], pole_b[act] + (H_b[act] - pole_b[act]) * np.exp(dw),
+                             H_b[act])
             moving = act[alive[act]]
             if len(moving) == 0:
                 break
@@ -684,7 +741,7 @@ class PlyModel:
             if over.any():
                 alive[free_grips[over] // N1] = False
             scale_H = np.abs(H.reshape(B, n1)[moving]) + mat.EI / span.reshape(B, n1)[moving] ** 2
-            dH = np.where(slack_b[moving], np.abs(step[keep][:, :n1]) / scale_H, 0.0)
+            dH = np.where(slack_b[moving], np.abs(H_new[keep] - H_b[moving]) / scale_H, 0.0)
             small = ((np.maximum.reduce(dH, axis=1) < JOINT_ACCEPT_STEP)
                      & (np.maximum.reduce(np.abs(step[keep][:, n1:]), axis=1, initial=0.0)
                         < JOINT_ACCEPT_STEP) & alive[moving])
@@ -806,15 +863,69 @@ class PlyModel:
         def cat(parts: list, dtype=np.intp) -> np.ndarray:
             return np.concatenate(parts).astype(dtype) if parts else np.zeros(0, dtype)
 
+        # unknown grippers (not held) with exactly one slack edge span: ``_one_span_rows``
+        one_row = one_col = one_span = one_grip = np.zeros(0, dtype=np.intp)
+        if dim == 2:
+            held_cols = set(held_local.tolist())
+            sp, en = np.nonzero((ends >= 0) & edge[:, None])
+            rr = off[sp] + ends[sp, en]
+            uniq, count = np.unique(rr, return_counts=True)
+            single = set(uniq[count == 1].tolist())
+            pick = np.array([int(r) in single and int(ends[i, e]) not in held_cols
+                             for r, i, e in zip(rr, sp, en, strict=True)], dtype=bool)
+            if pick.any():
+                one_row, one_span = rr[pick], sp[pick]
+                one_col = ends[sp[pick], en[pick]]
+                one_grip = lay.grip[sp[pick], en[pick]]
+
         pat = _JointPattern(
             m=m, nc=nc, rows=rows, diag=rows * m + local, all_grips=all_grips,
             free_grips=np.asarray(unknown, dtype=int), held_local=held_local,
             j_index=cat(jac[0]) * m + cat(jac[1]), j_sens=cat(jac[2]),
             j_sign=cat(jac[3], float), j_a=cat(jac[4]), j_b=cat(jac[5]),
             r_index=cat(res[0]), r_moment=cat(res[1]), r_sign=cat(res[2], float),
-            r_dir=cat(res[3]))
+            r_dir=cat(res[3]), one_row=one_row, one_col=one_col, one_span=one_span,
+            one_grip=one_grip)
         cache[key] = pat
         return pat
+
+    def _one_span_rows(self, pat: _JointPattern, R: FloatArray, d: FloatArray,
+                       tilt: FloatArray) -> None:
+        """In place on the stacked residuals ``R`` ``(B, m)``: the balance of a gripper
+        with one slack edge span, whose end moment acts along that span's direction e
+        only, is the e component; the other row asks its tilt across e to be zero (times
+        EI / pitch, a moment scale [N m]). ``_one_span_jacobian`` is its Jacobian.
+
+        The moment balance leaves that component free (it changes only the diagonals'
+        end slopes, and diagonals carry no moment): the system is singular, Newton's
+        step on it was ~1e15 and the nested solve drifted to wherever its capped steps
+        ended (history-dependent tilts, slow convergence). A bellows of any stiffness
+        holds such a gripper at no tilt across e; this is that limit."""
+        if len(pat.one_row) == 0:
+            return
+        e = d[pat.one_span]
+        ex, ey = e[:, 0], e[:, 1]
+        scale = self.material.EI / max(self.grid.pitch_x, 1e-3)
+        rx, ry = pat.one_row, pat.one_row + 1
+        Rf = R.reshape(-1)
+        g = tilt[pat.one_grip]
+        Rf[rx] = ex * Rf[rx] + ey * Rf[ry]
+        Rf[ry] = scale * (ex * g[:, 1] - ey * g[:, 0])
+
+    def _one_span_jacobian(self, pat: _JointPattern, J: FloatArray, d: FloatArray) -> None:
+        """In place on the stacked Jacobians ``J`` ``(B, m, m)``: the rows of
+        ``_one_span_rows``."""
+        if len(pat.one_row) == 0:
+            return
+        e = d[pat.one_span]
+        ex, ey = e[:, 0], e[:, 1]
+        scale = self.material.EI / max(self.grid.pitch_x, 1e-3)
+        rx, ry = pat.one_row, pat.one_row + 1
+        Jf = J.reshape(-1, J.shape[-1])
+        Jf[rx] = ex[:, None] * Jf[rx] + ey[:, None] * Jf[ry]
+        Jf[ry] = 0.0
+        Jf[ry, pat.one_col] = -scale * ey
+        Jf[ry, pat.one_col + 1] = scale * ex
 
     @staticmethod
     def _joint_factors(d: FloatArray) -> FloatArray:
@@ -1113,6 +1224,10 @@ class _JointPattern:
     r_moment: np.ndarray  #: its end moment: flat index into the (n_s, 2) moments
     r_sign: FloatArray  #: its sign
     r_dir: np.ndarray  #: its direction factor
+    one_row: np.ndarray  #: (k,) flat R row (x tilt) of each gripper with one slack edge span
+    one_col: np.ndarray  #: (k,) its local x tilt column
+    one_span: np.ndarray  #: (k,) that span
+    one_grip: np.ndarray  #: (k,) that gripper (storage position)
 
 
 @dataclass(frozen=True)

@@ -139,3 +139,44 @@ def test_batch_without_warm_start_falls_back_to_single_evaluations():
     batch = model.evaluate_batch(Ps, ContactState())
     for Pk, ev in zip(Ps, batch, strict=True):
         same(ev, PlyModel(p, flat(3)).evaluate(Pk), atol=1e-8)
+
+
+def _one_span_set_up(z11: float = 0.1):
+    """A 2x2 ply whose (1,1)-(2,1) edge is drawn taut: grippers (1,1) and (2,1) keep one
+    slack edge span each, along y."""
+    p = ply(2, 2)
+    P = np.array([[0.0, 0.0, z11], [0.15, 0.0, 0.1], [0.0, 0.148, 0.095], [0.148, 0.148, 0.09]])
+    return p, P
+
+
+def test_a_gripper_with_one_slack_edge_span_does_not_tilt_across_it():
+    """Its moment balance acts along that span only; across it the tilt is zero (the
+    limit of any bellows stiffness), whatever the evaluation before was."""
+    p, P1 = _one_span_set_up()
+    P0 = P1 + np.array([[0.0, 0.0, 0.0], [-0.005, 0.003, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    cold = PlyModel(p, flat(3, -1.0)).evaluate(P1)
+    assert cold.converged
+    assert cold.taut[0], "span (1,1)-(2,1) must be taut"
+    for g, other in ((0, 2), (1, 3)):  # (1,1), (2,1): their slack edge runs to (1,2), (2,2)
+        e = P1[other, :2] - P1[g, :2]
+        e /= np.linalg.norm(e)
+        assert abs(e[0] * cold.tilt[g, 1] - e[1] * cold.tilt[g, 0]) < 1e-12
+    model = PlyModel(p, flat(3, -1.0))
+    first = model.evaluate(P0)
+    assert not first.taut[0] and abs(first.tilt[0, 0]) > 1e-3, "P0 tilts (1,1) across y"
+    warm = model.evaluate(P1)
+    same(warm, cold)
+    res = moment_residual(model, warm)  # re-solved independently: balanced
+    assert np.max(np.abs(res)) < 1e-8 * model.material.EI / 0.15
+
+
+def test_warm_start_from_a_taut_span_that_went_slack():
+    """A span taut in the warm start (H = TAUT_H) and slack now: the joint Newton starts
+    it from the parabola, solves (no fallback) and matches the cold solve."""
+    p, P0 = _one_span_set_up()
+    P1 = P0 + np.array([[0.0, 0.0, 0.0], [-5e-4, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    warm, fast = warm_then(PlyModel(p, flat(3, -1.0)), P0, P1)
+    cold = PlyModel(p, flat(3, -1.0)).evaluate(P1)
+    assert cold.converged and not cold.taut[0], "span (1,1)-(2,1) must be slack now"
+    assert fast == 1, "the joint Newton must take it"
+    same(warm, cold)
