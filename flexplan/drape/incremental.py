@@ -114,6 +114,31 @@ class _NoOptimization:
     nfev: int = 0
 
 
+def _nearest_elastic(cs: ConstraintSet, x0: FloatArray, x: FloatArray, radius: float
+                     ) -> FloatArray | None:
+    """The point nearest ``x`` [m] within ``radius`` [m] (max norm) of the iteration's
+    start ``x0`` that breaks no constraint the start meets and worsens none it violates
+    (the elastic set: each constraint relaxed to its start value where that is
+    negative); ``x`` itself when it lies in that set, None when the projection fails."""
+    c0 = np.minimum(cs.evaluate(x0)[0], 0.0) / cs.scale
+    tol = FEASIBILITY_TOL / radius
+
+    def fun(v: FloatArray) -> FloatArray:
+        return cs.evaluate(x0 + radius * v)[0] / cs.scale - c0
+
+    u = np.clip((x - x0) / radius, -1.0, 1.0)
+    if np.all(fun(u) >= -tol):
+        return x0 + radius * u
+    el = minimize(lambda v: float(np.sum((v - u) ** 2)), u, jac=lambda v: 2.0 * (v - u),
+                  method="SLSQP", bounds=[(-1.0, 1.0)] * len(u),
+                  constraints=[{"type": "ineq", "fun": fun,
+                                "jac": lambda v: cs.evaluate(x0 + radius * v)[1]
+                                * (radius / cs.scale)[:, None]}],
+                  options={"maxiter": 100, "ftol": 1e-12})
+    v = np.clip(el.x, -1.0, 1.0)
+    return x0 + radius * v if np.all(fun(v) >= -tol) else None
+
+
 def segments_report(k: int, segments: tuple[Segment, ...]) -> dict[str, Any]:
     """Where the contact segments lie at iteration ``k`` (plan diagnostics, JSON-ready)."""
     return {"iteration": k, "segments": [
@@ -668,20 +693,11 @@ class _Drape:
             # at the start holds after the step, nothing violated gets worse (the gentle
             # 3x2 kit's waypoint 31 broke the cone and (c) between free grippers, which
             # its start met, to ease front spans the commit had made too short)
-            c0 = np.minimum(cs.evaluate(x0)[0], 0.0) / cs.scale
-            c_at = fun(u)
-            if np.any(c_at < c0 - FEASIBILITY_TOL / dg):
-                el = minimize(lambda v: float(np.sum((v - u) ** 2)), u,
-                              jac=lambda v: 2.0 * (v - u), method="SLSQP",
-                              bounds=[(-1.0, 1.0)] * n,
-                              constraints=[{"type": "ineq", "fun": lambda v: fun(v) - c0,
-                                            "jac": jac}],
-                              options={"maxiter": 100, "ftol": 1e-12})
-                v = np.clip(el.x, -1.0, 1.0)
-                if np.all(fun(v) >= c0 - FEASIBILITY_TOL / dg):
-                    u, viol = v, cs.violation(to_x(v))
-                else:
-                    u, viol = np.zeros(n), cs.violation(x0)
+            near = _nearest_elastic(cs, x0, to_x(u), dg)
+            if near is not None:
+                u, viol = (near - x0) / dg, cs.violation(near)
+            else:
+                u, viol = np.zeros(n), cs.violation(x0)
         res.x = to_x(u)
         x = res.x
         viol0 = cs.violation(x0)
@@ -699,13 +715,35 @@ class _Drape:
         """Shorten the move ``P0`` -> ``P1`` until the ply penetrates the mold by at most
         ``PENETRATION_STEP_LIMIT`` (the penalty Phi alone lets SLSQP cut through)."""
         limit = min(PENETRATION_STEP_LIMIT, self.problem.quality.max_penetration)
-        P = P1
+        P, frac = P1, 1.0
         for _ in range(6):
             ev = self.model.evaluate(P, state)
             if ev.max_penetration <= limit or np.array_equal(P, P0):
                 return P
-            P = P0 + 0.5 * (P - P0)
+            frac *= 0.5
+            P = self._shortened(P0, P1, frac)
         return P
+
+    def _shortened(self, P0: FloatArray, P1: FloatArray, frac: float) -> FloatArray:
+        """The move ``P0`` -> ``P1`` shortened to ``frac`` of it, kept in the elastic set of
+        the iteration's constraints (``_nearest_elastic``): the lower bound of (c) is not
+        convex, so a point on the way between two that meet it may not (Example 1,
+        waypoint 12: 0.04 mm inside c_min,seg after a move cut to 1/8)."""
+        P = P0 + frac * (P1 - P0)
+        cs = self._cs
+        if cs is None or not self.settings.elastic_steps or len(cs.free) == 0:
+            return P
+        x0 = cs.x0()
+        x = P[np.ix_(cs.free, cs.axes)].ravel()
+        radius = float(np.max(np.abs(x - x0), initial=0.0))
+        if radius <= 0.0:
+            return P
+        near = _nearest_elastic(cs, x0, x, radius)
+        if near is None:
+            return P
+        out = P.copy()
+        out[np.ix_(cs.free, cs.axes)] = near.reshape(len(cs.free), len(cs.axes))
+        return out
 
     def _settle_step(self, P0: FloatArray, P1: FloatArray, state: ContactState
                      ) -> tuple[FloatArray, CommitResult, PlyEvaluation]:
@@ -722,9 +760,10 @@ class _Drape:
         full = (P1, *self._settle_deep(P1, state, limit))
         if full[2].max_penetration <= limit or np.array_equal(P1, P0):
             return full
-        P = P1
+        frac = 1.0
         for _ in range(5):
-            P = P0 + 0.5 * (P - P0)
+            frac *= 0.5
+            P = self._shortened(P0, P1, frac)
             commit, ev = self._settle_deep(P, state, limit)
             if ev.max_penetration <= limit:
                 return P, commit, ev

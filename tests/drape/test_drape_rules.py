@@ -380,3 +380,40 @@ def test_a_penetrating_commit_is_settled_further_before_the_step_is_cut(monkeypa
     monkeypatch.setattr(d.model, "evaluate", lambda P, state: None)
     P, commit, ev = d._settle_step(P0, P1, ContactState())
     assert np.array_equal(P, P1) and commit.state == twice and ev.max_penetration == 0.0
+
+
+def test_a_shortened_move_keeps_the_lower_bound_of_c():
+    """Halving a move (``_limit_penetration``, ``_settle_step``) moves along a chord:
+    a pair that turns at c_min,seg L apart at both ends comes closer on the way (the
+    lower bound of (c) is not convex). ``_shortened`` keeps such a point in the elastic
+    set of the iteration's constraints, next to the plain midpoint."""
+    d = ex1()
+    P0 = d.start.copy()
+    seg = next(sg for sg in d.constraints(P0, ContactState()).segments
+               if sg.b >= 0 and not sg.relaxed)
+    a, b, L = seg.a, seg.b, seg.length
+    c_min = d.settings.c_min_seg
+    # put b at c_min L (+1 um) from a, then turn it about a by 4 mm of arc
+    r = P0[b] - P0[a]
+    r[:2] *= (c_min * L + 1e-6) / np.linalg.norm(r)
+    P0[b] = P0[a] + r
+    turn = 4e-3 / np.linalg.norm(r[:2])
+    c, s = np.cos(turn), np.sin(turn)
+    P1 = P0.copy()
+    P1[b, :2] = P0[a, :2] + np.array([[c, -s], [s, c]]) @ r[:2]
+    d._cs = cs = d.constraints(P0, ContactState())
+    dist = lambda P: float(np.linalg.norm(P[a] - P[b]))  # noqa: E731
+    assert dist(P1) >= c_min * L
+    plain = P0 + 0.5 * (P1 - P0)
+    assert dist(plain) < c_min * L - 1e-6, "the set-up must dip inside the bound"
+    P = d._shortened(P0, P1, 0.5)
+    assert dist(P) >= c_min * L - 1e-9
+    x = lambda Q: Q[np.ix_(cs.free, cs.axes)].ravel()  # noqa: E731
+    start = cs.evaluate(x(P0))[0]
+    assert np.all(cs.evaluate(x(P))[0] >= np.minimum(start, 0.0) - 1e-9)
+    assert np.max(np.abs(P - P0)) <= np.max(np.abs(plain - P0)) + 1e-12
+    assert np.max(np.abs(P - plain)) < 1e-4
+    d_off = ex1(elastic_steps=False)
+    d_off._cs = cs
+    assert np.array_equal(d_off._shortened(P0, P1, 0.5), plain)
+
