@@ -185,7 +185,8 @@ def _merge(intervals: list[ContactInterval]) -> list[ContactInterval]:
 
 def contact_segments(model: PlyModel, state: ContactState, ev: PlyEvaluation | None = None,
                      patch: SeedPatch | Sequence[SeedPatch] | None = None,
-                     crossover_radius: float = 0.0) -> tuple[Segment, ...]:
+                     crossover_radius: float = 0.0, join_fabric: float = END_TOL
+                     ) -> tuple[Segment, ...]:
     """Connected contact segments of a state.
 
     Intervals and placed grippers are nodes; an interval reaching a cable end joins the
@@ -196,6 +197,14 @@ def contact_segments(model: PlyModel, state: ContactState, ev: PlyEvaluation | N
     cell's crossover, a point of the fabric both diagonals share), an interval of the other
     diagonal ending within that distance of its own midpoint joins it: the fabric around
     a laid crossover is one patch, whichever diagonal cable touches there first.
+
+    ``join_fabric`` [m of fabric]: an interval ending that close to the gripper at its
+    cable's end joins that gripper, placed or not, and so every other interval ending
+    that close to it. The drape passes ConTol: fabric that short between two points on
+    the mold cannot stand farther than ConTol from it, so it is in contact by the paper's
+    own tolerance. Without it, the 2D drape counted as second segments an interval ending
+    1.35 um (of fabric) before a placed gripper and two intervals 52 and 32 um either side
+    of a free one, and stepped back for them until its recovery budget was spent.
     """
     ivs = list(state.intervals)
     n_iv = len(ivs)
@@ -220,6 +229,11 @@ def contact_segments(model: PlyModel, state: ContactState, ev: PlyEvaluation | N
             union(k, n_iv + c.a)
         if iv.s1 >= L - END_TOL and state.is_placed(c.b):
             union(k, n_iv + c.b)
+        if join_fabric > END_TOL:  # a placed gripper, or the other side's interval
+            if iv.s0 <= join_fabric and c.a >= 0:
+                union(k, n_iv + c.a)
+            if iv.s1 >= L - join_fabric and c.b >= 0:
+                union(k, n_iv + c.b)
     patches = () if patch is None else (patch,) if isinstance(patch, SeedPatch) else patch
     for patch in patches:
         centre = np.asarray(patch.point[:2], dtype=float)

@@ -805,6 +805,7 @@ class _Drape:
         # the count with the patches of the committed state: a gripper the contact reached
         # in this very commit joins what lies around it
         segments = contact_segments(self.model, commit.state, ev, self.patches(commit.state),
+                                    join_fabric=s.con_tol,
                                     crossover_radius=s.crossover_patch_radius)
         return replace(commit, newly_placed=tuple(placed), segments=segments), ev
 

@@ -417,3 +417,27 @@ def test_a_shortened_move_keeps_the_lower_bound_of_c():
     d_off._cs = cs
     assert np.array_equal(d_off._shortened(P0, P1, 0.5), plain)
 
+
+@pytest.mark.parametrize(("left", "right", "placed", "join", "segments"), [
+    (1.35e-6, None, True, 0.3e-3, 1),  # 2D run: 1.35 um short of a placed gripper
+    (1.35e-6, None, True, 0.0, 2),  # without the rule (END_TOL 1 um) two segments
+    (52e-6, 32e-6, False, 0.3e-3, 1),  # 2D run: either side of a free gripper
+    (52e-6, 32e-6, False, 0.0, 2),
+    (0.5e-3, 32e-6, False, 0.3e-3, 2),  # more fabric than ConTol left: two
+])
+def test_contact_ending_next_to_a_gripper_joins_it(left, right, placed, join, segments):
+    """Intervals on the two cables of a 2D strip either side of its middle gripper, ending
+    ``left`` and ``right`` [m of fabric] short of it (``right`` None: no interval there,
+    the gripper is placed instead): one segment when that fabric is within ``join_fabric``
+    (the drape passes ConTol), two otherwise."""
+    d = kit("krogh2019-2d", "krogh2019-2d")
+    (c0, c1) = [k for k, c in enumerate(d.model.cables) if 1 in (c.a, c.b)]
+    L0, L1 = d.model.cables[c0].length, d.model.cables[c1].length
+    mid = tuple(float(v) for v in d.T[1])
+    assert (d.model.cables[c0].b, d.model.cables[c1].a) == (1, 1)
+    ivs = [ContactInterval(c0, 0.2 * L0, L0 - left, on_mold(d, d.T[0]), mid)]
+    if right is not None:
+        ivs.append(ContactInterval(c1, right, 0.5 * L1, mid, on_mold(d, d.T[2])))
+    state = ContactState(placed=(1,) if placed else (), placed_at=(mid,) if placed else (),
+                         intervals=tuple(ivs))
+    assert len(contact_segments(d.model, state, join_fabric=join)) == segments
