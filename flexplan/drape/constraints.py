@@ -19,6 +19,9 @@ from flexplan.geometry.surface import FloatArray, Surface
 #: Smoothing length [m] of |d| in the cone constraint: keeps its gradient finite on the
 #: cone axis; 1 µm is far below every tolerance of Table 2.
 CONE_EPS = 1e-6
+#: How far inside L_tol the ball keeps a near gripper [m]: ten times SLSQP's feasibility
+#: tolerance, so that its end point is never counted as outside L_tol.
+BALL_MARGIN = 1e-6
 
 
 @dataclass(frozen=True)
@@ -178,12 +181,15 @@ class ConstraintSet:
         at the start [m]. The paper's constraints vanish within L_tol, so nothing stopped a
         gripper there from being drawn out again, where (b) and (c) then hold at once from
         a start that violates them (the gentle 3x2 kit's (1,1) left at 21.3 mm and its
-        next waypoint missed the cone by 0.8 mm)."""
+        next waypoint missed the cone by 0.8 mm). The ball is ``BALL_MARGIN`` smaller than
+        L_tol: a gripper left on its edge counted as farther than L_tol at the next
+        iteration by round-off, where the cone then applied at once (gentle 3x2: drawn to
+        20.000 mm, it started that iteration 1.9 mm outside the cone)."""
         near = ~self.active & self.settings.stay_near_target
         P = self.positions(x)[self.free][near]
         d = P - self.targets[self.free][near]
         dist = np.sqrt(np.sum(d**2, axis=1) + CONE_EPS**2)
-        val = self.settings.L_tol - dist
+        val = self.settings.L_tol - BALL_MARGIN - dist
         nf, na = len(self.free), len(self.axes)
         jac = np.zeros((nf, nf * na))
         rows = np.flatnonzero(near)

@@ -12,6 +12,7 @@ import pytest
 
 from flexplan.cable.contact import ContactState
 from flexplan.config import load_problem
+from flexplan.drape.constraints import BALL_MARGIN
 from flexplan.drape.incremental import FEASIBILITY_TOL, _Drape
 from flexplan.targets import compute_targets
 
@@ -62,11 +63,12 @@ def test_the_ball_keeps_a_near_gripper_within_l_tol(offset):
     P = positions(d, g, offset)
     cs = d.constraints(P, seed_placed(d))
     ball = cs.named_values(cs.x0())["ball"]
-    assert ball == pytest.approx([d.settings.L_tol - np.linalg.norm(P[g] - d.T[g])], abs=1e-9)
+    inner = d.settings.L_tol - BALL_MARGIN  # strictly inside L_tol
+    assert ball == pytest.approx([inner - np.linalg.norm(P[g] - d.T[g])], abs=1e-9)
     Q = P.copy()
     Q[g, 0] += 5e-3
     x = Q[np.ix_(cs.free, cs.axes)].ravel()
-    assert (cs.named_values(x)["ball"][0] < 0) == (np.linalg.norm(Q[g] - d.T[g]) > d.settings.L_tol)
+    assert (cs.named_values(x)["ball"][0] < 0) == (np.linalg.norm(Q[g] - d.T[g]) > inner)
     far = d.constraints(positions(d, g, 25e-3), seed_placed(d))
     assert len(far.named_values(far.x0())["ball"]) == 0
 
