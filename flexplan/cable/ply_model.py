@@ -196,8 +196,10 @@ class PlyModel:
         self._t = np.linspace(0.0, 1.0, samples)
         self.last_converged = True
         self.fast_solves = 0
+        self.predicted_solves = 0
         self._warm_halves: dict[tuple, FloatArray] = {}
         self._replicas: dict[int, PlyModel] = {}
+        self._predictors: dict[ContactState, _Predictor] = {}
         self._lengths: dict[ContactState, tuple] = {}
 
     # ------------------------------------------------------------------ layout
@@ -343,7 +345,7 @@ class PlyModel:
         ends, fabric, span, direction, rise = self._span_geometry(lay, P, lengths)
         free_end = lay.is_fixed.copy()
         tilt, limited, sol = self._solve_tilts(lay, state, span, rise, fabric, direction,
-                                               free_end)
+                                               free_end, positions=P)
         hung = self._hang(lay, state, P, ends, fabric, span, direction, tilt, sol)
         fronts = _front_arrays(hung["layout"], hung["ends"], hung["end_slopes"],
                                hung["replaced"], self.surface)
@@ -411,6 +413,11 @@ class PlyModel:
             H[sl], taut[sl] = sol_b.H, sol_b.taut
             converged[b] = self.last_converged and bool(np.all(sol_b.ok | sol_b.taut))
             shape = None
+        warm_P = self._warm.get((state, "P"))
+        if warm_P is not None:
+            self._predictors[state] = _Predictor.from_batch(
+                warm_P, warm_H, warm_tilt, P.reshape(B, N, 3), H.reshape(B, n1),
+                tilt.reshape(B, N, 2), converged, taut.reshape(B, n1))
         if shape is None:
             shape = rep._shape(lay, span, rise, fabric, direction, H, tilt, taut, free_end)
         ok = ~taut
@@ -962,14 +969,16 @@ class PlyModel:
         return J.reshape(blocks, m, m)
 
     def _solve_tilts(self, lay, state, span, rise, fabric, direction, free_end, *,
-                     remember=True):
+                     remember=True, positions=None):
         """Damped Newton on the moment balance of the free grippers' tilts (module doc).
 
         Returns the tilts ``(N, 2)``, the tilt-limited mask and the span solution. When
         Newton cannot reduce the residual any further, the best tilts found are kept and
         ``self.last_converged`` is False (the evaluation is then flagged, never raised).
         ``remember`` False: no joint Newton first and the warm start is left as it was (the
-        fallback of ``evaluate_batch``).
+        fallback of ``evaluate_batch``). With the gripper ``positions`` ``(N, 3)`` [m] and
+        a predictor of the state (``_Predictor``), the joint Newton starts from its first-
+        order prediction, and from the plain warm start if that fails.
         """
         n = self.grid.count
         dim = 1 if self.is_2d else 2
@@ -990,9 +999,18 @@ class PlyModel:
             held_mask = self._warm.get((state, "limited"))
             held_mask = np.zeros(n, dtype=bool) if held_mask is None else held_mask
             held = [g for g in unknown if held_mask[g]]
-            fast = self._solve_joint(lay, span, rise, fabric, direction, free_end,
-                                     np.asarray(H_guess, dtype=float).copy(), tilt.copy(),
-                                     [g for g in unknown if not held_mask[g]], held)
+            free_now = [g for g in unknown if not held_mask[g]]
+            pred = self._predictors.get(state)
+            guess = None if pred is None or positions is None else pred.predict(positions)
+            fast = None
+            if guess is not None and len(guess[0]) == len(span):
+                fast = self._solve_joint(lay, span, rise, fabric, direction, free_end,
+                                         guess[0], guess[1], free_now, held)
+                self.predicted_solves += int(fast.finished[0])
+            if fast is None or not fast.finished[0]:
+                fast = self._solve_joint(lay, span, rise, fabric, direction, free_end,
+                                         np.asarray(H_guess, dtype=float).copy(), tilt.copy(),
+                                         free_now, held)
             if fast.finished[0]:
                 tilt = fast.tilt
                 sol = _JointSolution(H=fast.H, shape=fast.shape, ok=~fast.taut,
@@ -1000,6 +1018,8 @@ class PlyModel:
                 self.last_converged = True
                 self._warm[key] = tilt.copy()
                 self._warm[(state, "H")] = sol.H.copy()
+                if positions is not None:
+                    self._warm[(state, "P")] = np.array(positions, dtype=float)
                 self.fast_solves += 1
                 limited[held] = True
                 return tilt, limited, sol
@@ -1042,8 +1062,11 @@ class PlyModel:
             self._warm[key] = tilt.copy()
             self._warm[(state, "H")] = sol.H.copy()
             self._warm[(state, "limited")] = limited.copy()
+            if positions is not None:
+                self._warm[(state, "P")] = np.array(positions, dtype=float)
             if len(self._warm) > 96:
                 self._warm.clear()
+                self._predictors.clear()
         return tilt, limited, sol
 
     def _diagonal_spans(self, lay: Layout) -> tuple[np.ndarray, np.ndarray]:
@@ -1119,6 +1142,46 @@ class PlyModel:
             "ends": ends, "H": sol.H, "fabric": half, "points": hp, "s": hs, "taut": sol.taut,
             "end_slopes": sol.shape.end_slopes(), "end_shears": sol.shape.end_shears(),
         }
+
+
+@dataclass(frozen=True)
+class _Predictor:
+    """First-order prediction of a contact state's span forces and tilts around a base
+    configuration, from the finite-difference copies of a batch (``evaluate_batch``):
+    y(P) ~ y(P_b) + sum_i alpha_i dy_i, with P - P_b = sum_i alpha_i dP_i. The optimizer
+    evaluates its trial points (up to a move limit away) right after the gradient at its
+    iterate, so the joint Newton starts next to the answer rather than at the last one."""
+
+    base: FloatArray  #: (3N,) base positions P_b [m]
+    H: FloatArray  #: (n_s,) base H [N]
+    tilt: FloatArray  #: (N, 2) base tilts [-]
+    d_pos: FloatArray  #: (k, 3N) the copies' offsets [m]
+    d_force: FloatArray  #: (k, n_s) their H changes [N] (0 for spans taut anywhere)
+    dtilt: FloatArray  #: (k, 2N) their tilt changes [-]
+    taut: np.ndarray  #: (n_s,) spans taut at the base or in a copy
+
+    @staticmethod
+    def from_batch(P_b, H_b, tilt_b, P, H, tilt, use, taut) -> _Predictor | None:
+        """From the base (``P_b`` (N, 3), ``H_b`` (n_s,), ``tilt_b`` (N, 2)) and the batch
+        copies ``P`` (B, N, 3), ``H`` (B, n_s), ``tilt`` (B, N, 2) where ``use`` (B,)."""
+        if not use.any():
+            return None
+        t = taut.any(axis=0) | (np.asarray(H_b) >= 0.01 * TAUT_H)
+        dH = np.where(t, 0.0, H[use] - H_b)
+        return _Predictor(base=np.asarray(P_b, dtype=float).ravel(), H=np.asarray(H_b, float),
+                          tilt=np.asarray(tilt_b, float),
+                          d_pos=(P[use] - P_b).reshape(int(use.sum()), -1), d_force=dH,
+                          dtilt=(tilt[use] - tilt_b).reshape(int(use.sum()), -1), taut=t)
+
+    def predict(self, P: FloatArray) -> tuple[FloatArray, FloatArray] | None:
+        """(H (n_s,), tilt (N, 2)) predicted at positions ``P`` (N, 3) [m], or None when
+        ``P - P_b`` is not a combination of the copies' offsets (to 1e-6 of it)."""
+        d = np.asarray(P, dtype=float).ravel() - self.base
+        alpha = np.linalg.lstsq(self.d_pos.T, d, rcond=None)[0]
+        if np.linalg.norm(self.d_pos.T @ alpha - d) > 1e-6 * np.linalg.norm(d) + 1e-12:
+            return None
+        H = np.where(self.taut, self.H, self.H + alpha @ self.d_force)
+        return H, self.tilt + (alpha @ self.dtilt).reshape(self.tilt.shape)
 
 
 @dataclass(frozen=True)

@@ -180,3 +180,44 @@ def test_warm_start_from_a_taut_span_that_went_slack():
     assert cold.converged and not cold.taut[0], "span (1,1)-(2,1) must be slack now"
     assert fast == 1, "the joint Newton must take it"
     same(warm, cold)
+
+
+def test_the_batch_predictor_starts_a_trial_point_next_to_its_answer():
+    """After a finite-difference batch around P (as the optimizer's gradient), a trial
+    point a millimetre away starts from the first-order prediction: its error in H and
+    tilt is below the plain warm start's, and the evaluation equals one from the plain
+    warm start (the prediction changes where Newton starts, not where it ends)."""
+    problem, states = linear_states("krogh2019-3d", "krogh2019-ex2", 12)
+    P, state = states[2]
+    model = PlyModel(problem.ply, problem.surface)
+    model.evaluate(P, state)
+    warm = dict(model._warm)
+    free = [g for g in range(len(P)) if not state.is_placed(g)]
+    steps = []
+    for g in free:
+        for ax in range(3):
+            Q = P.copy()
+            Q[g, ax] += 1e-6
+            steps.append(Q)
+    model.evaluate_batch(np.array(steps), state)
+    pred = model._predictors.get(state)
+    assert pred is not None
+    rng = np.random.default_rng(3)
+    T = P.copy()
+    T[free] += 1e-3 * rng.uniform(-1.0, 1.0, (len(free), 3))
+    H_pred, tilt_pred = pred.predict(T)
+    plain = PlyModel(problem.ply, problem.surface)
+    plain._warm = dict(warm)
+    ref = plain.evaluate(T, state)
+    n1 = len(warm[(state, "H")])
+    slack = ~ref.taut[:n1]
+    err_pred = np.max(np.abs(H_pred - ref.H[:n1])[slack] / np.abs(ref.H[:n1][slack]))
+    err_warm = np.max(np.abs(warm[(state, "H")] - ref.H[:n1])[slack] / np.abs(ref.H[:n1][slack]))
+    # first order in H itself, which is far from linear in the positions near taut
+    # spans: measured 0.14 against 0.34 of the warm start here
+    assert err_pred < 0.5 * err_warm
+    tilt_err = np.max(np.abs(tilt_pred - ref.tilt))
+    assert tilt_err < 0.5 * np.max(np.abs(warm[(state, "tilt")] - ref.tilt))
+    before = model.predicted_solves
+    same(model.evaluate(T, state), ref)
+    assert model.predicted_solves == before + 1
