@@ -666,7 +666,7 @@ class PlyModel:
             M = np.where(taut[:, None], 0.0, shape.end_moments())
             alive &= ~_per_copy(~(np.isfinite(r_log) & np.all(np.isfinite(M), axis=1)), B)
             R = self._joint_residual(pat, r_log, M, d, B)
-            self._one_span_rows(pat, R, d, tilt)
+            self._one_span_rows(pat, d, R=R, tilt=tilt)
             if len(held_local):
                 R_full = R.copy()
                 R[:, held_local] = 0.0
@@ -685,7 +685,7 @@ class PlyModel:
             sens[3] *= h_pole
             sens[6] *= h_pole
             J = self._joint_jacobian(pat, sens, taut, d, B)
-            self._one_span_jacobian(pat, J, d)
+            self._one_span_rows(pat, d, J=J)
             # a gripper whose edge spans are all taut carries no moment: its tilt stays
             empty = ~(J[:, n1:, :] != 0.0).any(axis=2)
             if empty.any():
@@ -896,12 +896,13 @@ class PlyModel:
         cache[key] = pat
         return pat
 
-    def _one_span_rows(self, pat: _JointPattern, R: FloatArray, d: FloatArray,
-                       tilt: FloatArray) -> None:
-        """In place on the stacked residuals ``R`` ``(B, m)``: the balance of a gripper
-        with one slack edge span, whose end moment acts along that span's direction e
-        only, is the e component; the other row asks its tilt across e to be zero (times
-        EI / pitch, a moment scale [N m]). ``_one_span_jacobian`` is its Jacobian.
+    def _one_span_rows(self, pat: _JointPattern, d: FloatArray, *, R: FloatArray | None = None,
+                       tilt: FloatArray | None = None, J: FloatArray | None = None) -> None:
+        """In place on the stacked residuals ``R`` ``(B, m)`` (with the ``tilt`` (N, 2)) or
+        Jacobians ``J`` ``(B, m, m)``: the balance of a gripper with one slack edge span,
+        whose end moment acts along that span's direction e only, is the e component; the
+        other row asks its tilt across e to be zero (times EI / pitch, a moment scale
+        [N m]).
 
         The moment balance leaves that component free (it changes only the diagonals'
         end slopes, and diagonals carry no moment): the system is singular, Newton's
@@ -914,25 +915,17 @@ class PlyModel:
         ex, ey = e[:, 0], e[:, 1]
         scale = self.material.EI / max(self.grid.pitch_x, 1e-3)
         rx, ry = pat.one_row, pat.one_row + 1
-        Rf = R.reshape(-1)
-        g = tilt[pat.one_grip]
-        Rf[rx] = ex * Rf[rx] + ey * Rf[ry]
-        Rf[ry] = scale * (ex * g[:, 1] - ey * g[:, 0])
-
-    def _one_span_jacobian(self, pat: _JointPattern, J: FloatArray, d: FloatArray) -> None:
-        """In place on the stacked Jacobians ``J`` ``(B, m, m)``: the rows of
-        ``_one_span_rows``."""
-        if len(pat.one_row) == 0:
-            return
-        e = d[pat.one_span]
-        ex, ey = e[:, 0], e[:, 1]
-        scale = self.material.EI / max(self.grid.pitch_x, 1e-3)
-        rx, ry = pat.one_row, pat.one_row + 1
-        Jf = J.reshape(-1, J.shape[-1])
-        Jf[rx] = ex[:, None] * Jf[rx] + ey[:, None] * Jf[ry]
-        Jf[ry] = 0.0
-        Jf[ry, pat.one_col] = -scale * ey
-        Jf[ry, pat.one_col + 1] = scale * ex
+        if R is not None and tilt is not None:
+            Rf = R.reshape(-1)
+            g = tilt[pat.one_grip]
+            Rf[rx] = ex * Rf[rx] + ey * Rf[ry]
+            Rf[ry] = scale * (ex * g[:, 1] - ey * g[:, 0])
+        if J is not None:
+            Jf = J.reshape(-1, J.shape[-1])
+            Jf[rx] = ex[:, None] * Jf[rx] + ey[:, None] * Jf[ry]
+            Jf[ry] = 0.0
+            Jf[ry, pat.one_col] = -scale * ey
+            Jf[ry, pat.one_col + 1] = scale * ex
 
     @staticmethod
     def _joint_factors(d: FloatArray) -> FloatArray:
