@@ -195,8 +195,12 @@ class PlyModel:
         self.evaluations = 0
         self._t = np.linspace(0.0, 1.0, samples)
         self.last_converged = True
+        #: warm single evaluations solved by the joint Newton (of them from the predictor),
+        #: and batch copies in all and by the joint Newton: ``benchmarks/bench_solver.py``
         self.fast_solves = 0
         self.predicted_solves = 0
+        self.batch_copies = 0
+        self.batch_fast = 0
         self._warm_halves: dict[tuple, FloatArray] = {}
         self._replicas: dict[int, PlyModel] = {}
         self._predictors: dict[ContactState, _Predictor] = {}
@@ -402,6 +406,8 @@ class PlyModel:
         limited = np.zeros(B * N, dtype=bool)
         limited[held] = True
         converged = res.finished.copy()
+        self.batch_copies += B
+        self.batch_fast += int(res.finished.sum())
         n1 = len(lay1.cable)
         shape = res.shape
         for b in np.flatnonzero(~res.finished):

@@ -1,0 +1,58 @@
+"""Which solver answers the ply evaluations of an optimized plan (issue 7's diagnosis).
+
+Plans a kit (``--iterations`` at most) and prints the cable-model evaluations, how many
+single evaluations the joint (H, tilt) Newton solved (and how many of those from the
+trial-point predictor; the first evaluation of every contact state has no warm start and
+is counted with the rest), how many batch copies it solved, and the wall time. What the
+joint Newton does not solve takes the nested solve, ~55 ms each against ~7 ms per joint
+call on this 2-core machine (cProfile of Example 1, session 7).
+
+    .venv/bin/python benchmarks/bench_solver.py [--mold krogh2019-3d] [--ply krogh2019-ex1]
+        [--iterations 200]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from flexplan.config import load_problem
+from flexplan.drape import incremental
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--mold", default="krogh2019-3d")
+    ap.add_argument("--ply", default="krogh2019-ex1")
+    ap.add_argument("--iterations", type=int, default=200)
+    args = ap.parse_args()
+    problem = load_problem(ROOT / f"molds/{args.mold}.yaml", ROOT / f"plies/{args.ply}.yaml")
+    problem = replace(problem, settings=replace(problem.settings,
+                                                max_iterations=args.iterations))
+    models = []
+    init = incremental._Drape.__init__
+
+    def keep(self, *a, **k):  # the run's ply model, for its counters
+        init(self, *a, **k)
+        models.append(self.model)
+
+    incremental._Drape.__init__ = keep  # type: ignore[method-assign]
+    t0 = time.perf_counter()
+    plan = incremental.plan_drape(problem)
+    wall = time.perf_counter() - t0
+    m = models[0]
+    single = m.evaluations - m.batch_copies
+    print(f"{args.mold} / {args.ply}: {plan.status}, {len(plan.waypoints) - 1} iterations, "
+          f"{m.evaluations} evaluations, {wall:.1f} s")
+    print(f"single evaluations {single}: joint Newton {m.fast_solves} "
+          f"({100 * m.fast_solves / max(single, 1):.0f}%; from the predictor "
+          f"{m.predicted_solves}); batch copies {m.batch_copies}: joint Newton "
+          f"{m.batch_fast} ({100 * m.batch_fast / max(m.batch_copies, 1):.0f}%)")
+
+
+if __name__ == "__main__":
+    main()
