@@ -591,16 +591,10 @@ class PlyModel:
             gs = lay.grip[sp, en]
             count = np.bincount(gs, minlength=n)
             one = (count[gs] == 1) & np.isin(gs, idx)
-            if one.any():
-                g, e = gs[one], direction[sp[one]]
-                ex, ey = e[:, 0], e[:, 1]
-                scale = self.material.EI / max(self.grid.pitch_x, 1e-3)
-                R[g, 0] = ex * R[g, 0] + ey * R[g, 1]
-                R[g, 1] = scale * (ex * tilt[g, 1] - ey * tilt[g, 0])
-                J[g, 0] = ex[:, None, None] * J[g, 0] + ey[:, None, None] * J[g, 1]
-                J[g, 1] = 0.0
-                J[g, 1, g, 0] = -scale * ey
-                J[g, 1, g, 1] = scale * ex
+            if one.any():  # R (n, 2) and J (n, 2, n, 2) as a flat vector and matrix
+                g = gs[one]
+                self._one_span_rows(2 * g, 2 * g, direction[sp[one]], g, R=R, tilt=tilt,
+                                    J=J.reshape(2 * n, 2 * n))
         Rv = R[idx, :dim].ravel()
         Jm = J[np.ix_(idx, range(dim), idx, range(dim))].reshape(len(idx) * dim, -1)
         return Rv, Jm, sol
@@ -672,7 +666,8 @@ class PlyModel:
             M = np.where(taut[:, None], 0.0, shape.end_moments())
             alive &= ~_per_copy(~(np.isfinite(r_log) & np.all(np.isfinite(M), axis=1)), B)
             R = self._joint_residual(pat, r_log, M, d, B)
-            self._one_span_rows(pat, d, R=R, tilt=tilt)
+            self._one_span_rows(pat.one_row, pat.one_col, d[pat.one_span], pat.one_grip,
+                                R=R, tilt=tilt)
             if len(held_local):
                 R_full = R.copy()
                 R[:, held_local] = 0.0
@@ -691,7 +686,8 @@ class PlyModel:
             sens[3] *= h_pole
             sens[6] *= h_pole
             J = self._joint_jacobian(pat, sens, taut, d, B)
-            self._one_span_rows(pat, d, J=J)
+            self._one_span_rows(pat.one_row, pat.one_col, d[pat.one_span], pat.one_grip,
+                                J=J.reshape(-1, J.shape[-1]))
             # a gripper whose edge spans are all taut carries no moment: its tilt stays
             empty = ~(J[:, n1:, :] != 0.0).any(axis=2)
             if empty.any():
@@ -902,36 +898,38 @@ class PlyModel:
         cache[key] = pat
         return pat
 
-    def _one_span_rows(self, pat: _JointPattern, d: FloatArray, *, R: FloatArray | None = None,
+    def _one_span_rows(self, rows: np.ndarray, cols: np.ndarray, e: FloatArray,
+                       grips: np.ndarray, *, R: FloatArray | None = None,
                        tilt: FloatArray | None = None, J: FloatArray | None = None) -> None:
-        """In place on the stacked residuals ``R`` ``(B, m)`` (with the ``tilt`` (N, 2)) or
-        Jacobians ``J`` ``(B, m, m)``: the balance of a gripper with one slack edge span,
-        whose end moment acts along that span's direction e only, is the e component; the
-        other row asks its tilt across e to be zero (times EI / pitch, a moment scale
-        [N m]).
+        """In place on residuals ``R`` (any shape, taken flat; with the ``tilt`` (N, 2)) or
+        a Jacobian ``J`` ``(rows, columns)`` (a view): the balance of a gripper with one
+        slack edge span, whose end moment acts along that span's direction e only, is the
+        e component; the other row asks its tilt across e to be zero (times EI / pitch, a
+        moment scale [N m]). Per such gripper: ``rows`` its x-balance row (y is the next),
+        ``cols`` its x-tilt column, ``e`` (k, 2) the span's plan direction, ``grips`` the
+        gripper. Both solvers use it: the joint Newton (``_joint_pattern`` finds those
+        grippers once per layout) and the nested one (``_moment_system``).
 
         The moment balance leaves that component free (it changes only the diagonals'
         end slopes, and diagonals carry no moment): the system is singular, Newton's
         step on it was ~1e15 and the nested solve drifted to wherever its capped steps
         ended (history-dependent tilts, slow convergence). A bellows of any stiffness
         holds such a gripper at no tilt across e; this is that limit."""
-        if len(pat.one_row) == 0:
+        if len(rows) == 0:
             return
-        e = d[pat.one_span]
         ex, ey = e[:, 0], e[:, 1]
         scale = self.material.EI / max(self.grid.pitch_x, 1e-3)
-        rx, ry = pat.one_row, pat.one_row + 1
+        rx, ry = rows, rows + 1
         if R is not None and tilt is not None:
             Rf = R.reshape(-1)
-            g = tilt[pat.one_grip]
+            g = tilt[grips]
             Rf[rx] = ex * Rf[rx] + ey * Rf[ry]
             Rf[ry] = scale * (ex * g[:, 1] - ey * g[:, 0])
         if J is not None:
-            Jf = J.reshape(-1, J.shape[-1])
-            Jf[rx] = ex[:, None] * Jf[rx] + ey[:, None] * Jf[ry]
-            Jf[ry] = 0.0
-            Jf[ry, pat.one_col] = -scale * ey
-            Jf[ry, pat.one_col + 1] = scale * ex
+            J[rx] = ex[:, None] * J[rx] + ey[:, None] * J[ry]
+            J[ry] = 0.0
+            J[ry, cols] = -scale * ey
+            J[ry, cols + 1] = scale * ex
 
     @staticmethod
     def _joint_factors(d: FloatArray) -> FloatArray:
