@@ -114,6 +114,26 @@ class _NoOptimization:
     nfev: int = 0
 
 
+def _project(cs: ConstraintSet, x0: FloatArray, u: FloatArray, radius: float,
+             lower: FloatArray) -> FloatArray:
+    """SLSQP's nearest point to the step ``u`` (in units of ``radius`` [m] from ``x0``,
+    within the unit box) where every constraint, divided by its scale, is at least
+    ``lower``: a problem of the cheap constraints alone (no ply evaluation). Its result,
+    clipped to the box, need not be feasible: callers check."""
+
+    def fun(v: FloatArray) -> FloatArray:
+        return cs.evaluate(x0 + radius * v)[0] / cs.scale - lower
+
+    def jac(v: FloatArray) -> FloatArray:
+        return cs.evaluate(x0 + radius * v)[1] * (radius / cs.scale)[:, None]
+
+    res = minimize(lambda v: float(np.sum((v - u) ** 2)), u, jac=lambda v: 2.0 * (v - u),
+                   method="SLSQP", bounds=[(-1.0, 1.0)] * len(u),
+                   constraints=[{"type": "ineq", "fun": fun, "jac": jac}],
+                   options={"maxiter": 100, "ftol": 1e-12})
+    return np.clip(res.x, -1.0, 1.0)
+
+
 def _nearest_elastic(cs: ConstraintSet, x0: FloatArray, x: FloatArray, radius: float
                      ) -> FloatArray | None:
     """The point nearest ``x`` [m] within ``radius`` [m] (max norm) of the iteration's
@@ -123,20 +143,14 @@ def _nearest_elastic(cs: ConstraintSet, x0: FloatArray, x: FloatArray, radius: f
     c0 = np.minimum(cs.evaluate(x0)[0], 0.0) / cs.scale
     tol = FEASIBILITY_TOL / radius
 
-    def fun(v: FloatArray) -> FloatArray:
-        return cs.evaluate(x0 + radius * v)[0] / cs.scale - c0
+    def inside(v: FloatArray) -> bool:
+        return bool(np.all(cs.evaluate(x0 + radius * v)[0] / cs.scale - c0 >= -tol))
 
     u = np.clip((x - x0) / radius, -1.0, 1.0)
-    if np.all(fun(u) >= -tol):
+    if inside(u):
         return x0 + radius * u
-    el = minimize(lambda v: float(np.sum((v - u) ** 2)), u, jac=lambda v: 2.0 * (v - u),
-                  method="SLSQP", bounds=[(-1.0, 1.0)] * len(u),
-                  constraints=[{"type": "ineq", "fun": fun,
-                                "jac": lambda v: cs.evaluate(x0 + radius * v)[1]
-                                * (radius / cs.scale)[:, None]}],
-                  options={"maxiter": 100, "ftol": 1e-12})
-    v = np.clip(el.x, -1.0, 1.0)
-    return x0 + radius * v if np.all(fun(v) >= -tol) else None
+    v = _project(cs, x0, u, radius, c0)
+    return x0 + radius * v if inside(v) else None
 
 
 def segments_report(k: int, segments: tuple[Segment, ...]) -> dict[str, Any]:
@@ -676,12 +690,7 @@ class _Drape:
             # SLSQP stopped short of feasibility (iteration limit, incompatible local
             # constraints): project its point onto the constraints, nearest in the step, a
             # problem of the cheap constraints alone (no ply evaluation)
-            proj = minimize(lambda v: float(np.sum((v - u) ** 2)), u,
-                            jac=lambda v: 2.0 * (v - u), method="SLSQP",
-                            bounds=[(-1.0, 1.0)] * n,
-                            constraints=[{"type": "ineq", "fun": fun, "jac": jac}],
-                            options={"maxiter": 100, "ftol": 1e-12})
-            v = np.clip(proj.x, -1.0, 1.0)
+            v = _project(cs, x0, u, dg, np.zeros(len(cs.scale)))
             viol_v = cs.violation(to_x(v))
             if viol_v < viol:
                 u, viol = v, viol_v
