@@ -225,15 +225,14 @@ def contact_segments(model: PlyModel, state: ContactState, ev: PlyEvaluation | N
         c = model.cables[iv.cable]
         L = state.frozen_length(iv.cable) or c.length
         lengths[k] = L
-        if iv.s0 <= END_TOL and state.is_placed(c.a):
+        # within END_TOL a placed gripper; with a wider join_fabric any gripper (and so
+        # the other side's interval)
+        reach = max(join_fabric, END_TOL)
+        any_gripper = join_fabric > END_TOL
+        if iv.s0 <= reach and (any_gripper or state.is_placed(c.a)):
             union(k, n_iv + c.a)
-        if iv.s1 >= L - END_TOL and state.is_placed(c.b):
+        if iv.s1 >= L - reach and (any_gripper or state.is_placed(c.b)):
             union(k, n_iv + c.b)
-        if join_fabric > END_TOL:  # a placed gripper, or the other side's interval
-            if iv.s0 <= join_fabric and c.a >= 0:
-                union(k, n_iv + c.a)
-            if iv.s1 >= L - join_fabric and c.b >= 0:
-                union(k, n_iv + c.b)
     patches = () if patch is None else (patch,) if isinstance(patch, SeedPatch) else patch
     for patch in patches:
         centre = np.asarray(patch.point[:2], dtype=float)
