@@ -27,6 +27,7 @@ All positions [m], forces [N], moments [N m]; 2D problems lie in the plane y = 0
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 
@@ -199,6 +200,9 @@ class PlyModel:
         #: and batch copies in all and by the joint Newton: ``benchmarks/bench_solver.py``
         self.fast_solves = 0
         self.predicted_solves = 0
+        #: why joint Newton copies were left to the nested solve, counted by reason
+        #: (shared with the batch replicas)
+        self.joint_exits: Counter[str] = Counter()
         self.batch_copies = 0
         self.batch_fast = 0
         self._warm_halves: dict[tuple, FloatArray] = {}
@@ -421,9 +425,12 @@ class PlyModel:
             shape = None
         warm_P = self._warm.get((state, "P"))
         if warm_P is not None:
+            # from the joint Newton's copies only: they share the warm start's held
+            # grippers, so their differences are derivatives (a nested solve may hold or
+            # release a gripper, a jump)
             self._predictors[state] = _Predictor.from_batch(
                 warm_P, warm_H, warm_tilt, P.reshape(B, N, 3), H.reshape(B, n1),
-                tilt.reshape(B, N, 2), converged, taut.reshape(B, n1))
+                tilt.reshape(B, N, 2), res.finished, taut.reshape(B, n1))
         if shape is None:
             shape = rep._shape(lay, span, rise, fabric, direction, H, tilt, taut, free_end)
         ok = ~taut
@@ -642,6 +649,8 @@ class PlyModel:
             H = np.where(fresh_span, q * span * span / (8.0 * np.maximum(sag, 1e-300)), H)
         H = np.where(taut, TAUT_H, H)
         alive = ~_per_copy(slack & ~(np.isfinite(H) & (pole < H)), B)
+        exits = self.joint_exits
+        exits["start below the pole"] += int(np.add.reduce(~alive))
         log_excess = np.log(excess)
         fresh_b = fresh_span.reshape(B, n1)
         done = np.zeros(B, dtype=bool)
@@ -649,6 +658,14 @@ class PlyModel:
         nc = pat.nc
         all_grips, free_grips, held_local = pat.all_grips, pat.free_grips, pat.held_local
         max_slope = np.tan(self.grid.max_tilt)
+        # a start (a prediction) never lies beyond the tilt limit, and held grippers on it
+        norm = np.sqrt(np.add.reduce(tilt * tilt, axis=1))
+        scale = np.where(norm > max_slope, max_slope / np.maximum(norm, 1e-300), 1.0)
+        if len(held):
+            hg = np.asarray(held, dtype=int)
+            scale[hg] = max_slope / np.maximum(norm[hg], 1e-300)
+        if np.any(np.abs(scale - 1.0) > 1e-12):
+            tilt = tilt * scale[:, None]
         tol_m = MOMENT_RTOL * mat.EI / max(self.grid.pitch_x, 1e-3)
         d = direction[:, :dim]
         # what ``_shape`` needs besides H and the tilts, fixed during the solve
@@ -664,7 +681,9 @@ class PlyModel:
             over_chord = length - chord
             r_log = np.where(taut, 0.0, np.log(np.where(taut, 1.0, over_chord)) - log_excess)
             M = np.where(taut[:, None], 0.0, shape.end_moments())
-            alive &= ~_per_copy(~(np.isfinite(r_log) & np.all(np.isfinite(M), axis=1)), B)
+            bad = _per_copy(~(np.isfinite(r_log) & np.all(np.isfinite(M), axis=1)), B)
+            exits["not finite"] += int(np.add.reduce(bad & alive))
+            alive &= ~bad
             R = self._joint_residual(pat, r_log, M, d, B)
             self._one_span_rows(pat.one_row, pat.one_col, d[pat.one_span], pat.one_grip,
                                 R=R, tilt=tilt)
@@ -703,6 +722,7 @@ class PlyModel:
                                         n1, dim, max_slope)]
                 conv[gone] = False
                 alive[gone] = False
+                exits["hold released"] += len(gone)
             done |= conv
             act = np.flatnonzero(alive & ~done)
             if len(act) == 0:
@@ -718,6 +738,7 @@ class PlyModel:
                     try:
                         step[k] = np.linalg.solve(Ja[k], -Ra[k])
                     except np.linalg.LinAlgError:
+                        exits["singular"] += 1
                         alive[act[k]] = False
             step[~alive[act]] = 0.0
             H_b = H.reshape(B, n1)
@@ -729,9 +750,12 @@ class PlyModel:
             # several), where the damped nested solve stays on the warm start's
             # (spans started from the parabola have no warm H to stay near)
             dw_warm = np.where(fresh_b[act], 0.0, dw)
-            far = ((np.maximum.reduce(np.abs(dw_warm), axis=1, initial=0.0) > MAX_LOG_STEP)
-                   | (np.maximum.reduce(np.abs(step[:, n1:]), axis=1, initial=0.0)
-                      > MAX_TILT_STEP))
+            far_H = np.maximum.reduce(np.abs(dw_warm), axis=1, initial=0.0) > MAX_LOG_STEP
+            far_t = (np.maximum.reduce(np.abs(step[:, n1:]), axis=1, initial=0.0)
+                     > MAX_TILT_STEP)
+            far = far_H | far_t
+            exits["H step too long"] += int(np.add.reduce(far_H & alive[act]))
+            exits["tilt step too long"] += int(np.add.reduce(far_t & ~far_H & alive[act]))
             alive[act[far]] = False
             H_new = np.where(slack_b[act], pole_b[act] + (H_b[act] - pole_b[act]) * np.exp(dw),
                              H_b[act])
@@ -748,7 +772,9 @@ class PlyModel:
             t_free = tilt[free_grips]
             over = np.sqrt(np.add.reduce(t_free * t_free, axis=1)) > max_slope
             if over.any():
-                alive[free_grips[over] // N1] = False
+                hit = np.unique(free_grips[over] // N1)
+                exits["over the tilt limit"] += int(np.add.reduce(alive[hit]))
+                alive[hit] = False
             scale_H = np.abs(H.reshape(B, n1)[moving]) + mat.EI / span.reshape(B, n1)[moving] ** 2
             dH = np.where(slack_b[moving], np.abs(H_new[keep] - H_b[moving]) / scale_H, 0.0)
             small = ((np.maximum.reduce(dH, axis=1) < JOINT_ACCEPT_STEP)
@@ -761,9 +787,11 @@ class PlyModel:
                 gone = c[self._releases(J_full[c], R_full[c], c, tilt, held_local, all_grips,
                                         n1, dim, max_slope)]
                 alive[gone] = False
+                exits["hold released"] += len(gone)
                 small &= alive[moving]
             done[moving[small]] = True
         finished = done & alive
+        exits["not converged"] += int(np.add.reduce(alive & ~done))
         if not fresh:
             shape = None
         if np.any(finished) and shape is None:

@@ -221,3 +221,25 @@ def test_the_batch_predictor_starts_a_trial_point_next_to_its_answer():
     before = model.predicted_solves
     same(model.evaluate(T, state), ref)
     assert model.predicted_solves == before + 1
+
+
+def test_a_warm_start_beyond_the_tilt_limit_gives_the_cold_answer():
+    """A start that lies beyond the 40 deg limit (as a first-order prediction may, for a
+    held gripper or a free one) must not leave any tilt there: the evaluation equals the
+    cold solve, held grippers on the limit. (Example 1 planned a 58.9 deg tilt from such a
+    prediction, session 8.)"""
+    p = ply(3, 1, 0.08, MAT_2D)
+    surf = flat(2, -1.0)
+    P0 = np.array([[0.0, 0, 0.06], [0.04, 0, 0.0], [0.08, 0, 0.06]])
+    cold = PlyModel(p, surf).evaluate(P0)
+    assert cold.tilt_limited.any()
+    model = PlyModel(p, surf)
+    model.evaluate(P0)
+    state = ContactState()
+    model._warm[(state, "tilt")] = 3.0 * model._warm[(state, "tilt")]
+    before = model.fast_solves
+    ev = model.evaluate(P0)
+    assert model.fast_solves == before + 1, "the joint Newton must take it"
+    assert ev.max_tilt <= math.radians(40) + 1e-12
+    same(ev, cold)
+
