@@ -52,6 +52,8 @@ def main() -> None:
           f"({100 * m.fast_solves / max(single, 1):.0f}%; from the predictor "
           f"{m.predicted_solves}); batch copies {m.batch_copies}: joint Newton "
           f"{m.batch_fast} ({100 * m.batch_fast / max(m.batch_copies, 1):.0f}%)")
+    print(f"first evaluations of a contact state solved from the last one: "
+          f"{m.inherited_solves}")
     print("joint Newton copies left to the nested solve: " + (", ".join(
         f"{why} {n}" for why, n in m.joint_exits.most_common()) or "none"))
 

@@ -102,7 +102,9 @@ def test_report_has_quality_settings_iterations_warnings_inputs(report_2d: Path,
     for heading in ("Quality", "Warnings and back-tracking", "Figures", "Grippers",
                     "Per-iteration diagnostics", "Trajectory", "Settings", "Input files"):
         assert f">{heading}</h2>" in text
-    assert "max contact segments</td><td>4</td>" in text
+    segments = plan["quality"]["max_contact_segments"]
+    assert segments >= 2  # the linear 2D drape makes a second segment (Fig. 9)
+    assert f"max contact segments</td><td>{segments}</td>" in text
     # One diagnostics row per waypoint, k = 0 .. 44.
     rows = re.findall(r"<tr(?: class=\"\w*\")?><td class=\"l\">(\d+)</td><td class=\"l\">"
                       r"(?:start|linear)</td>", text)

@@ -56,6 +56,11 @@ JOINT_ACCEPT_STEP = 1e-7
 MAX_LOG_STEP = 1.0
 #: Largest Newton change of a gripper slope per step [-] (keeps Newton on one branch).
 MAX_TILT_STEP = 0.25
+#: [m] The first evaluation of a contact state starts from the last solved evaluation
+#: when every gripper is within this of where it was then (``_inherited_start``).
+INHERIT_DISTANCE = 1e-3
+#: Joint Newton rounds of ``_joint_holding``: each may add grippers held at the limit.
+HOLD_ROUNDS = 3
 
 
 @dataclass(frozen=True)
@@ -180,7 +185,14 @@ class PlyModel:
     """Evaluates the cable model of one ply on one mold.
 
     ``evaluate(positions, state)`` is pure apart from a warm-start cache (previous H
-    and tilts), which only changes how fast Newton converges, never the answer.
+    and tilts). Where the equilibrium is unique (spans in tension) it only changes how
+    fast Newton converges. A compressed span has several (the length-H curve of Fig. 13
+    meets a fabric length up to four times), and there the warm start keeps the ply on
+    the branch it was on: continuation, as the ply moves quasi-statically. The first
+    evaluation of a new contact state starts from the state just solved at the same
+    positions (``_inherited_start``, a commit), so a commit does not make the ply jump
+    branch; only a cold start (nothing solved within ``INHERIT_DISTANCE``) begins from
+    level grippers.
     """
 
     def __init__(self, ply: Ply, surface: Surface, *, samples: int = SPAN_SAMPLES):
@@ -200,6 +212,9 @@ class PlyModel:
         #: and batch copies in all and by the joint Newton: ``benchmarks/bench_solver.py``
         self.fast_solves = 0
         self.predicted_solves = 0
+        #: first evaluations of a contact state solved from the last solved state's
+        #: tilts and H (``_inherited_start``)
+        self.inherited_solves = 0
         #: why joint Newton copies were left to the nested solve, counted by reason
         #: (shared with the batch replicas)
         self.joint_exits: Counter[str] = Counter()
@@ -209,6 +224,8 @@ class PlyModel:
         self._replicas: dict[int, PlyModel] = {}
         self._predictors: dict[ContactState, _Predictor] = {}
         self._lengths: dict[ContactState, tuple] = {}
+        #: the last converged single evaluation: (layout, positions, H, tilts, held mask)
+        self._last: tuple | None = None
 
     # ------------------------------------------------------------------ layout
 
@@ -649,6 +666,7 @@ class PlyModel:
             H = np.where(fresh_span, q * span * span / (8.0 * np.maximum(sag, 1e-300)), H)
         H = np.where(taut, TAUT_H, H)
         alive = ~_per_copy(slack & ~(np.isfinite(H) & (pole < H)), B)
+        went_over = np.zeros(self.grid.count, dtype=bool)
         exits = self.joint_exits
         exits["start below the pole"] += int(np.add.reduce(~alive))
         log_excess = np.log(excess)
@@ -774,6 +792,7 @@ class PlyModel:
             if over.any():
                 hit = np.unique(free_grips[over] // N1)
                 exits["over the tilt limit"] += int(np.add.reduce(alive[hit]))
+                went_over[free_grips[over]] |= alive[free_grips[over] // N1]
                 alive[hit] = False
             scale_H = np.abs(H.reshape(B, n1)[moving]) + mat.EI / span.reshape(B, n1)[moving] ** 2
             dH = np.where(slack_b[moving], np.abs(H_new[keep] - H_b[moving]) / scale_H, 0.0)
@@ -796,7 +815,8 @@ class PlyModel:
             shape = None
         if np.any(finished) and shape is None:
             shape = self._shape(lay, span, rise, fabric, direction, H, tilt, taut, free_end)
-        return _JointResult(tilt=tilt, H=H, taut=taut, finished=finished, shape=shape)
+        return _JointResult(tilt=tilt, H=H, taut=taut, finished=finished, shape=shape,
+                            went_over=went_over)
 
     @staticmethod
     def _releases(J, R, copies, tilt, held_local, all_grips, n1, dim, max_slope
@@ -1028,26 +1048,29 @@ class PlyModel:
             pred = self._predictors.get(state)
             guess = None if pred is None or positions is None else pred.predict(positions)
             fast = None
+            args = (lay, span, rise, fabric, direction, free_end)
             if guess is not None and len(guess[0]) == len(span):
-                fast = self._solve_joint(lay, span, rise, fabric, direction, free_end,
-                                         guess[0], guess[1], free_now, held)
+                fast, held_p = self._joint_holding(*args, guess[0], guess[1], free_now, held)
                 self.predicted_solves += int(fast.finished[0])
+                if fast.finished[0]:
+                    held = held_p
             if fast is None or not fast.finished[0]:
-                fast = self._solve_joint(lay, span, rise, fabric, direction, free_end,
-                                         np.asarray(H_guess, dtype=float).copy(), tilt.copy(),
-                                         free_now, held)
+                fast, held = self._joint_holding(
+                    *args, np.asarray(H_guess, dtype=float).copy(), tilt.copy(), free_now,
+                    held)
             if fast.finished[0]:
-                tilt = fast.tilt
-                sol = _JointSolution(H=fast.H, shape=fast.shape, ok=~fast.taut,
-                                     taut=fast.taut)
-                self.last_converged = True
-                self._warm[key] = tilt.copy()
-                self._warm[(state, "H")] = sol.H.copy()
-                if positions is not None:
-                    self._warm[(state, "P")] = np.array(positions, dtype=float)
                 self.fast_solves += 1
-                limited[held] = True
-                return tilt, limited, sol
+                return self._accept_joint(lay, state, fast, held, positions)
+        elif remember and positions is not None:
+            start = self._inherited_start(lay, positions)
+            if start is not None:
+                H0, tilt0, held = start
+                free_now = [g for g in unknown if g not in held]
+                fast, held = self._joint_holding(lay, span, rise, fabric, direction,
+                                                 free_end, H0, tilt0, free_now, held)
+                if fast.finished[0]:
+                    self.inherited_solves += 1
+                    return self._accept_joint(lay, state, fast, held, positions)
         R, J, sol = self._moment_system(lay, tilt, span, rise, fabric, direction, free_end,
                                         H_guess, unknown)
         for _ in range(MAX_TILT_NEWTON):
@@ -1089,10 +1112,85 @@ class PlyModel:
             self._warm[(state, "limited")] = limited.copy()
             if positions is not None:
                 self._warm[(state, "P")] = np.array(positions, dtype=float)
+                self._last = (lay, np.array(positions, dtype=float), sol.H.copy(),
+                              tilt.copy(), limited.copy())
             if len(self._warm) > 96:
                 self._warm.clear()
                 self._predictors.clear()
         return tilt, limited, sol
+
+    def _joint_holding(self, lay, span, rise, fabric, direction, free_end, H, tilt,
+                       free_now, held) -> tuple[_JointResult, list[int]]:
+        """``_solve_joint`` of one ply, and when a Newton step takes free grippers over
+        the tilt limit, again from there with those grippers held at the limit (their
+        tilts scaled back onto it: the bellows stop, as the nested solve does), up to
+        ``HOLD_ROUNDS`` times. A hold that the balance would release at the end is refused
+        by ``_solve_joint`` itself. Returns the result and the held grippers."""
+        held = list(held)
+        max_slope = np.tan(self.grid.max_tilt)
+        for _ in range(HOLD_ROUNDS):
+            res = self._solve_joint(lay, span, rise, fabric, direction, free_end, H, tilt,
+                                    free_now, held)
+            over = np.flatnonzero(res.went_over)
+            if res.finished[0] or len(over) == 0:
+                break
+            tilt = res.tilt.copy()
+            norm = np.sqrt(np.add.reduce(tilt[over] * tilt[over], axis=1))
+            tilt[over] *= (max_slope / norm)[:, None]
+            held = sorted({*held, *over.tolist()})
+            free_now = [g for g in free_now if g not in held]
+            H = res.H
+        return res, held
+
+    def _accept_joint(self, lay, state, fast: _JointResult, held, positions):
+        """Keep a finished joint Newton solution as the warm start of ``state`` (and as
+        the last solved evaluation) and return it as ``_solve_tilts`` does."""
+        tilt = fast.tilt
+        sol = _JointSolution(H=fast.H, shape=fast.shape, ok=~fast.taut, taut=fast.taut)
+        self.last_converged = True
+        limited = np.zeros(self.grid.count, dtype=bool)
+        limited[held] = True
+        self._warm[(state, "tilt")] = tilt.copy()
+        self._warm[(state, "H")] = sol.H.copy()
+        self._warm[(state, "limited")] = limited.copy()
+        if positions is not None:
+            P = np.array(positions, dtype=float)
+            self._warm[(state, "P")] = P
+            self._last = (lay, P, sol.H.copy(), tilt.copy(), limited.copy())
+        if len(self._warm) > 96:
+            self._warm.clear()
+            self._predictors.clear()
+        return tilt, limited, sol
+
+    def _inherited_start(self, lay: Layout, positions: FloatArray):
+        """A start for the first evaluation of a contact state: the tilts, held grippers
+        and span H of the last solved evaluation, when it was at positions within
+        ``INHERIT_DISTANCE`` of these (a commit evaluates its new state where the old one
+        was just solved). A span keeps the H of the span of the same cable between the same
+        kinds of ends (the same grippers, or a front), when there was one such span; the
+        rest start from the parabola (NaN, ``_solve_joint``). Returns (H, tilts, held
+        grippers) or None."""
+        if self._last is None:
+            return None
+        lay0, P0, H0, tilt0, held0 = self._last
+        if lay0 is lay or len(P0) != len(positions):
+            return None
+        if float(np.max(np.abs(np.asarray(positions) - P0))) > INHERIT_DISTANCE:
+            return None
+        def keys(L: Layout):
+            return [(int(c), int(a), int(b)) for c, (a, b) in zip(L.cable, L.grip, strict=True)]
+        old: dict[tuple, float] = {}
+        seen: dict[tuple, int] = {}
+        for k, h in zip(keys(lay0), H0, strict=True):
+            old[k] = float(h)
+            seen[k] = seen.get(k, 0) + 1
+        H = np.array([old[k] if seen.get(k) == 1 else np.nan for k in keys(lay)])
+        free = set(int(g) for g in lay.free_grippers)
+        held = [g for g in sorted(free) if held0[g]]
+        tilt = np.zeros((self.grid.count, 2))
+        idx = np.array(sorted(free), dtype=int)
+        tilt[idx] = tilt0[idx]
+        return H, tilt, held
 
     def _diagonal_spans(self, lay: Layout) -> tuple[np.ndarray, np.ndarray]:
         """Span indices ``(n_c,)`` of the corner 0-2 and 1-3 diagonals of every cell in
@@ -1288,6 +1386,8 @@ class _JointResult:
     taut: np.ndarray  #: (n_s,) bool
     finished: np.ndarray  #: (copies,) bool: converged, hold confirmed
     shape: object  #: the CableShape at (H, tilt), or None when no copy finished
+    #: (N,) bool: grippers whose Newton step went over the tilt limit, ending their copy
+    went_over: np.ndarray
 
 
 @dataclass(frozen=True)

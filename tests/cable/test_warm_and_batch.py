@@ -243,3 +243,41 @@ def test_a_warm_start_beyond_the_tilt_limit_gives_the_cold_answer():
     assert ev.max_tilt <= math.radians(40) + 1e-12
     same(ev, cold)
 
+
+def test_a_new_contact_state_continues_from_the_last_solved_one():
+    """The first evaluation of a contact state right after another state was solved at the
+    same positions (a commit) starts from that solution (``_inherited_start``). Where the
+    equilibrium is unique (tension) it ends where the cold solve from scratch ends; where
+    a compressed span has several (Fig. 13), it stays on the branch the ply was on, while
+    the cold solve from level grippers jumps (measured along Example 2's straight-line
+    drape: tilt jumps of 0.02 against 0.5-0.8 at the same commits, the cold solve often
+    unconverged)."""
+    problem = load_problem(ROOT / "molds/krogh2019-3d.yaml", ROOT / "plies/krogh2019-ex2.yaml")
+    w = plan_drape(problem, strategy="linear").waypoints
+    model = PlyModel(problem.ply, problem.surface)
+    inherited, equal, cold_jumps, jumps = 0, 0, [], []
+    for k in range(1, len(w)):
+        if w[k].state == w[k - 1].state or not w[k].state.intervals:
+            continue
+        prev = model.evaluate(w[k].positions, w[k - 1].state)
+        before = model.inherited_solves
+        ev = model.evaluate(w[k].positions, w[k].state)
+        if model.inherited_solves == before:
+            continue
+        inherited += 1
+        assert ev.converged
+        cold = PlyModel(problem.ply, problem.surface).evaluate(w[k].positions, w[k].state)
+        free = ev.layout.free_grippers
+        jump = np.max(np.abs(ev.tilt[free] - prev.tilt[free]), initial=0.0)
+        jump_cold = np.max(np.abs(cold.tilt[free] - prev.tilt[free]), initial=0.0)
+        if np.array_equal(ev.tilt_limited, cold.tilt_limited):
+            assert jump <= jump_cold + 1e-9
+        if (np.max(np.abs(ev.tilt - cold.tilt)) < 1e-6
+                and np.allclose(ev.H, cold.H, rtol=1e-5, atol=1e-6)):
+            same(ev, cold, atol=1e-8)
+            equal += 1
+        jumps.append(jump)
+        cold_jumps.append(jump_cold)
+    assert inherited >= 20 and equal >= 10
+    assert max(cold_jumps) > 0.3, "the set-up must have a branch the cold solve leaves"
+    assert np.median(jumps) < 0.05
