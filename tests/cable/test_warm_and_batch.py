@@ -281,3 +281,55 @@ def test_a_new_contact_state_continues_from_the_last_solved_one():
     assert inherited >= 20 and equal >= 10
     assert max(cold_jumps) > 0.3, "the set-up must have a branch the cold solve leaves"
     assert np.median(jumps) < 0.05
+
+
+def test_a_release_near_the_threshold_stays_on_the_joint_newton():
+    """Stretching the held strip just past where its end grippers come off the limit: the
+    joint Newton refuses the hold, frees them and solves on (``_joint_holding``) instead
+    of leaving the evaluation to the nested solve, and matches the cold solve."""
+    p = ply(3, 1, 0.08, MAT_2D)
+    surf = flat(2, -1.0)
+
+    def at(x: float) -> np.ndarray:
+        return np.array([[0.0, 0, 0.06], [x, 0, 0.06], [2 * x, 0, 0.06]])
+
+    lo, hi = 0.07, 0.079  # held at lo, free at hi: bisect the threshold
+    assert PlyModel(p, surf).evaluate(at(lo)).tilt_limited.any()
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        if PlyModel(p, surf).evaluate(at(mid)).tilt_limited.any():
+            lo = mid
+        else:
+            hi = mid
+    model = PlyModel(p, surf)
+    assert model.evaluate(at(lo - 1e-4)).tilt_limited.any()
+    before = model.fast_solves
+    ev = model.evaluate(at(hi + 1e-4))
+    assert model.joint_exits["hold released"] >= 1, "the warm hold must be refused"
+    assert model.fast_solves == before + 1, "the joint Newton must solve it"
+    cold = PlyModel(p, surf).evaluate(at(hi + 1e-4))
+    assert not cold.tilt_limited.any()
+    same(ev, cold)
+
+
+def test_a_warm_force_below_the_pole_restarts_that_span():
+    """A warm H at or below a span's first critical load (its span grew, an end changed):
+    that span restarts just above the pole and the joint Newton still solves the
+    evaluation (it used to leave it to the nested solve), with the cold answer."""
+    from flexplan.cable.beam import singular_loads
+
+    p = ply(3, 1, 0.08, MAT_2D)
+    surf = flat(2, -1.0)
+    P = np.array([[0.0, 0, 0.05], [0.07, 0, 0.03], [0.14, 0, 0.05]])
+    cold = PlyModel(p, surf).evaluate(P)
+    model = PlyModel(p, surf)
+    model.evaluate(P)
+    state = ContactState()
+    span = np.diff(P[:, 0])  # plan spans; both ends take their grippers' slopes
+    pole = singular_loads(span, model.material.EI, [False, False], [False, False])[:, 0]
+    model._warm[(state, "H")] = 2.0 * pole  # far below the pole
+    before = model.fast_solves
+    ev = model.evaluate(P)
+    assert model.joint_exits["start below the pole"] == 0
+    assert model.fast_solves == before + 1
+    same(ev, cold)
