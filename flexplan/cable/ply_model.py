@@ -59,11 +59,8 @@ MAX_TILT_STEP = 0.25
 #: [m] The first evaluation of a contact state starts from the last solved evaluation
 #: when every gripper is within this of where it was then (``_inherited_start``).
 INHERIT_DISTANCE = 1e-3
-#: A slack span whose warm H lies at or below its first pole starts at (1 - this) times
-#: the pole [-] (``_solve_joint``).
-POLE_START = 0.1
-#: Joint Newton rounds of ``_joint_holding``: each may hold grippers or release them.
-HOLD_ROUNDS = 4
+#: Joint Newton rounds of ``_joint_holding``: each may add grippers held at the limit.
+HOLD_ROUNDS = 3
 
 
 @dataclass(frozen=True)
@@ -667,17 +664,9 @@ class PlyModel:
         if fresh_span.any():  # warm start taut (or none): the parabola
             sag = np.sqrt(0.375 * span * excess)
             H = np.where(fresh_span, q * span * span / (8.0 * np.maximum(sag, 1e-300)), H)
-        # a warm H at or below this span's first pole now (its span grew, or an end's
-        # condition changed): a start just above the pole, free of the step bound as the
-        # parabola is (on branch 1 the length falls monotonically: one root)
-        below = slack & ~fresh_span & np.isfinite(H) & (pole >= H)
-        if below.any():
-            H = np.where(below, (1.0 - POLE_START) * pole, H)
-            fresh_span = fresh_span | below
         H = np.where(taut, TAUT_H, H)
         alive = ~_per_copy(slack & ~(np.isfinite(H) & (pole < H)), B)
         went_over = np.zeros(self.grid.count, dtype=bool)
-        released = np.zeros(self.grid.count, dtype=bool)
         exits = self.joint_exits
         exits["start below the pole"] += int(np.add.reduce(~alive))
         log_excess = np.log(excess)
@@ -748,7 +737,7 @@ class PlyModel:
             if len(held_local) and conv.any():
                 c = np.flatnonzero(conv)
                 gone = c[self._releases(J_full[c], R_full[c], c, tilt, held_local, all_grips,
-                                        n1, dim, max_slope, released)]
+                                        n1, dim, max_slope)]
                 conv[gone] = False
                 alive[gone] = False
                 exits["hold released"] += len(gone)
@@ -815,7 +804,7 @@ class PlyModel:
             if len(held_local) and small.any():
                 c = moving[small]
                 gone = c[self._releases(J_full[c], R_full[c], c, tilt, held_local, all_grips,
-                                        n1, dim, max_slope, released)]
+                                        n1, dim, max_slope)]
                 alive[gone] = False
                 exits["hold released"] += len(gone)
                 small &= alive[moving]
@@ -827,11 +816,11 @@ class PlyModel:
         if np.any(finished) and shape is None:
             shape = self._shape(lay, span, rise, fabric, direction, H, tilt, taut, free_end)
         return _JointResult(tilt=tilt, H=H, taut=taut, finished=finished, shape=shape,
-                            went_over=went_over, released=released)
+                            went_over=went_over)
 
     @staticmethod
-    def _releases(J, R, copies, tilt, held_local, all_grips, n1, dim, max_slope,
-                  released: np.ndarray | None = None) -> np.ndarray:
+    def _releases(J, R, copies, tilt, held_local, all_grips, n1, dim, max_slope
+                  ) -> np.ndarray:
         """Per copy in ``copies``: would a Newton step of the full balance (held grippers
         free; ``J`` ``(k, m, m)``, ``R`` ``(k, m)``) bring a held gripper back inside the
         tilt limit? Then the hold is no longer the answer."""
@@ -847,8 +836,6 @@ class PlyModel:
                 g = all_grips[int(b) * nc + (int(c) - n1) // dim]
                 if np.linalg.norm(tilt[g, :dim] + step[c: c + dim]) < max_slope * (1 - 1e-9):
                     out[k] = True
-                    if released is not None:
-                        released[g] = True
         return out
 
     def _joint_pattern(self, lay: Layout, unknown, held, taut: np.ndarray, blocks: int
@@ -1068,11 +1055,9 @@ class PlyModel:
                 if fast.finished[0]:
                     held = held_p
             if fast is None or not fast.finished[0]:
-                fast, held_w = self._joint_holding(
+                fast, held = self._joint_holding(
                     *args, np.asarray(H_guess, dtype=float).copy(), tilt.copy(), free_now,
                     held)
-                if fast.finished[0]:
-                    held = held_w
             if fast.finished[0]:
                 self.fast_solves += 1
                 return self._accept_joint(lay, state, fast, held, positions)
@@ -1138,26 +1123,22 @@ class PlyModel:
                        free_now, held) -> tuple[_JointResult, list[int]]:
         """``_solve_joint`` of one ply, and when a Newton step takes free grippers over
         the tilt limit, again from there with those grippers held at the limit (their
-        tilts scaled back onto it: the bellows stop, as the nested solve does); when the
-        balance would bring held grippers back inside (``_solve_joint`` refuses such a
-        hold), again from there with them free; up to ``HOLD_ROUNDS`` times. Returns the
-        result and the held grippers."""
+        tilts scaled back onto it: the bellows stop, as the nested solve does), up to
+        ``HOLD_ROUNDS`` times. A hold that the balance would release at the end is refused
+        by ``_solve_joint`` itself. Returns the result and the held grippers."""
         held = list(held)
-        free_now = list(free_now)
         max_slope = np.tan(self.grid.max_tilt)
         for _ in range(HOLD_ROUNDS):
             res = self._solve_joint(lay, span, rise, fabric, direction, free_end, H, tilt,
                                     free_now, held)
             over = np.flatnonzero(res.went_over)
-            back = [g for g in np.flatnonzero(res.released).tolist() if g in held]
-            if res.finished[0] or (len(over) == 0 and not back):
+            if res.finished[0] or len(over) == 0:
                 break
             tilt = res.tilt.copy()
-            if len(over):
-                norm = np.sqrt(np.add.reduce(tilt[over] * tilt[over], axis=1))
-                tilt[over] *= (max_slope / norm)[:, None]
-            held = sorted({*held, *over.tolist()} - set(back))
-            free_now = sorted({*free_now, *back} - set(held))
+            norm = np.sqrt(np.add.reduce(tilt[over] * tilt[over], axis=1))
+            tilt[over] *= (max_slope / norm)[:, None]
+            held = sorted({*held, *over.tolist()})
+            free_now = [g for g in free_now if g not in held]
             H = res.H
         return res, held
 
@@ -1407,8 +1388,6 @@ class _JointResult:
     shape: object  #: the CableShape at (H, tilt), or None when no copy finished
     #: (N,) bool: grippers whose Newton step went over the tilt limit, ending their copy
     went_over: np.ndarray
-    #: (N,) bool: held grippers the balance would bring back inside, ending their copy
-    released: np.ndarray
 
 
 @dataclass(frozen=True)
