@@ -99,7 +99,10 @@ def main() -> None:
     p.add_argument("--runs", type=int, default=1)
     p.add_argument("--calls", type=int, default=None, help="replay only the first N calls")
     args = ap.parse_args()
-    record(args) if args.cmd == "record" else replay(args)
+    if args.cmd == "record":
+        record(args)
+    else:
+        replay(args)
 
 
 if __name__ == "__main__":

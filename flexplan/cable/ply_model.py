@@ -1107,16 +1107,7 @@ class PlyModel:
                                                 free_end, sol.H, unknown)
         self.last_converged = converged
         if converged and remember:
-            self._warm[key] = tilt.copy()
-            self._warm[(state, "H")] = sol.H.copy()
-            self._warm[(state, "limited")] = limited.copy()
-            if positions is not None:
-                self._warm[(state, "P")] = np.array(positions, dtype=float)
-                self._last = (lay, np.array(positions, dtype=float), sol.H.copy(),
-                              tilt.copy(), limited.copy())
-            if len(self._warm) > 96:
-                self._warm.clear()
-                self._predictors.clear()
+            self._remember(lay, state, tilt, sol.H, limited, positions)
         return tilt, limited, sol
 
     def _joint_holding(self, lay, span, rise, fabric, direction, free_end, H, tilt,
@@ -1143,24 +1134,30 @@ class PlyModel:
         return res, held
 
     def _accept_joint(self, lay, state, fast: _JointResult, held, positions):
-        """Keep a finished joint Newton solution as the warm start of ``state`` (and as
-        the last solved evaluation) and return it as ``_solve_tilts`` does."""
-        tilt = fast.tilt
+        """Keep a finished joint Newton solution as the warm start of ``state`` and
+        return it as ``_solve_tilts`` does."""
         sol = _JointSolution(H=fast.H, shape=fast.shape, ok=~fast.taut, taut=fast.taut)
         self.last_converged = True
         limited = np.zeros(self.grid.count, dtype=bool)
         limited[held] = True
+        self._remember(lay, state, fast.tilt, sol.H, limited, positions)
+        return fast.tilt, limited, sol
+
+    def _remember(self, lay, state, tilt, H, limited, positions) -> None:
+        """Store a converged solution of ``state`` (tilts, H, held mask, and with the
+        ``positions`` where it was solved, also as the last solved evaluation for
+        ``_inherited_start``) as its warm start; the cache is emptied beyond 96 entries."""
         self._warm[(state, "tilt")] = tilt.copy()
-        self._warm[(state, "H")] = sol.H.copy()
+        self._warm[(state, "H")] = H.copy()
         self._warm[(state, "limited")] = limited.copy()
         if positions is not None:
             P = np.array(positions, dtype=float)
             self._warm[(state, "P")] = P
-            self._last = (lay, P, sol.H.copy(), tilt.copy(), limited.copy())
+            self._last = (lay, P, self._warm[(state, "H")], self._warm[(state, "tilt")],
+                          self._warm[(state, "limited")])
         if len(self._warm) > 96:
             self._warm.clear()
             self._predictors.clear()
-        return tilt, limited, sol
 
     def _inherited_start(self, lay: Layout, positions: FloatArray):
         """A start for the first evaluation of a contact state: the tilts, held grippers
@@ -1177,20 +1174,17 @@ class PlyModel:
             return None
         if float(np.max(np.abs(np.asarray(positions) - P0))) > INHERIT_DISTANCE:
             return None
-        def keys(L: Layout):
+
+        def keys(L: Layout) -> list[tuple[int, int, int]]:
             return [(int(c), int(a), int(b)) for c, (a, b) in zip(L.cable, L.grip, strict=True)]
-        old: dict[tuple, float] = {}
-        seen: dict[tuple, int] = {}
-        for k, h in zip(keys(lay0), H0, strict=True):
-            old[k] = float(h)
-            seen[k] = seen.get(k, 0) + 1
-        H = np.array([old[k] if seen.get(k) == 1 else np.nan for k in keys(lay)])
-        free = set(int(g) for g in lay.free_grippers)
-        held = [g for g in sorted(free) if held0[g]]
+
+        before = keys(lay0)
+        old, seen = dict(zip(before, H0, strict=True)), Counter(before)
+        H = np.array([old[k] if seen[k] == 1 else np.nan for k in keys(lay)])
+        free = np.unique(np.asarray(lay.free_grippers, dtype=int))
         tilt = np.zeros((self.grid.count, 2))
-        idx = np.array(sorted(free), dtype=int)
-        tilt[idx] = tilt0[idx]
-        return H, tilt, held
+        tilt[free] = tilt0[free]
+        return H, tilt, [int(g) for g in free if held0[g]]
 
     def _diagonal_spans(self, lay: Layout) -> tuple[np.ndarray, np.ndarray]:
         """Span indices ``(n_c,)`` of the corner 0-2 and 1-3 diagonals of every cell in
