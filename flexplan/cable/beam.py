@@ -346,7 +346,12 @@ class CableShape:
 
     @_cached
     def _length_general(self) -> FloatArray:
-        return self._length(_MAX_PANELS)
+        return self._length_nodes[0]
+
+    @_cached
+    def _length_nodes(self) -> tuple[FloatArray, tuple[_LengthBlock, ...]]:
+        """The composite-rule length and its nodes (``_LengthBlock``, real shapes)."""
+        return self._length(_MAX_PANELS, keep=True)
 
     @_cached
     def _tension_quad(self) -> _TensionQuad:
@@ -354,36 +359,85 @@ class CableShape:
             raise AttributeError("_tension_quad exists for all-tension shapes only")
         return _tension_quadrature(self._fit)
 
-    def _length(self, max_panels: int) -> FloatArray:
+    def _length(self, max_panels: int, keep: bool = False
+                ) -> FloatArray | tuple[FloatArray, tuple[_LengthBlock | None, ...]]:
+        """The lengths ``(n,)`` [m]; with ``keep``, also the nodes (None: complex)."""
         m, layer = self._panel_needs(max_panels)
         m_max = float(np.maximum.reduce(m))
         if m_max <= _SHARED_PANELS:
-            return self._length_on_grid(m_max, float(np.maximum.reduce(layer)))
+            length, block = self._length_on_grid(m_max, float(np.maximum.reduce(layer)), keep)
+            return (length, (block,)) if keep else length
         # strongly curved cables, in classes of powers of two, get their own grids
         level = np.where(m <= _SHARED_PANELS, 0, np.ceil(np.log2(np.maximum(m, 1.0))))
         out = np.empty(self.n, dtype=self.A.dtype)
+        blocks = []
         for lev in np.unique(level):
             idx = (level == lev).nonzero()[0]
             sub = self._subset(idx)
-            out[idx] = sub._length_on_grid(float(np.maximum.reduce(m[idx])),
-                                           float(np.maximum.reduce(layer[idx])))
-        return out
+            out[idx], block = sub._length_on_grid(float(np.maximum.reduce(m[idx])),
+                                                  float(np.maximum.reduce(layer[idx])), keep)
+            if keep:
+                blocks.append(None if block is None else block._replace(cables=idx))
+        return (out, tuple(blocks)) if keep else out
 
-    def _length_on_grid(self, m_need: float, layer: float) -> FloatArray:
+    def _length_on_grid(self, m_need: float, layer: float, keep: bool = False
+                        ) -> tuple[FloatArray, _LengthBlock | None]:
         m = max(_MIN_PANELS, math.ceil(m_need))
         worst = layer / m
         j = math.ceil(math.log2(worst)) if 1.0 < worst < 1e18 else 0
         grid = _quadrature(m, j)
         if np.iscomplexobj(self.A):
-            return self._length_dual(grid)
+            return self._length_dual(grid), None
+        parts = []
         if len(self.groups) == 1:
             reg, idx = self.groups[0]
-            zp = _SLOPE_AT[reg](self, idx, grid)
+            zp, basis = _SLOPE_AT[reg](self, idx, grid)
+            parts.append((reg, idx, basis))
         else:
             zp = np.empty((self.n, grid.tau.shape[0]))
             for reg, idx in self.groups:
-                zp[idx] = _SLOPE_AT[reg](self, idx, grid)
-        return self.span * (np.sqrt(1.0 + zp * zp) @ grid.w)
+                zp[idx], basis = _SLOPE_AT[reg](self, idx, grid)
+                parts.append((reg, idx, basis))
+        s = np.sqrt(1.0 + zp * zp)
+        length = self.span * (s @ grid.w)
+        if not keep:
+            return length, None
+        return length, _LengthBlock(np.arange(self.n), grid, zp, s, tuple(parts))
+
+    def _length_jvp(self, pert: CableShape, h: FloatArray, copies: int) -> FloatArray:
+        """Derivatives ``(copies, n)`` of the length along the complex steps ``pert``:
+        ``copies`` stacked copies of these cables (copy c of cable i at c n + i) with
+        imaginary steps of size ``h`` ``(copies n,)``. Exact derivatives of the computed
+        length: d length = L sum w (z'/s) dz' at this shape's own nodes, where dz' is
+        linear in the perturbations of the slope coefficients (``_slope_coef``) with
+        basis values kept from the length itself (the series basis: dz' evaluated)."""
+        n = self.n
+        dcoef = (pert._slope_coef.imag / h).reshape(5, copies, n)
+        out = np.empty((copies, n))
+        for blk in self._length_nodes[1]:
+            grid = blk.grid
+            rho = (blk.zp / blk.s) * grid.w
+            for reg, rows, basis in blk.parts:
+                r = rho[rows]
+                cab = blk.cables[rows]
+                if reg == SERIES:
+                    idx = (cab[None, :] + n * np.arange(copies)[:, None]).ravel()
+                    dzp = (_slope_series(pert, idx, grid).imag / h[idx, None])
+                    dlen = np.einsum("cij,ij->ci", dzp.reshape(copies, r.shape[0], -1), r)
+                else:
+                    gamma, delta = self._slope_coef[2:4, cab, None]
+                    if reg == COMPRESSION:  # z' = al + be tau + ga cos(th) - de sin(th)
+                        cs, sn = basis
+                        dkl = -grid.tau_c * (gamma * sn + delta * cs)
+                        g = (r, r * grid.tau, r * cs, -(r * sn), r * dkl)
+                    else:  # z' = al + be tau + ga exp(kL (tau - 1)) - de exp(-kL tau)
+                        eg, ef = basis
+                        dkl = gamma * grid.tau_m1 * eg - delta * grid.tau_neg * ef
+                        g = (r, r * grid.tau, r * eg, -(r * ef), r * dkl)
+                    G = np.add.reduce(np.array(g), axis=2)  # (5, rows)
+                    dlen = np.einsum("kci,ki->ci", dcoef[:, :, cab], G)
+                out[:, cab] = dlen * self.span[cab]
+        return out
 
     def _subset(self, idx: NDArray[np.intp]) -> CableShape:
         """The cables ``idx`` as a shape of their own."""
@@ -462,7 +516,7 @@ class CableShape:
             tile(self.slope1) + 1j * np.concatenate([zero, zero, h_s]),
             tile(self.free0), tile(self.free1),
         )
-        dlen = (shape.length().imag / hh).reshape(3, n)
+        dlen = self._length_jvp(shape, hh, 3)
         dmom = (shape.end_moments().imag / hh[:, None]).reshape(3, n, 2)
         # rows: length, moment0, moment1 by H, slope0, slope1 (ShapeSensitivities order)
         return np.concatenate([dlen, dmom[:, :, 0], dmom[:, :, 1]])
@@ -670,19 +724,32 @@ def _slope_series(sh: CableShape, idx: Index, grid: _Grid) -> NDArray:
     return _eval_series(sh, idx, sh.span[idx, None] * grid.tau, 1)
 
 
-def _slope_compression(sh: CableShape, idx: Index, grid: _Grid) -> NDArray:
+# z' at the nodes of ``grid`` and the basis values the length derivatives reuse
+# (``CableShape._length_jvp``), for the real cables ``idx`` of one regime
+
+
+def _slope_basis_series(sh: CableShape, idx: Index, grid: _Grid
+                        ) -> tuple[NDArray, tuple[NDArray, ...]]:
+    return _slope_series(sh, idx, grid), ()
+
+
+def _slope_basis_compression(sh: CableShape, idx: Index, grid: _Grid
+                             ) -> tuple[NDArray, tuple[NDArray, ...]]:
     """z' at x = L tau: alpha + beta tau + gamma cos(theta) - delta sin(theta), with
-    theta = k L (tau - 1/2) (coefficients in ``CableShape._slope_coef``)."""
+    theta = k L (tau - 1/2) (coefficients in ``CableShape._slope_coef``); cos, sin."""
     al, be, ga, de, kl = sh._slope_coef[:, idx, None]
     th = kl * grid.tau_c
-    return al + be * grid.tau + ga * np.cos(th) - de * np.sin(th)
+    cs, sn = np.cos(th), np.sin(th)
+    return al + be * grid.tau + ga * cs - de * sn, (cs, sn)
 
 
-def _slope_tension(sh: CableShape, idx: Index, grid: _Grid) -> NDArray:
-    """z' at x = L tau: alpha + beta tau + gamma exp(-kL (1 - tau)) - delta exp(-kL tau)."""
+def _slope_basis_tension(sh: CableShape, idx: Index, grid: _Grid
+                         ) -> tuple[NDArray, tuple[NDArray, ...]]:
+    """z' at x = L tau: alpha + beta tau + gamma exp(-kL (1 - tau)) - delta exp(-kL tau);
+    the two exponentials."""
     al, be, ga, de, kl = sh._slope_coef[:, idx, None]
-    return (al + be * grid.tau + ga * np.exp(kl * grid.tau_m1)
-            - de * np.exp(kl * grid.tau_neg))
+    eg, ef = np.exp(kl * grid.tau_m1), np.exp(kl * grid.tau_neg)
+    return al + be * grid.tau + ga * eg - de * ef, (eg, ef)
 
 
 def _slope_dual_series(sh: CableShape, idx: Index, grid: _Grid) -> tuple[NDArray, NDArray]:
@@ -747,8 +814,9 @@ _EVAL: dict[int, Callable[..., NDArray]] = {
 _EVAL12: dict[int, Callable[..., tuple[NDArray, NDArray]]] = {
     SERIES: _eval12_series, COMPRESSION: _eval12_compression, TENSION: _eval12_tension,
 }
-_SLOPE_AT: dict[int, Callable[..., NDArray]] = {
-    SERIES: _slope_series, COMPRESSION: _slope_compression, TENSION: _slope_tension,
+_SLOPE_AT: dict[int, Callable[..., tuple[NDArray, tuple[NDArray, ...]]]] = {
+    SERIES: _slope_basis_series, COMPRESSION: _slope_basis_compression,
+    TENSION: _slope_basis_tension,
 }
 _SLOPE_DUAL: dict[int, Callable[..., tuple[NDArray, NDArray]]] = {
     SERIES: _slope_dual_series, COMPRESSION: _slope_dual_compression,
@@ -773,6 +841,18 @@ class _Grid(NamedTuple):
     poly: FloatArray
     w3: FloatArray
     wp: FloatArray
+
+
+class _LengthBlock(NamedTuple):
+    """The nodes of one grid of ``CableShape.length`` (composite rule): the shape's cables
+    ``cables`` (nb,) on ``grid``, z' and sqrt(1 + z'^2) there, both (nb, N), and per
+    regime group its rows in the block with the basis values of ``_SLOPE_AT``."""
+
+    cables: NDArray[np.intp]
+    grid: _Grid
+    zp: FloatArray
+    s: FloatArray
+    parts: tuple[tuple[int, Index, tuple[NDArray, ...]], ...]
 
 
 @functools.lru_cache(maxsize=256)
