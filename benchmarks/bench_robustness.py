@@ -1,0 +1,79 @@
+"""How often a kit plans ``ok`` when its input moves by round-off (issue 7's "no loss of
+quality", measured as a rate instead of one run).
+
+The optimized drape is sensitive to round-off: the same code on two machines (numpy's
+SIMD paths for exp, sin, cos differ by the last bit between CPUs), or two versions of the
+ply model that agree to 1e-14, can take different paths through the iterations, and one
+may end ``ok`` where the other ends infeasible (session 9: Example 1 at 610fc42 was ``ok``
+in 87 iterations on one machine and infeasible after 88 on another). One run therefore
+cannot tell whether a change made a kit more or less robust. This script plans the kit
+``--runs`` times with the start height moved by ``i * --eps`` (i = 0, 1, ...; 1 nm by
+default: far below anything a robot or the mold resolves), ``--jobs`` at a time, and
+prints each run's status, iterations, largest target error, cable evaluations and wall
+time as the runs finish, then the rate of ``ok`` runs and the median wall time.
+
+    .venv/bin/python benchmarks/bench_robustness.py [--mold krogh2019-3d]
+        [--ply krogh2019-ex1] [--runs 8] [--eps 1e-9] [--jobs 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import replace
+from pathlib import Path
+
+from flexplan.config import load_problem
+from flexplan.drape import incremental
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def plan_once(mold: str, ply: str, shift: float) -> tuple[str, int, float, int, float, str]:
+    """Plan ``mold`` / ``ply`` with the start moved up by ``shift`` [m]: status,
+    iterations, largest target error [m], evaluations, wall time [s], reason."""
+    problem = load_problem(ROOT / f"molds/{mold}.yaml", ROOT / f"plies/{ply}.yaml")
+    start = problem.start
+    if start.height is not None:
+        start = replace(start, height=start.height + shift)
+    elif start.z is not None:
+        start = replace(start, z=start.z + shift)
+    else:
+        raise SystemExit(f"{ply}: explicit start positions, nothing to shift")
+    t0 = time.perf_counter()
+    plan = incremental.plan_drape(replace(problem, start=start))
+    wall = time.perf_counter() - t0
+    return (plan.status, plan.quality.iterations, plan.quality.max_target_error,
+            plan.evaluations, wall, plan.reason)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--mold", default="krogh2019-3d")
+    ap.add_argument("--ply", default="krogh2019-ex1")
+    ap.add_argument("--runs", type=int, default=8)
+    ap.add_argument("--eps", type=float, default=1e-9, help="start height step [m]")
+    ap.add_argument("--jobs", type=int, default=2)
+    args = ap.parse_args()
+    shifts = [i * args.eps for i in range(args.runs)]
+    print(f"{args.mold} / {args.ply}: start height + i * {args.eps:g} m, {args.jobs} at a time",
+          flush=True)
+    results = []
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        runs = {pool.submit(plan_once, args.mold, args.ply, sh): sh for sh in shifts}
+        for done in as_completed(runs):  # as they finish: a run may take many minutes
+            status, its, err, evals, wall, reason = done.result()
+            results.append((status, its, err, evals, wall, reason))
+            why = f"  ({reason[:90]})" if reason else ""
+            print(f"  +{runs[done]:.1e} m: {status:10s} {its:4d} iterations  "
+                  f"{err * 1e3:6.2f} mm  {evals:7d} evaluations  {wall:7.1f} s{why}", flush=True)
+    ok = sum(r[0] == "ok" for r in results)
+    print(f"ok {ok}/{args.runs}; median {statistics.median(r[1] for r in results):.0f} "
+          f"iterations, {statistics.median(r[4] for r in results):.1f} s per run "
+          f"(with {args.jobs} runs side by side)")
+
+
+if __name__ == "__main__":
+    main()
