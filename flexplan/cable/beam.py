@@ -342,16 +342,12 @@ class CableShape:
         """
         if self._fit is not None:
             return self._tension_quad.length.copy()
-        return self._length_general.copy()
+        return self._length_nodes[0].copy()
 
     @_cached
-    def _length_general(self) -> FloatArray:
-        return self._length_nodes[0]
-
-    @_cached
-    def _length_nodes(self) -> tuple[FloatArray, tuple[_LengthBlock, ...]]:
-        """The composite-rule length and its nodes (``_LengthBlock``, real shapes)."""
-        return self._length(_MAX_PANELS, keep=True)
+    def _length_nodes(self) -> tuple[FloatArray, tuple[_LengthBlock | None, ...]]:
+        """The composite-rule length and its nodes (``_length``)."""
+        return self._length(_MAX_PANELS)
 
     @_cached
     def _tension_quad(self) -> _TensionQuad:
@@ -359,14 +355,15 @@ class CableShape:
             raise AttributeError("_tension_quad exists for all-tension shapes only")
         return _tension_quadrature(self._fit)
 
-    def _length(self, max_panels: int, keep: bool = False
-                ) -> FloatArray | tuple[FloatArray, tuple[_LengthBlock | None, ...]]:
-        """The lengths ``(n,)`` [m]; with ``keep``, also the nodes (None: complex)."""
+    def _length(self, max_panels: int
+                ) -> tuple[FloatArray, tuple[_LengthBlock | None, ...]]:
+        """The lengths ``(n,)`` [m] and the nodes of each grid (``_LengthBlock``; None for
+        complex-step shapes)."""
         m, layer = self._panel_needs(max_panels)
         m_max = float(np.maximum.reduce(m))
         if m_max <= _SHARED_PANELS:
-            length, block = self._length_on_grid(m_max, float(np.maximum.reduce(layer)), keep)
-            return (length, (block,)) if keep else length
+            length, block = self._length_on_grid(m_max, float(np.maximum.reduce(layer)))
+            return length, (block,)
         # strongly curved cables, in classes of powers of two, get their own grids
         level = np.where(m <= _SHARED_PANELS, 0, np.ceil(np.log2(np.maximum(m, 1.0))))
         out = np.empty(self.n, dtype=self.A.dtype)
@@ -375,12 +372,11 @@ class CableShape:
             idx = (level == lev).nonzero()[0]
             sub = self._subset(idx)
             out[idx], block = sub._length_on_grid(float(np.maximum.reduce(m[idx])),
-                                                  float(np.maximum.reduce(layer[idx])), keep)
-            if keep:
-                blocks.append(None if block is None else block._replace(cables=idx))
-        return (out, tuple(blocks)) if keep else out
+                                                  float(np.maximum.reduce(layer[idx])))
+            blocks.append(None if block is None else block._replace(cables=idx))
+        return out, tuple(blocks)
 
-    def _length_on_grid(self, m_need: float, layer: float, keep: bool = False
+    def _length_on_grid(self, m_need: float, layer: float
                         ) -> tuple[FloatArray, _LengthBlock | None]:
         m = max(_MIN_PANELS, math.ceil(m_need))
         worst = layer / m
@@ -400,8 +396,6 @@ class CableShape:
                 parts.append((reg, idx, basis))
         s = np.sqrt(1.0 + zp * zp)
         length = self.span * (s @ grid.w)
-        if not keep:
-            return length, None
         return length, _LengthBlock(np.arange(self.n), grid, zp, s, tuple(parts))
 
     def _length_jvp(self, pert: CableShape, h: FloatArray, copies: int) -> FloatArray:
@@ -1700,7 +1694,7 @@ def _newton_length(span, rise, q, EI, fabric, s0, s1, f0, f1, guess, chord):
     def length_at(h: NDArray, sel: Index) -> NDArray:
         shape = _solve(span[sel], rise[sel], q[sel], EI[sel], h, s0[sel], s1[sel],
                        f0[sel], f1[sel])
-        return shape._length(_BRANCH_TEST_PANELS)
+        return shape._length(_BRANCH_TEST_PANELS)[0]
 
     def longer_at(h: NDArray, sel: Index) -> BoolArray:
         """length > fabric at H = h; next to an excited pole the length is hundreds of
@@ -1713,7 +1707,7 @@ def _newton_length(span, rise, q, EI, fabric, s0, s1, f0, f1, guess, chord):
         longer = np.hypot(np.diff(x, axis=1), np.diff(z, axis=1)).sum(axis=1) > fab
         rest = np.flatnonzero(~longer)
         if rest.size:
-            longer[rest] = shape._subset(rest)._length(_BRANCH_TEST_PANELS) > fab[rest]
+            longer[rest] = shape._subset(rest)._length(_BRANCH_TEST_PANELS)[0] > fab[rest]
         return longer
 
     test_h = p1 * (1.0 - BRANCH_MARGIN)
