@@ -13,7 +13,8 @@ prints each run's status, iterations, largest target error, cable evaluations an
 time as the runs finish, then the rate of ``ok`` runs and the median wall time.
 
     .venv/bin/python benchmarks/bench_robustness.py [--mold krogh2019-3d]
-        [--ply krogh2019-ex1] [--runs 8] [--eps 1e-9] [--jobs 2]
+        [--ply krogh2019-ex1] [--runs 8] [--eps 1e-9] [--jobs 2] [--first 0]
+        [--step-method slsqp|linearized]
 """
 
 from __future__ import annotations
@@ -31,10 +32,14 @@ from flexplan.drape import incremental
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def plan_once(mold: str, ply: str, shift: float) -> tuple[str, int, float, int, float, str]:
-    """Plan ``mold`` / ``ply`` with the start moved up by ``shift`` [m]: status,
-    iterations, largest target error [m], evaluations, wall time [s], reason."""
+def plan_once(mold: str, ply: str, shift: float, step_method: str | None = None
+              ) -> tuple[str, int, float, int, float, str]:
+    """Plan ``mold`` / ``ply`` with the start moved up by ``shift`` [m] (and the
+    optimizer's ``step_method``, if given): status, iterations, largest target error [m],
+    evaluations, wall time [s], reason."""
     problem = load_problem(ROOT / f"molds/{mold}.yaml", ROOT / f"plies/{ply}.yaml")
+    if step_method:
+        problem = replace(problem, settings=replace(problem.settings, step_method=step_method))
     start = problem.start
     if start.height is not None:
         start = replace(start, height=start.height + shift)
@@ -56,13 +61,17 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=8)
     ap.add_argument("--eps", type=float, default=1e-9, help="start height step [m]")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--first", type=int, default=0, help="first i (skip runs already made)")
+    ap.add_argument("--step-method", choices=["slsqp", "linearized"], default=None,
+                    help="the optimizer's step_method (default: the kit's)")
     args = ap.parse_args()
-    shifts = [i * args.eps for i in range(args.runs)]
+    shifts = [i * args.eps for i in range(args.first, args.first + args.runs)]
     print(f"{args.mold} / {args.ply}: start height + i * {args.eps:g} m, {args.jobs} at a time",
           flush=True)
     results = []
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        runs = {pool.submit(plan_once, args.mold, args.ply, sh): sh for sh in shifts}
+        runs = {pool.submit(plan_once, args.mold, args.ply, sh, args.step_method): sh
+                for sh in shifts}
         for done in as_completed(runs):  # as they finish: a run may take many minutes
             status, its, err, evals, wall, reason = done.result()
             results.append((status, its, err, evals, wall, reason))

@@ -395,6 +395,12 @@ def test_settings_file_overrides_the_ply(tmp_path: Path) -> None:
     assert "settings" in p.sources
 
 
+def test_the_step_method_is_slsqp_unless_asked(tmp_path: Path) -> None:
+    assert _override_problem(tmp_path, None).settings.step_method == "slsqp"
+    p = _override_problem(tmp_path, {"optimization": {"step_method": "linearized"}})
+    assert p.settings.step_method == "linearized"
+
+
 def test_settings_file_preset_switch_keeps_explicit_values(tmp_path: Path) -> None:
     """A settings-file preset replaces the ply's; values set explicitly still apply."""
     p = _override_problem(tmp_path, {"optimization": {"preset": "paper-2d"}})
@@ -423,6 +429,7 @@ def test_empty_settings_file_is_an_error(tmp_path: Path) -> None:
     ("quality", {"max_contact_segments": 0}, "quality.max_contact_segments"),
     ("motion", {"a_max": [0.25, 0.25, float("nan")]}, "motion.a_max[2]"),
     ("motion", {"mode": "jump"}, "motion.mode"),
+    ("optimization", {"step_method": "newton"}, "optimization.step_method"),
 ])
 def test_settings_file_field_errors(tmp_path: Path, section: str, value: Any,
                                     field: str) -> None:

@@ -27,7 +27,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize
+from scipy.optimize import OptimizeResult, minimize
 
 from flexplan.cable.advance import (
     CommitResult,
@@ -37,7 +37,7 @@ from flexplan.cable.advance import (
     contact_segments,
 )
 from flexplan.cable.contact import ContactState
-from flexplan.cable.ply_model import Layout, PlyEvaluation, PlyModel
+from flexplan.cable.ply_model import Front, Layout, PlyEvaluation, PlyModel
 from flexplan.drape.constraints import ConstraintSet, EdgeSegment
 from flexplan.drape.feasibility import precheck
 from flexplan.drape.plan import DrapePlan, IterationInfo, RecoveryEvent, Waypoint, assess
@@ -52,6 +52,23 @@ log = logging.getLogger(__name__)
 #: Forward-difference step of the objective gradient [m]: the cable model is converged
 #: to ~1e-10 relative, so 1e-6 m leaves ~1e-4 relative gradient error at most.
 FD_STEP = 1e-6
+#: SLSQP's iteration limit and accuracy goal (``ftol``: objective change, step length in
+#: units of the move limit, Lagrangian gradient, constraint violation) per iteration.
+SLSQP_ITERATIONS = 60
+SLSQP_FTOL = 1e-8
+#: The iteration's step by a trust region on the linearized ply model
+#: (``_Drape._linear_step``, ``step_method`` "linearized"): rounds (ply evaluations of a
+#: trial point) at most; the first trust radius [move limits]; the share of the predicted
+#: decrease a trial must achieve to be kept; the predicted decrease, relative to
+#: max(1, |f|), and the step [m] below which it stops; the forward-difference step of the
+#: linearized objective [move limits] and SLSQP's ``ftol`` on it.
+LINEAR_ROUNDS = 12
+LINEAR_RADIUS = 0.25
+LINEAR_ACCEPT = 0.1
+LINEAR_FTOL = 1e-6
+LINEAR_MIN_STEP = 1e-7
+LINEAR_FD_STEP = 1e-7
+LINEAR_SUBPROBLEM_FTOL = 1e-9
 #: A step that moves no coordinate more than this is no progress [m].
 STALL_STEP = 2e-5
 #: Iterations without progress before a stall is declared.
@@ -179,10 +196,13 @@ class _Objective:
         self._x: FloatArray | None = None
         self._f = 0.0
         self._g: FloatArray | None = None
+        self.ev: PlyEvaluation | None = None  #: the evaluation at ``_x``
+        self.batch: list[PlyEvaluation] = []  #: the gradient's evaluations at ``_x``
 
     def _value(self, x: FloatArray) -> float:
         P = self.cs.positions(x)
         ev = self.d.model.evaluate(P, self.state)
+        self.ev = ev
         return self.d.objective(P, ev, self.phase)
 
     def value(self, x: FloatArray) -> float:
@@ -200,9 +220,69 @@ class _Objective:
             X = self._x[None, :] + FD_STEP * np.eye(len(x))
             Ps = np.array([self.cs.positions(xp) for xp in X])
             evs = self.d.model.evaluate_batch(Ps, self.state)
+            self.batch = evs
             self._g = np.array([(self.d.objective(P, ev, self.phase) - f0) / FD_STEP
                                 for P, ev in zip(Ps, evs, strict=True)])
         return self._g
+
+
+class _Linear:
+    """The ply model's outputs that the objective reads (sample gaps and points, front
+    angles, span forces, crossover gaps), at ``x0`` and to first order around it, from
+    the forward-difference batch of the gradient there (``FD_STEP`` [m] per coordinate).
+    ``at(x)`` is a ``PlyEvaluation`` of the linearized model: the objective of it costs
+    no ply evaluation (``_Drape._linear_step``)."""
+
+    FIELDS = ("gap", "points", "s", "crossover_gap")
+
+    def __init__(self, x0: FloatArray, ev0: PlyEvaluation, evs: list[PlyEvaluation]):
+        self.x0 = np.array(x0, dtype=float)
+        self.ev0 = ev0
+        # every field flat, one after the other: y = y0 + dx @ J in one product
+        base, jac, self.parts = [], [], []
+        start = 0
+        # span forces: only of spans slack at x0 and in every copy (a taut span's H jumps)
+        slack = ~ev0.taut & np.all([~e.taut for e in evs], axis=0)
+        for name in (*self.FIELDS, "H", "angle"):
+            if name == "angle":
+                b = np.array([fr.angle for fr in ev0.fronts])
+                rows = np.array([[fr.angle for fr in e.fronts] for e in evs]).reshape(
+                    len(evs), len(b)) - b
+            else:
+                b = np.asarray(getattr(ev0, name), dtype=float)
+                rows = np.array([np.asarray(getattr(e, name), dtype=float) - b for e in evs])
+                if name == "H":
+                    rows = np.where(slack, rows, 0.0)
+            base.append(b.ravel())
+            jac.append(np.nan_to_num(rows.reshape(len(evs), -1) / FD_STEP))
+            self.parts.append((name, start, start + b.size, b.shape))
+            start += b.size
+        self.y0 = np.concatenate(base)
+        self.J = np.concatenate(jac, axis=1)
+
+    @staticmethod
+    def of(x0: FloatArray, ev0: PlyEvaluation | None, evs: list[PlyEvaluation]
+           ) -> _Linear | None:
+        """The linearization, or None where the copies differ from ``ev0`` in structure
+        (spans, re-hung halves, fronts, taut spans) or did not converge."""
+        if ev0 is None or not ev0.converged or len(evs) != len(x0):
+            return None
+        for e in evs:
+            if (not e.converged or e.points.shape != ev0.points.shape
+                    or len(e.fronts) != len(ev0.fronts)
+                    or not np.array_equal(e.replaced, ev0.replaced)
+                    or any(f.span != g.span or f.end != g.end
+                           for f, g in zip(e.fronts, ev0.fronts, strict=True))):
+                return None
+        return _Linear(x0, ev0, evs)
+
+    def at(self, x: FloatArray) -> PlyEvaluation:
+        y = self.y0 + (np.asarray(x, dtype=float) - self.x0) @ self.J
+        vals = {name: y[a:b].reshape(shape) for name, a, b, shape in self.parts}
+        angles = vals.pop("angle").tolist()
+        fronts = tuple(Front(fr.span, fr.end, fr.point, a)
+                       for fr, a in zip(self.ev0.fronts, angles, strict=True))
+        return replace(self.ev0, fronts=fronts, **vals)
 
 
 class _Drape:
@@ -679,11 +759,14 @@ class _Drape:
         def jac(u: FloatArray) -> FloatArray:
             return cs.evaluate(to_x(u))[1] * (dg / cs.scale)[:, None]
 
-        res = minimize(lambda u: obj.value(to_x(u)), np.zeros(n),
-                       jac=lambda u: obj.grad(to_x(u)) * dg, method="SLSQP",
-                       bounds=[(-1.0, 1.0)] * n,
-                       constraints=[{"type": "ineq", "fun": fun, "jac": jac}],
-                       options={"maxiter": 60, "ftol": 1e-8})
+        linear = self.settings.step_method == "linearized"
+        res = self._linear_step(cs, obj, x0) if linear else None
+        if res is None:
+            res = minimize(lambda u: obj.value(to_x(u)), np.zeros(n),
+                           jac=lambda u: obj.grad(to_x(u)) * dg, method="SLSQP",
+                           bounds=[(-1.0, 1.0)] * n,
+                           constraints=[{"type": "ineq", "fun": fun, "jac": jac}],
+                           options={"maxiter": SLSQP_ITERATIONS, "ftol": SLSQP_FTOL})
         u = np.clip(res.x, -1.0, 1.0)
         viol = cs.violation(to_x(u))
         if viol > FEASIBILITY_TOL:
@@ -718,6 +801,90 @@ class _Drape:
         out = self._limit_penetration(state, before, cs.positions(x))
         x = out[np.ix_(cs.free, cs.axes)].ravel()
         return out, res, obj.value(x), cs.violation(x), viol0
+
+    def _linear_step(self, cs: ConstraintSet, obj: _Objective, x0: FloatArray
+                     ) -> OptimizeResult | None:
+        """The iteration's step by a trust region on the linearized ply model.
+
+        At the current point the gradient's batch (``_Objective.grad``) gives the model's
+        outputs to first order (``_Linear``); SLSQP minimises the objective of that
+        linearization, with the exact constraints, within the trust region (no ply
+        evaluation); one ply evaluation at its point decides: kept if it achieves at least
+        ``LINEAR_ACCEPT`` of the predicted decrease (or, from an infeasible point, reduces
+        the violation), else the region shrinks. Returns SLSQP's result shape with ``x``
+        in units of the move limit from ``x0`` (``nit`` the rounds, ``nfev`` the single
+        evaluations, as SLSQP counts them; each linearization is a batch besides), or
+        None when the first linearization is not possible (a copy unconverged or of
+        another structure: the caller then runs SLSQP on the model itself).
+
+        SLSQP on the model itself spends most of its evaluations in line searches: on
+        Example 1, 2,891 of 4,922 single evaluations in 269 of 1,301 iterations whose line
+        search took 8-11 steps (the Maratos effect at iterates on the boundary of several
+        taut span constraints, and steps into the steep penetration penalty)."""
+        dg = self.settings.move_limit
+        n = len(x0)
+        u = np.zeros(n)
+        f = obj.value(x0)
+        viol = cs.violation(x0)
+        radius = LINEAR_RADIUS  # [move limits]
+        nfev, rounds, lin = 1, 0, None
+        message = f"trust region limit of {LINEAR_ROUNDS} rounds reached"
+        last: list = [None, None]
+
+        def both(v: FloatArray) -> tuple[FloatArray, FloatArray]:
+            if last[0] is None or not np.array_equal(v, last[0]):
+                val, jm = cs.evaluate(x0 + dg * v)
+                last[:] = [np.array(v), (val / cs.scale, jm * (dg / cs.scale)[:, None])]
+            return last[1]
+
+        cons = [{"type": "ineq", "fun": lambda v: both(v)[0], "jac": lambda v: both(v)[1]}]
+        for rounds in range(1, LINEAR_ROUNDS + 1):
+            x = x0 + dg * u
+            if lin is None:
+                obj.grad(x)
+                lin = _Linear.of(x, obj.ev, obj.batch)
+                if lin is None:
+                    if rounds == 1:
+                        return None
+                    message = "the model cannot be linearized here"
+                    break
+            model = lin
+
+            def flin(v: FloatArray, model: _Linear = model) -> float:
+                xx = x0 + dg * v
+                return self.objective(cs.positions(xx), model.at(xx), obj.phase)
+
+            def glin(v: FloatArray, flin=flin) -> FloatArray:
+                f0 = flin(v)
+                h = LINEAR_FD_STEP
+                return np.array([(flin(v + h * e) - f0) / h for e in np.eye(len(v))])
+
+            lo, hi = np.maximum(-1.0, u - radius), np.minimum(1.0, u + radius)
+            r = minimize(flin, u, jac=glin, method="SLSQP", bounds=list(zip(lo, hi, strict=True)),
+                         constraints=cons,
+                         options={"maxiter": 100, "ftol": LINEAR_SUBPROBLEM_FTOL})
+            v = np.clip(r.x, lo, hi)
+            step = float(np.max(np.abs(v - u), initial=0.0))
+            pred = f - flin(v)
+            if step * dg < LINEAR_MIN_STEP or (viol <= FEASIBILITY_TOL
+                                               and pred < LINEAR_FTOL * max(1.0, abs(f))):
+                message = "no further decrease predicted"
+                break
+            xv = x0 + dg * v
+            fv = obj.value(xv)
+            nfev += 1
+            viol_v = cs.violation(xv)
+            if viol > FEASIBILITY_TOL:
+                good = viol_v < viol
+            else:
+                good = viol_v <= FEASIBILITY_TOL and f - fv >= LINEAR_ACCEPT * pred
+            if good:
+                if pred > 0 and f - fv >= 0.75 * pred and step >= 0.9 * radius:
+                    radius = min(2.0 * radius, 2.0)
+                u, f, viol, lin = v, fv, viol_v, None
+            else:
+                radius = 0.25 * step
+        return OptimizeResult(x=u, success=True, message=message, nit=rounds, nfev=nfev)
 
     def _limit_penetration(self, state: ContactState, P0: FloatArray, P1: FloatArray
                            ) -> FloatArray:

@@ -138,6 +138,11 @@ class DrapeSettings:
     #: plan-view distance from its target within which the landing guard lets a gripper
     #: come down [m]
     land_radius: float = 1.0e-3
+    #: how an iteration finds its step: "slsqp" (SLSQP on the ply model, its gradient by
+    #: forward differences) or "linearized" (a trust region on the ply model linearized
+    #: from that gradient's batch, ``_Drape._linear_step``: a third of the evaluations on
+    #: the 2D case, but less robust so far); beyond the paper
+    step_method: str = "slsqp"
     #: step of the linear strategy [m]: the paper's Fig. 9 shows first contact at
     #: iteration 12 of a 44 mm descent, i.e. about 1 mm per iteration
     linear_step: float = 1e-3

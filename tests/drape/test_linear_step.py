@@ -1,0 +1,91 @@
+"""The iteration step on the linearized ply model (``DrapeSettings.step_method``
+"linearized": ``_Linear``, ``_Drape._linear_step``), on the first iterations of the paper's
+2D case and Example 1."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexplan.cable.contact import ContactState
+from flexplan.config import load_problem
+from flexplan.drape import incremental as inc
+from flexplan.targets import compute_targets
+
+ROOT = Path(__file__).resolve().parents[2]
+KITS = {"2d": ("krogh2019-2d", "krogh2019-2d"), "ex1": ("krogh2019-3d", "krogh2019-ex1")}
+
+
+def drape(kit: str, **changes) -> inc._Drape:
+    mold, ply = KITS[kit]
+    problem = load_problem(ROOT / f"molds/{mold}.yaml", ROOT / f"plies/{ply}.yaml")
+    problem = replace(problem, settings=replace(problem.settings, **changes))
+    return inc._Drape(problem, compute_targets(problem), None)
+
+
+def first_objective(d: inc._Drape) -> tuple[inc._Objective, np.ndarray]:
+    """The seed-phase objective of the first iteration and its start."""
+    P, held = d.approach(d.start, ContactState(), "seed")
+    cs = d.constraints(P, ContactState(), held, start=d.start)
+    d._cs, d._fronts = cs, d.front_points(ContactState())
+    return inc._Objective(d, cs, ContactState(), "seed"), cs.x0()
+
+
+@pytest.mark.parametrize("kit", ["2d", "ex1"])
+def test_the_linearization_passes_through_the_batch_it_was_made_from(kit):
+    # first order around x0 from forward differences: at x0 and at each copy it is the
+    # model's own evaluation, exactly (up to round-off of the product)
+    d = drape(kit)
+    obj, x0 = first_objective(d)
+    obj.grad(x0)
+    lin = inc._Linear.of(x0, obj.ev, obj.batch)
+    assert lin is not None
+    for x, ev in [(x0, obj.ev)] + [(x0 + inc.FD_STEP * e, b)
+                                   for e, b in zip(np.eye(len(x0)), obj.batch, strict=True)]:
+        at = lin.at(x)
+        for name in ("gap", "points", "crossover_gap"):
+            np.testing.assert_allclose(getattr(at, name), getattr(ev, name), rtol=0,
+                                       atol=1e-12)
+        slack = ~ev.taut
+        np.testing.assert_allclose(at.H[slack], ev.H[slack], rtol=1e-9)
+        np.testing.assert_allclose([f.angle for f in at.fronts], [f.angle for f in ev.fronts],
+                                   rtol=0, atol=1e-12)
+        P = obj.cs.positions(x)
+        assert d.objective(P, at, "seed") == pytest.approx(d.objective(P, ev, "seed"),
+                                                           abs=1e-10)
+
+
+def test_a_copy_of_another_structure_gives_no_linearization():
+    d = drape("ex1")
+    obj, x0 = first_objective(d)
+    obj.grad(x0)
+    other = list(obj.batch)
+    other[1] = replace(other[1], fronts=other[1].fronts[:-1]) if other[1].fronts else \
+        replace(other[1], converged=False)
+    assert inc._Linear.of(x0, obj.ev, other) is None
+    assert inc._Linear.of(x0, replace(obj.ev, converged=False), obj.batch) is None
+
+
+@pytest.mark.parametrize("kit", ["2d", "ex1"])
+def test_the_linearized_step_decreases_the_objective_feasibly_with_fewer_evaluations(kit):
+    # the same first iteration by SLSQP on the model and by the linearized trust region:
+    # each ends feasible (the start is), lower than the start; the linearized one needs
+    # fewer ply evaluations and ends at least nearly as low
+    out = {}
+    for method in ("slsqp", "linearized"):
+        d = drape(kit, step_method=method)
+        obj, x0 = first_objective(d)
+        f0 = obj.value(x0)
+        before = d.model.evaluations
+        _, res, f, viol, viol0 = d._step(d.start, ContactState(), "seed")
+        out[method] = (f, d.model.evaluations - before, res.message)
+        assert viol0 <= inc.FEASIBILITY_TOL
+        assert viol <= inc.FEASIBILITY_TOL
+        assert f < f0
+    (f_s, n_s, _), (f_l, n_l, msg) = out["slsqp"], out["linearized"]
+    assert not msg.startswith(("Optimization", "Iteration", "Positive")), msg
+    assert n_l < n_s
+    assert f_l <= f_s + 1e-3 * abs(f_s)
