@@ -264,7 +264,9 @@ class _Linear:
     def of(x0: FloatArray, ev0: PlyEvaluation | None, evs: list[PlyEvaluation]
            ) -> _Linear | None:
         """The linearization, or None where the copies differ from ``ev0`` in structure
-        (spans, re-hung halves, fronts, taut spans) or did not converge."""
+        (spans, re-hung halves, fronts) or did not converge. A span taut at ``x0`` or in
+        a copy keeps its force (a taut span's H is a flag value, not a function of x);
+        its samples stay linearized (a span going taut straightens continuously)."""
         if ev0 is None or not ev0.converged or len(evs) != len(x0):
             return None
         for e in evs:
