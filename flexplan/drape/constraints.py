@@ -57,6 +57,21 @@ class ConstraintSet:
         P[np.ix_(self.free, self.axes)] = np.asarray(x).reshape(len(self.free), len(self.axes))
         return P
 
+    def _free_geometry(self, x: FloatArray
+                       ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """All positions ``(N, 3)``, the free grippers' ``(n_free, 3)`` and the mold height
+        [m] and gradient [-] under those, for ``x``: computed once per point (``evaluate``
+        asks for them six times; the last point is kept). Not to be changed in place."""
+        key = np.asarray(x, dtype=float).tobytes()
+        kept = self.__dict__.get("_geometry")
+        if kept is not None and kept[0] == key:
+            return kept[1]
+        P = self.positions(x)
+        Pf = P[self.free]
+        out = (P, Pf, self.surface.height(Pf[:, :2]), self.surface.gradient(Pf[:, :2]))
+        self.__dict__["_geometry"] = (key, out)
+        return out
+
     def x0(self) -> FloatArray:
         """Design vector of the iteration's start."""
         return self.base[np.ix_(self.free, self.axes)].ravel()
@@ -64,9 +79,7 @@ class ConstraintSet:
     # ---- (a) height above the mold, Eq. (3a) and (4); plus z >= mold for every gripper
     def _height(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
         s = self.settings
-        P = self.positions(x)[self.free]
-        h = self.surface.height(P[:, :2])
-        grad_h = self.surface.gradient(P[:, :2])
+        _, P, h, grad_h = self._free_geometry(x)
         d = P - self.near_front
         dist = np.linalg.norm(d, axis=1)
         sat = s.c_dist_mold * dist >= s.c_sat_mold
@@ -85,7 +98,7 @@ class ConstraintSet:
 
     # ---- (b) the target cone, Eq. (3b)
     def _cone(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
-        P = self.positions(x)[self.free]
+        P = self._free_geometry(x)[1]
         T = self.targets[self.free]
         tb = np.tan(0.5 * self.settings.beta)
         dxy = P[:, :2] - T[:, :2]
@@ -102,7 +115,7 @@ class ConstraintSet:
     # ---- (c) segment lengths, Eqs. (3c), (5), (6); (d) inclination, Eq. (3d)
     def _segments(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
         s = self.settings
-        P = self.positions(x)
+        P = self._free_geometry(x)[0]
         col = {int(g): k for k, g in enumerate(self.free)}
         na = len(self.axes)
         vals: list[float] = []
@@ -163,11 +176,10 @@ class ConstraintSet:
         jac = np.zeros((len(rows), nf * na))
         if len(rows) == 0:
             return np.zeros(0), jac
-        P = self.positions(x)[self.free][rows]
+        _, Pf, hf, gf = self._free_geometry(x)
+        P, h, g = Pf[rows], hf[rows], gf[rows]
         dxy = P[:, :2] - self.targets[self.free][rows, :2]
         r = np.sqrt(np.sum(dxy**2, axis=1) + CONE_EPS**2)
-        h = self.surface.height(P[:, :2])
-        g = self.surface.gradient(P[:, :2])
         val = P[:, 2] - h - s.c_land * (r - s.land_radius)
         full = np.column_stack([-g[:, 0] - s.c_land * dxy[:, 0] / r,
                                 -g[:, 1] - s.c_land * dxy[:, 1] / r, np.ones(len(rows))])
@@ -186,7 +198,7 @@ class ConstraintSet:
         iteration by round-off, where the cone then applied at once (gentle 3x2: drawn to
         20.000 mm, it started that iteration 1.9 mm outside the cone)."""
         near = ~self.active & self.settings.stay_near_target
-        P = self.positions(x)[self.free][near]
+        P = self._free_geometry(x)[1][near]
         d = P - self.targets[self.free][near]
         dist = np.sqrt(np.sum(d**2, axis=1) + CONE_EPS**2)
         val = self.settings.L_tol - BALL_MARGIN - dist
@@ -199,9 +211,8 @@ class ConstraintSet:
 
     def _floor(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Every free gripper stays on or above the mold (it cannot enter it) [m]."""
-        P = self.positions(x)[self.free]
-        val = P[:, 2] - self.surface.height(P[:, :2])
-        g = self.surface.gradient(P[:, :2])
+        _, P, h, g = self._free_geometry(x)
+        val = P[:, 2] - h
         nf, na = len(self.free), len(self.axes)
         full = np.column_stack([-g[:, 0], -g[:, 1], np.ones(nf)])
         jac = np.zeros((nf, nf * na))
