@@ -820,7 +820,7 @@ class _Drape:
         another structure: the caller then runs SLSQP on the model itself).
 
         SLSQP on the model itself spends most of its evaluations in line searches: on
-        Example 1, 2,891 of 4,922 single evaluations in 269 of 1,301 iterations whose line
+        Example 1, 2,891 of 4,922 single evaluations in 269 of 1,259 iterations whose line
         search took 8-11 steps (the Maratos effect at iterates on the boundary of several
         taut span constraints, and steps into the steep penetration penalty)."""
         dg = self.settings.move_limit
