@@ -21,6 +21,7 @@ import argparse
 import time
 from collections import Counter
 from dataclasses import replace
+from itertools import pairwise
 from pathlib import Path
 
 from flexplan.config import load_problem
@@ -72,7 +73,7 @@ def main() -> None:
     in_long = n_long = singles = iters = 0
     for run in runs:
         bounds = [0, *run["marks"], len(run["values"])]
-        for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        for a, b in pairwise(bounds):
             if b == a and b == len(run["values"]):
                 continue  # no evaluation after the last iterate
             per_iteration[b - a] += 1
