@@ -131,22 +131,33 @@ class _NoOptimization:
     nfev: int = 0
 
 
+def _scaled_constraints(cs: ConstraintSet, x0: FloatArray, radius: float,
+                        lower: FloatArray | None = None) -> list[dict[str, Any]]:
+    """The constraints as SLSQP takes them, in the step ``v`` = (x - x0) / ``radius`` [m]:
+    every constraint divided by its scale (minus ``lower``, when given) and its Jacobian.
+    SLSQP asks for the values and then the Jacobian at the same point: one evaluation of
+    the constraints serves both (the last point is kept)."""
+    last: list = [None, None]
+
+    def both(v: FloatArray) -> tuple[FloatArray, FloatArray]:
+        if last[0] is None or not np.array_equal(v, last[0]):
+            val, jm = cs.evaluate(x0 + radius * v)
+            val = val / cs.scale if lower is None else val / cs.scale - lower
+            last[:] = [np.array(v), (val, jm * (radius / cs.scale)[:, None])]
+        return last[1]
+
+    return [{"type": "ineq", "fun": lambda v: both(v)[0], "jac": lambda v: both(v)[1]}]
+
+
 def _project(cs: ConstraintSet, x0: FloatArray, u: FloatArray, radius: float,
              lower: FloatArray) -> FloatArray:
     """SLSQP's nearest point to the step ``u`` (in units of ``radius`` [m] from ``x0``,
     within the unit box) where every constraint, divided by its scale, is at least
     ``lower``: a problem of the cheap constraints alone (no ply evaluation). Its result,
     clipped to the box, need not be feasible: callers check."""
-
-    def fun(v: FloatArray) -> FloatArray:
-        return cs.evaluate(x0 + radius * v)[0] / cs.scale - lower
-
-    def jac(v: FloatArray) -> FloatArray:
-        return cs.evaluate(x0 + radius * v)[1] * (radius / cs.scale)[:, None]
-
     res = minimize(lambda v: float(np.sum((v - u) ** 2)), u, jac=lambda v: 2.0 * (v - u),
                    method="SLSQP", bounds=[(-1.0, 1.0)] * len(u),
-                   constraints=[{"type": "ineq", "fun": fun, "jac": jac}],
+                   constraints=_scaled_constraints(cs, x0, radius, lower),
                    options={"maxiter": 100, "ftol": 1e-12})
     return np.clip(res.x, -1.0, 1.0)
 
@@ -755,19 +766,13 @@ class _Drape:
         def to_x(u: FloatArray) -> FloatArray:
             return x0 + dg * u
 
-        def fun(u: FloatArray) -> FloatArray:
-            return cs.evaluate(to_x(u))[0] / cs.scale
-
-        def jac(u: FloatArray) -> FloatArray:
-            return cs.evaluate(to_x(u))[1] * (dg / cs.scale)[:, None]
-
         linear = self.settings.step_method == "linearized"
         res = self._linear_step(cs, obj, x0) if linear else None
         if res is None:
             res = minimize(lambda u: obj.value(to_x(u)), np.zeros(n),
                            jac=lambda u: obj.grad(to_x(u)) * dg, method="SLSQP",
                            bounds=[(-1.0, 1.0)] * n,
-                           constraints=[{"type": "ineq", "fun": fun, "jac": jac}],
+                           constraints=_scaled_constraints(cs, x0, dg),
                            options={"maxiter": SLSQP_ITERATIONS, "ftol": SLSQP_FTOL})
         u = np.clip(res.x, -1.0, 1.0)
         viol = cs.violation(to_x(u))
@@ -831,15 +836,7 @@ class _Drape:
         radius = LINEAR_RADIUS  # [move limits]
         nfev, rounds, lin = 1, 0, None
         message = f"trust region limit of {LINEAR_ROUNDS} rounds reached"
-        last: list = [None, None]
-
-        def both(v: FloatArray) -> tuple[FloatArray, FloatArray]:
-            if last[0] is None or not np.array_equal(v, last[0]):
-                val, jm = cs.evaluate(x0 + dg * v)
-                last[:] = [np.array(v), (val / cs.scale, jm * (dg / cs.scale)[:, None])]
-            return last[1]
-
-        cons = [{"type": "ineq", "fun": lambda v: both(v)[0], "jac": lambda v: both(v)[1]}]
+        cons = _scaled_constraints(cs, x0, dg)
         for rounds in range(1, LINEAR_ROUNDS + 1):
             x = x0 + dg * u
             if lin is None:
