@@ -42,7 +42,7 @@ from flexplan.drape.constraints import ConstraintSet, EdgeSegment
 from flexplan.drape.feasibility import precheck
 from flexplan.drape.plan import DrapePlan, IterationInfo, RecoveryEvent, Waypoint, assess
 from flexplan.drape.settings import DrapeSettings
-from flexplan.geometry.cells import cell_shear
+from flexplan.geometry.cells import cell_cos_angle, cell_cos_angle_gradient, cell_shear
 from flexplan.geometry.surface import FloatArray
 from flexplan.problem import Problem
 from flexplan.targets import TargetSet, choose_seed, compute_targets, seed_2d, start_positions
@@ -60,14 +60,13 @@ SLSQP_FTOL = 1e-8
 #: (``_Drape._linear_step``, ``step_method`` "linearized"): rounds (ply evaluations of a
 #: trial point) at most; the first trust radius [move limits]; the share of the predicted
 #: decrease a trial must achieve to be kept; the predicted decrease, relative to
-#: max(1, |f|), and the step [m] below which it stops; the forward-difference step of the
-#: linearized objective [move limits] and SLSQP's ``ftol`` on it.
+#: max(1, |f|), and the step [m] below which it stops; SLSQP's ``ftol`` on the linearized
+#: objective (whose gradient is analytic: ``_Drape.objective_gradient``).
 LINEAR_ROUNDS = 12
 LINEAR_RADIUS = 0.25
 LINEAR_ACCEPT = 0.1
 LINEAR_FTOL = 1e-6
 LINEAR_MIN_STEP = 1e-7
-LINEAR_FD_STEP = 1e-7
 LINEAR_SUBPROBLEM_FTOL = 1e-9
 #: A step that moves no coordinate more than this is no progress [m].
 STALL_STEP = 2e-5
@@ -110,6 +109,12 @@ def _hinge(x: FloatArray, delta: float) -> FloatArray:
     """max(x, 0) made C1: quadratic on [0, delta], x - delta/2 beyond [same unit as x]."""
     x = np.asarray(x, dtype=float)
     return np.where(x <= 0.0, 0.0, np.where(x < delta, x * x / (2 * delta), x - 0.5 * delta))
+
+
+def _hinge_slope(x: FloatArray, delta: float) -> FloatArray:
+    """Derivative of ``_hinge`` [-]: 0, x / delta, 1 on its three pieces."""
+    x = np.asarray(x, dtype=float)
+    return np.where(x <= 0.0, 0.0, np.where(x < delta, x / delta, 1.0))
 
 Progress = Callable[[dict[str, Any]], None]
 
@@ -289,6 +294,15 @@ class _Linear:
                 return None
         return _Linear(x0, ev0, evs)
 
+    def pullback(self, g: dict[str, FloatArray]) -> FloatArray:
+        """The design-vector gradient ``(n,)`` of a function of the outputs whose
+        derivatives are ``g`` (name -> array shaped like the field, as
+        ``_Drape.objective_gradient`` gives them): J^T-weighted sum, exact for this linear
+        model."""
+        gy = np.concatenate([np.asarray(g[name], dtype=float).ravel()
+                             for name, _, _, _ in self.parts])
+        return self.J @ gy
+
     def at(self, x: FloatArray) -> PlyEvaluation:
         y = self.y0 + (np.asarray(x, dtype=float) - self.x0) @ self.J
         vals = {name: y[a:b].reshape(shape) for name, a, b, shape in self.parts}
@@ -385,6 +399,155 @@ class _Drape:
                 gaps = ev.crossover_gap[np.isfinite(ev.crossover_gap)]
                 f += s.w_diag_sag * float(np.sum(_hinge(s.c_diag_sag - gaps, SMOOTH_LENGTH)))
         return float(f)
+
+    def objective_gradient(self, P: FloatArray, ev: PlyEvaluation, phase: str
+                           ) -> tuple[FloatArray, dict[str, FloatArray]]:
+        """Derivatives of ``objective`` with respect to the positions ``P`` (``(N, 3)``,
+        [1/m]) and to the evaluation's outputs it reads, each shaped like that field of
+        ``ev``: "gap", "points", "s", "crossover_gap" [1/m], "H" [1/N], "angle" (one per
+        front) [1/rad]. The contact state, the fronts' points and the structure (spans,
+        taut flags, layout) count as fixed, as in ``_Linear``, whose outputs are linear in
+        the design vector: the chain rule through them is the linearized objective's
+        exact gradient (``_Drape._linear_step``). At a kink of a max(., 0) the one-sided
+        derivative from the right side of ``_hinge``'s flat piece is taken (zero)."""
+        s = self.settings
+        gP = np.zeros_like(P, dtype=float)
+        g = {name: np.zeros(np.shape(getattr(ev, name)))
+             for name in ("gap", "points", "s", "crossover_gap", "H")}
+        g["angle"] = np.zeros(len(ev.fronts))
+        keep = ~ev.replaced
+        g["gap"][keep] -= s.w_penetration * _hinge_slope(-ev.gap[keep], SMOOTH_LENGTH)
+        if s.w_clearance and ev.points.size:
+            self._clearance_gradient(ev, s.w_clearance, g)
+        if phase == "seed":
+            unit = self.problem.settings.move_limit
+            if self.is_2d:
+                self._ply_point_gradient(ev, self.seed_u, self.seed_point, 1.0 / unit, g)
+            else:
+                r = P[self.seed] - self.seed_point
+                nr = float(np.linalg.norm(r))
+                if nr > 0.0:
+                    gP[self.seed] += r / (nr * unit)
+                for a in self.alignment:
+                    o = self.seed_point[:2]
+                    d = self.T[a, :2] - o
+                    d = d / max(np.linalg.norm(d), 1e-12)
+                    self._cross_gradient(P, a, o, d, s.w_alignment, gP)
+                if self.grid.cells:
+                    cos = np.clip(cell_cos_angle(P, self.grid.cells), -1.0, 1.0)
+                    shear = np.arcsin(cos)
+                    dshear = np.where(np.abs(cos) < 1.0, 1.0 / np.sqrt(
+                        np.maximum(1.0 - cos * cos, 1e-300)), 0.0)
+                    w = s.w_shear * shear / np.sqrt(shear**2 + SMOOTH_SHEAR**2) * dshear
+                    dc = cell_cos_angle_gradient(P, self.grid.cells)  # (n_cells, 4, 3)
+                    np.add.at(gP, np.asarray(self.grid.cells, dtype=np.intp),
+                              w[:, None, None] * dc)
+            return gP, g
+        angles = np.array([fr.angle for fr in ev.fronts])
+        if len(angles):
+            g["angle"] = angles / np.sqrt(angles**2 + SMOOTH_ANGLE**2)
+        if s.w_compression:
+            n_e = len(ev.layout.edge)
+            use = ev.layout.edge & ~ev.taut[:n_e]
+            gH = g["H"][:n_e]
+            gH[use] = np.where(ev.H[:n_e][use] < 0.0, -s.w_compression, 0.0)
+        cs = self._cs if self._cs is not None else self.constraints(P, ev_state(ev))
+        free = cs.free
+        if s.w_front_alignment and ev.fronts and not self.is_2d:
+            lay = ev.layout
+            for fr in ev.fronts:
+                gg = int(lay.grip[fr.span, 1 - fr.end])
+                if gg < 0 or gg not in free or not lay.edge[fr.span]:
+                    continue
+                o = np.asarray(fr.point[:2])
+                d = self.T[gg, :2] - o
+                n = float(np.linalg.norm(d))
+                if n < s.L_tol:
+                    continue
+                self._cross_gradient(P, gg, o, d / n, s.w_front_alignment, gP)
+        w = np.where(cs.active, s.w_target, s.w_target_near)
+        r = P[free] - self.T[free]
+        nr = np.linalg.norm(r, axis=1)
+        gP[free] += (w / np.where(nr > 0.0, nr, np.inf))[:, None] * r
+        if not self.is_2d:
+            fin = np.isfinite(ev.crossover_gap)
+            g["crossover_gap"][fin] = -s.w_diag_sag * _hinge_slope(
+                s.c_diag_sag - ev.crossover_gap[fin], SMOOTH_LENGTH)
+        return gP, g
+
+    @staticmethod
+    def _cross_gradient(P: FloatArray, a: int, o: FloatArray, d: FloatArray, weight: float,
+                        gP: FloatArray) -> None:
+        """Adds to ``gP`` the derivative of weight * hypot(r x d, SMOOTH_LENGTH), r = P[a, :2]
+        - o: the smoothed plan-view distance of gripper ``a`` to the line o + t d."""
+        r = P[a, :2] - o
+        c = r[0] * d[1] - r[1] * d[0]
+        k = weight * c / math.hypot(c, SMOOTH_LENGTH)
+        gP[a, 0] += k * d[1]
+        gP[a, 1] -= k * d[0]
+
+    def _clearance_gradient(self, ev: PlyEvaluation, weight: float,
+                            g: dict[str, FloatArray]) -> None:
+        """Adds weight x the derivative of ``clearance_shortfall`` to ``g["gap"]`` and
+        ``g["points"]`` (the fronts fixed)."""
+        s = self.settings
+        keep = ~ev.replaced
+        m = ev.points.shape[1]
+        pts = ev.points[keep].reshape(-1, 3)
+        gap = ev.gap[keep].ravel()
+        fronts = self._fronts if self._fronts is not None else self.seed_point[None]
+        diff = pts[:, None, :] - fronts[None, :, :]
+        d2 = np.sum(diff**2, axis=2)
+        near = np.argmin(d2, axis=1)
+        d = np.sqrt(d2[np.arange(len(pts)), near])
+        cap = np.full(int(np.sum(keep)), s.c_sat_mold)
+        if s.c_sat_front is not None:
+            lay = ev.layout
+            cap[(lay.edge & lay.is_fixed.any(axis=1))[keep]] = min(s.c_sat_front, s.c_sat_mold)
+        cap = np.repeat(cap, m)
+        raw = s.c_dist_mold * np.maximum(d - s.L_tol, 0.0)
+        need = np.minimum(raw, cap)
+        h = weight * _hinge_slope(need - gap, SMOOTH_LENGTH) / m
+        slope = np.where((d > s.L_tol) & (raw < cap), s.c_dist_mold, 0.0)
+        unit = diff[np.arange(len(pts)), near] / np.where(d > 0.0, d, np.inf)[:, None]
+        g["gap"][keep] -= h.reshape(-1, m)
+        g["points"][keep] += ((h * slope)[:, None] * unit).reshape(-1, m, 3)
+
+    def _ply_point_gradient(self, ev: PlyEvaluation, u: float, target: FloatArray,
+                            weight: float, g: dict[str, FloatArray]) -> None:
+        """Adds weight x the derivative of |ply_point(ev, u) - target| to ``g["points"]`` and
+        ``g["s"]`` (the interpolation of ``ply_point``, the sample bracketing the fabric
+        coordinate kept)."""
+        pitch = self.grid.pitch_x
+        cable = min(int(u // pitch), self.grid.nx - 2)
+        sc = u - cable * pitch
+        lay = ev.layout
+        for i in np.flatnonzero(lay.cable == cable):
+            si = ev.s[i]
+            if not si[0] - 1e-12 <= sc <= si[-1] + 1e-12:
+                continue
+            p = self.ply_point(ev, u)
+            r = p - target
+            nr = float(np.linalg.norm(r))
+            if nr == 0.0:
+                return
+            gv = weight * r / nr  # d/d(ply point)
+            if sc <= si[0]:
+                g["points"][i, 0] += gv
+                return
+            if sc >= si[-1]:
+                g["points"][i, -1] += gv
+                return
+            j = int(np.clip(np.searchsorted(si, sc, side="right") - 1, 0, len(si) - 2))
+            s0, s1 = si[j], si[j + 1]
+            t = (sc - s0) / (s1 - s0)
+            dp = ev.points[i, j + 1] - ev.points[i, j]
+            g["points"][i, j] += (1.0 - t) * gv
+            g["points"][i, j + 1] += t * gv
+            slope = float(gv @ dp)
+            g["s"][i, j] += slope * (sc - s1) / (s1 - s0) ** 2
+            g["s"][i, j + 1] -= slope * (sc - s0) / (s1 - s0) ** 2
+            return
 
     def front_alignment(self, P: FloatArray, ev: PlyEvaluation, free: np.ndarray) -> float:
         """Sum over the edge spans from a contact front to a free gripper of the plan-view
@@ -853,10 +1016,11 @@ class _Drape:
                 xx = x0 + dg * v
                 return self.objective(cs.positions(xx), model.at(xx), obj.phase)
 
-            def glin(v: FloatArray, flin=flin) -> FloatArray:
-                f0 = flin(v)
-                h = LINEAR_FD_STEP
-                return np.array([(flin(v + h * e) - f0) / h for e in np.eye(len(v))])
+            def glin(v: FloatArray, model: _Linear = model) -> FloatArray:
+                xx = x0 + dg * v
+                P = cs.positions(xx)
+                gP, g = self.objective_gradient(P, model.at(xx), obj.phase)
+                return dg * (model.pullback(g) + gP[np.ix_(cs.free, cs.axes)].ravel())
 
             lo, hi = np.maximum(-1.0, u - radius), np.minimum(1.0, u + radius)
             r = minimize(flin, u, jac=glin, method="SLSQP", bounds=list(zip(lo, hi, strict=True)),

@@ -26,6 +26,37 @@ def cell_cos_angle(positions: FloatArray, cells: list[tuple[int, int, int, int]]
     return 0.25 * ((r[:, 0] - (r[:, 3] + r[:, 1])) + r[:, 2])
 
 
+def cell_cos_angle_gradient(positions: FloatArray, cells: list[tuple[int, int, int, int]]
+                            ) -> FloatArray:
+    """Derivative of ``cell_cos_angle`` with respect to the positions of each cell's four
+    corners, ``(n_cells, 4, 3)`` [1/m]: entry ``[i, k]`` is d cos_i / d (corner k of cell i).
+
+    With r_k = e_k.e_(k+1) / (|e_k| |e_(k+1)|): dr_k/de_k = e_(k+1) / (|e_k| |e_(k+1)|) -
+    r_k e_k / |e_k|^2 (and symmetrically for e_(k+1)); e_k = p_(k+1) - p_k.
+    """
+    if not cells:
+        return np.zeros((0, 4, 3))
+    c = np.asarray(cells, dtype=np.intp)
+    p = np.take(positions, c.take(_RING, axis=1), axis=0)  # (n, 6, 3)
+    e = p[:, 1:] - p[:, :-1]  # (n, 5, 3)
+    length = np.sqrt(np.einsum("ijk,ijk->ij", e, e))  # (n, 5)
+    dot = np.einsum("ijk,ijk->ij", e[:, :4], e[:, 1:])
+    ll = length[:, :4] * length[:, 1:]
+    r = dot / ll
+    a = np.array([0.25, -0.25, 0.25, -0.25])[None, :, None]  # cos = sum a_k r_k
+    ek, ek1 = e[:, :4], e[:, 1:]
+    d_ek = a * (ek1 / ll[:, :, None] - r[:, :, None] * ek / (length[:, :4, None] ** 2))
+    d_ek1 = a * (ek / ll[:, :, None] - r[:, :, None] * ek1 / (length[:, 1:, None] ** 2))
+    g_e = np.zeros_like(e)
+    g_e[:, :4] += d_ek
+    g_e[:, 1:] += d_ek1
+    g_p = np.zeros_like(p)  # ring slots: e_k = p_(k+1) - p_k
+    g_p[:, 1:] += g_e
+    g_p[:, :-1] -= g_e
+    g_p[:, :2] += g_p[:, 4:]  # slots 4 and 5 are corners 0 and 1 again
+    return g_p[:, :4]
+
+
 #: Corner indices of a cell's closed ring of edges, plus the first edge again.
 _RING = np.array([0, 1, 2, 3, 0, 1])
 

@@ -89,3 +89,53 @@ def test_the_linearized_step_decreases_the_objective_feasibly_with_fewer_evaluat
     assert not msg.startswith(("Optimization", "Iteration", "Positive")), msg
     assert n_l < n_s
     assert f_l <= f_s + 1e-3 * abs(f_s)
+
+
+KITS["ex2"] = ("krogh2019-3d", "krogh2019-ex2")
+
+
+def contact_objective(d: inc._Drape) -> tuple[inc._Objective, np.ndarray]:
+    """A drape-phase objective at a contact waypoint of the straight-line drape (fronts,
+    clearance and front alignment terms active): the first from the middle on whose
+    batch gives a linearization (a copy unconverged or of another structure gives none)."""
+    plan = inc.plan_drape(d.problem, strategy="linear")
+    touching = [w for w in plan.waypoints if not w.state.empty]
+    for w in touching[len(touching) // 2:]:
+        cs = d.constraints(w.positions, w.state, start=w.positions)
+        d._cs, d._fronts = cs, d.front_points(w.state)
+        obj = inc._Objective(d, cs, w.state, "drape")
+        obj.grad(cs.x0())
+        if inc._Linear.of(cs.x0(), obj.ev, obj.batch) is not None:
+            return obj, cs.x0()
+    raise AssertionError("no contact waypoint to linearize")
+
+
+@pytest.mark.parametrize(("kit", "phase", "where"), [
+    ("2d", "seed", "start"), ("ex1", "seed", "start"), ("ex1", "drape", "start"),
+    ("2d", "drape", "contact"), ("ex2", "drape", "contact")])
+def test_the_linearized_objective_gradient_matches_central_differences(kit, phase, where):
+    # the analytic gradient the linearized step gives SLSQP, through the linear model's
+    # Jacobian, against central differences of the linearized objective itself; the
+    # compression and crossover terms are switched on (w_compression, a crossover height
+    # asked above every diagonal) so that every term of the objective takes part
+    d = drape(kit, w_compression=1.0, c_diag_sag=1.0)
+    obj, x0 = first_objective(d) if where == "start" else contact_objective(d)
+    obj.phase = phase
+    obj.grad(x0)
+    lin = inc._Linear.of(x0, obj.ev, obj.batch)
+    assert lin is not None
+    if where == "contact":
+        assert obj.ev.fronts
+    x = x0 + 1e-4 * np.random.default_rng(0).normal(size=len(x0))
+    cs = obj.cs
+
+    def f(v):
+        return d.objective(cs.positions(v), lin.at(v), phase)
+
+    gP, g = d.objective_gradient(cs.positions(x), lin.at(x), phase)
+    analytic = lin.pullback(g) + gP[np.ix_(cs.free, cs.axes)].ravel()
+    h = 1e-7
+    central = np.array([(f(x + h * e) - f(x - h * e)) / (2 * h) for e in np.eye(len(x))])
+    assert np.max(np.abs(central)) > 0.0
+    np.testing.assert_allclose(analytic, central, rtol=0,
+                               atol=1e-6 * np.max(np.abs(central)) + 1e-6)
