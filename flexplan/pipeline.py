@@ -130,6 +130,7 @@ def plan_document(problem: Problem, plan: DrapePlan, trajectory: dict[str, Any] 
                  "changes": e.changes} for e in plan.events
             ],
             "first_second_segment": plan.first_second_segment,
+            "earlier_attempts": [dict(a) for a in plan.earlier_attempts],
         },
         "settings": settings_document(problem, plan),
         "timing": timing,
@@ -241,6 +242,8 @@ def run_plan(problem: Problem, outdir: str | Path, *, strategy: str = "optimized
         "drape_duration_s": traj_doc["duration_s"] if traj_doc else None,
         "planning_time_s": time.perf_counter() - t0,
         "cable_evaluations": plan.evaluations,
+        "step_method": plan.settings.step_method if plan.strategy == "optimized" else None,
+        "earlier_attempts": len(plan.earlier_attempts),
     }
     return PlanOutcome(plan=plan, targets=targets, summary=summary,
                        exit_code=0 if plan.ok else 3, stream=stream, timing=timing)

@@ -395,10 +395,11 @@ def test_settings_file_overrides_the_ply(tmp_path: Path) -> None:
     assert "settings" in p.sources
 
 
-def test_the_step_method_is_slsqp_unless_asked(tmp_path: Path) -> None:
-    assert _override_problem(tmp_path, None).settings.step_method == "slsqp"
-    p = _override_problem(tmp_path, {"optimization": {"step_method": "linearized"}})
-    assert p.settings.step_method == "linearized"
+def test_the_step_method_is_auto_unless_asked(tmp_path: Path) -> None:
+    assert _override_problem(tmp_path, None).settings.step_method == "auto"
+    for method in ("slsqp", "linearized", "auto"):
+        p = _override_problem(tmp_path, {"optimization": {"step_method": method}})
+        assert p.settings.step_method == method
 
 
 def test_settings_file_preset_switch_keeps_explicit_values(tmp_path: Path) -> None:

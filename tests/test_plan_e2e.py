@@ -225,3 +225,20 @@ def test_invalid_input_writes_nothing(tmp_path):
     assert res.exit_code == 2
     assert not out.exists()
     assert list(tmp_path.iterdir()) == [bad]
+
+
+def test_optimized_plan_reports_its_step_method(tmp_path):
+    # step_method "auto" (the default): the 2D kit's linearized plan is ok, so it is the
+    # one written; the summary, plan.json's diagnostics and settings say so
+    out = tmp_path / "out"
+    res = CliRunner().invoke(app, ["plan", str(ROOT / "molds/krogh2019-2d.yaml"), "--ply",
+                                   str(ROOT / "plies/krogh2019-2d.yaml"), "-o", str(out),
+                                   "--json", "--quiet"])
+    assert res.exit_code == 0, res.output
+    summary = json.loads(res.stdout)
+    assert summary["step_method"] == "linearized"
+    assert summary["earlier_attempts"] == 0
+    plan = json.loads((out / "plan.json").read_text())
+    assert plan["diagnostics"]["earlier_attempts"] == []
+    assert plan["settings"]["optimization_initial"]["step_method"] == "auto"
+    assert plan["settings"]["optimization"]["step_method"] == "linearized"

@@ -246,10 +246,11 @@ class OptimizationModel(Strict):
     stay_near_target: bool | None = Field(
         None, description="a gripper within L_tol of its target stays within L_tol "
         "(default true)")
-    step_method: Literal["slsqp", "linearized"] | None = Field(
+    step_method: Literal["slsqp", "linearized", "auto"] | None = Field(
         None, description="how an iteration finds its step: SLSQP on the ply model "
-        "(default) or a trust region on the model linearized from its gradient's batch "
-        "(fewer evaluations, less robust so far)")
+        "(default), a trust region on the model linearized from its gradient's batch "
+        "(fewer evaluations, less robust on 3x2 grids) or auto (linearized, then SLSQP "
+        "when that plan is not ok)")
     elastic_steps: bool | None = Field(
         None, description="an infeasible iteration breaks no constraint its start met "
         "(default true)")

@@ -1316,4 +1316,30 @@ def plan_drape(problem: Problem, *, strategy: str = "optimized",
         return drape.run_linear(t0)
     if strategy != "optimized":
         raise ValueError(f"unknown strategy {strategy!r}: use 'optimized' or 'linear'")
-    return drape.run(t0)
+    if problem.settings.step_method != "auto":
+        return drape.run(t0)
+    return _plan_auto(problem, targets, progress, t0)
+
+
+def _plan_auto(problem: Problem, targets: TargetSet, progress: Progress | None,
+               t0: float) -> DrapePlan:
+    """``step_method`` "auto": a linearized plan; when it is not ok, a plan by SLSQP from
+    the start, both within one wall-clock budget (``max_wall_time`` from ``t0``).
+
+    The optimized drape is path-sensitive (``benchmarks/bench_robustness.py``): the two
+    methods fail on different starts, so the second plan mostly succeeds where the first
+    did not, and the fast method decides the usual cost. The SLSQP plan is returned when
+    the first is not ok (also when neither is: it is the reference method), with the
+    first in ``earlier_attempts`` and the evaluations and wall time of both."""
+    def with_method(method: str) -> Problem:
+        return replace(problem, settings=replace(problem.settings, step_method=method))
+
+    first = _Drape(with_method("linearized"), targets, progress).run(t0)
+    if first.ok or time.perf_counter() - t0 >= problem.settings.max_wall_time:
+        return first
+    second = _Drape(with_method("slsqp"), targets, progress).run(t0)
+    attempt = {"step_method": "linearized", "status": first.status, "reason": first.reason,
+               "iterations": first.quality.iterations, "cable_evaluations": first.evaluations,
+               "wall_time_s": first.wall_time}
+    return replace(second, evaluations=first.evaluations + second.evaluations,
+                   wall_time=time.perf_counter() - t0, earlier_attempts=(attempt,))

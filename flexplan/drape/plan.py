@@ -127,6 +127,9 @@ class DrapePlan:
     evaluations: int  #: cable-model evaluations
     wall_time: float  #: [s]
     first_second_segment: dict | None = None  #: where/when a 2nd segment first appeared
+    #: plans tried before this one (``step_method`` "auto"): per attempt its step method,
+    #: status, reason, iterations, cable evaluations and wall time [s]
+    earlier_attempts: tuple[dict, ...] = ()
 
     @property
     def ok(self) -> bool:

@@ -139,10 +139,12 @@ class DrapeSettings:
     #: come down [m]
     land_radius: float = 1.0e-3
     #: how an iteration finds its step: "slsqp" (SLSQP on the ply model, its gradient by
-    #: forward differences) or "linearized" (a trust region on the ply model linearized
-    #: from that gradient's batch, ``_Drape._linear_step``: a third of the evaluations on
-    #: the 2D case, but less robust so far); beyond the paper
-    step_method: str = "slsqp"
+    #: forward differences), "linearized" (a trust region on the ply model linearized
+    #: from that gradient's batch, ``_Drape._linear_step``: a third to a tenth of the
+    #: evaluations, but less robust on 3x2 grids) or "auto" (a linearized plan, and when
+    #: it is not ok a plan by SLSQP from the start, within the same wall-clock budget:
+    #: ``plan_drape``); beyond the paper
+    step_method: str = "auto"
     #: step of the linear strategy [m]: the paper's Fig. 9 shows first contact at
     #: iteration 12 of a 44 mm descent, i.e. about 1 mm per iteration
     linear_step: float = 1e-3

@@ -139,3 +139,58 @@ def test_the_linearized_objective_gradient_matches_central_differences(kit, phas
     assert np.max(np.abs(central)) > 0.0
     np.testing.assert_allclose(analytic, central, rtol=0,
                                atol=1e-6 * np.max(np.abs(central)) + 1e-6)
+
+
+def kit_problem(kit: str, **changes):
+    mold, ply = KITS[kit]
+    problem = load_problem(ROOT / f"molds/{mold}.yaml", ROOT / f"plies/{ply}.yaml")
+    return replace(problem, settings=replace(problem.settings, **changes))
+
+
+def test_auto_is_the_default_and_keeps_a_linearized_plan_that_is_ok():
+    problem = kit_problem("2d")
+    assert problem.settings.step_method == "auto"
+    plan = inc.plan_drape(problem)
+    assert plan.ok, plan.reason
+    assert plan.settings.step_method == "linearized"
+    assert plan.earlier_attempts == ()
+
+
+def test_auto_plans_again_by_slsqp_when_the_linearized_plan_is_not_ok(monkeypatch):
+    # the linearized plan is made to fail at its start (an infeasible plan that never
+    # started, as a refused input gives); the SLSQP plan that follows is the one returned,
+    # the first recorded, the evaluations of both counted
+    run = inc._Drape.run
+    methods = []
+
+    def fail_linearized(self, t0):
+        methods.append(self.settings.step_method)
+        if self.settings.step_method == "linearized":
+            return self.refuse(["forced to fail"], "optimized", t0)
+        return run(self, t0)
+
+    monkeypatch.setattr(inc._Drape, "run", fail_linearized)
+    plan = inc.plan_drape(kit_problem("2d"))
+    assert methods == ["linearized", "slsqp"]
+    assert plan.ok, plan.reason
+    assert plan.settings.step_method == "slsqp"
+    (first,) = plan.earlier_attempts
+    assert first["step_method"] == "linearized" and first["status"] == "infeasible"
+    assert "forced to fail" in first["reason"]
+    alone = run(inc._Drape(kit_problem("2d", step_method="slsqp"), plan_targets(), None),
+                inc.time.perf_counter())
+    assert first["cable_evaluations"] >= 1
+    assert plan.evaluations == first["cable_evaluations"] + alone.evaluations
+    assert plan.quality.iterations == alone.quality.iterations
+    assert plan.wall_time >= first["wall_time_s"]
+
+
+def plan_targets():
+    return compute_targets(kit_problem("2d"))
+
+
+def test_auto_tries_no_second_plan_once_the_wall_clock_budget_is_spent():
+    plan = inc.plan_drape(kit_problem("2d", max_wall_time=1e-3))
+    assert not plan.ok and "wall-clock budget" in plan.reason
+    assert plan.settings.step_method == "linearized"
+    assert plan.earlier_attempts == ()
