@@ -130,7 +130,9 @@ def plan_document(problem: Problem, plan: DrapePlan, trajectory: dict[str, Any] 
                  "changes": e.changes} for e in plan.events
             ],
             "first_second_segment": plan.first_second_segment,
-            "earlier_attempts": [dict(a) for a in plan.earlier_attempts],
+            # their wall times go to ``timing``: the rest is the same for the same inputs
+            "earlier_attempts": [{k: v for k, v in a.items() if k != "wall_time_s"}
+                                 for a in plan.earlier_attempts],
         },
         "settings": settings_document(problem, plan),
         "timing": timing,
@@ -219,6 +221,8 @@ def run_plan(problem: Problem, outdir: str | Path, *, strategy: str = "optimized
         stream, traj_doc = time_parametrize(problem, plan)
     t3 = time.perf_counter()
     timing = {"targets_s": t1 - t0, "drape_s": t2 - t1, "trajectory_s": t3 - t2}
+    if plan.earlier_attempts:  # included in drape_s
+        timing["earlier_attempts_s"] = sum(a["wall_time_s"] for a in plan.earlier_attempts)
     with atomic_directory(Path(outdir)) as tmp:
         write_text(tmp / "targets.json", dumps(targets_document(problem, targets)))
         if stream is not None:

@@ -13,6 +13,7 @@ import pytest
 from flexplan.cable.contact import ContactState
 from flexplan.config import load_problem
 from flexplan.drape import incremental as inc
+from flexplan.pipeline import plan_document
 from flexplan.targets import compute_targets
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -183,6 +184,10 @@ def test_auto_plans_again_by_slsqp_when_the_linearized_plan_is_not_ok(monkeypatc
     assert plan.evaluations == first["cable_evaluations"] + alone.evaluations
     assert plan.quality.iterations == alone.quality.iterations
     assert plan.wall_time >= first["wall_time_s"]
+    # plan.json records the attempt without its wall time (that goes to "timing")
+    doc = plan_document(kit_problem("2d"), plan, None, {})
+    assert doc["diagnostics"]["earlier_attempts"] == [
+        {k: v for k, v in first.items() if k != "wall_time_s"}]
 
 
 def plan_targets():
