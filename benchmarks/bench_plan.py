@@ -11,7 +11,7 @@ beside: 2D <= 1 s, Example 1 <= 3 s, Example 2 <= 8 s, 6x4 <= 60 s, peak memory 
 planning below the drape duration.
 
     .venv/bin/python benchmarks/bench_plan.py [--runs 3] [--cases 2d ex1 ...]
-        [--max-wall-time 300] [--step-method slsqp|linearized]
+        [--max-wall-time 300] [--step-method slsqp|linearized|auto]
 
 ``--max-wall-time`` sets the optimizer's wall-clock budget [s] (a settings file in a
 temporary folder); an infeasible case ends at that budget at the latest, and its line
@@ -72,7 +72,7 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--cases", nargs="+", choices=list(CASES), default=list(CASES))
     ap.add_argument("--max-wall-time", type=float, default=300.0)
-    ap.add_argument("--step-method", choices=["slsqp", "linearized"], default=None,
+    ap.add_argument("--step-method", choices=["slsqp", "linearized", "auto"], default=None,
                     help="the optimizer's step_method (default: the kit's)")
     args = ap.parse_args()
     print(f"{'case':<11} {'status':<10} {'wall s':>8} {'spread':>7} {'goal':>5} "

@@ -14,7 +14,7 @@ time as the runs finish, then the rate of ``ok`` runs and the median wall time.
 
     .venv/bin/python benchmarks/bench_robustness.py [--mold krogh2019-3d]
         [--ply krogh2019-ex1] [--runs 8] [--eps 1e-9] [--jobs 2] [--first 0]
-        [--step-method slsqp|linearized]
+        [--step-method slsqp|linearized|auto]
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ def main() -> None:
     ap.add_argument("--eps", type=float, default=1e-9, help="start height step [m]")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--first", type=int, default=0, help="first i (skip runs already made)")
-    ap.add_argument("--step-method", choices=["slsqp", "linearized"], default=None,
+    ap.add_argument("--step-method", choices=["slsqp", "linearized", "auto"], default=None,
                     help="the optimizer's step_method (default: the kit's)")
     args = ap.parse_args()
     shifts = [i * args.eps for i in range(args.first, args.first + args.runs)]
