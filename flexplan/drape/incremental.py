@@ -929,7 +929,7 @@ class _Drape:
         def to_x(u: FloatArray) -> FloatArray:
             return x0 + dg * u
 
-        linear = self.settings.step_method == "linearized"
+        linear = self.settings.step_method == "linearized"  # "auto": see plan_drape
         res = self._linear_step(cs, obj, x0) if linear else None
         if res is None:
             res = minimize(lambda u: obj.value(to_x(u)), np.zeros(n),
@@ -1304,7 +1304,9 @@ def plan_drape(problem: Problem, *, strategy: str = "optimized",
 
     ``strategy``: ``"optimized"`` (the incremental scheme of Sec. 4) or ``"linear"``
     (straight-line gripper paths, Secs. 3.2 and 5.2, for comparison). The plan's
-    ``status`` is ``"ok"`` only when every quality threshold is met.
+    ``status`` is ``"ok"`` only when every quality threshold is met. The settings'
+    ``step_method`` "auto" is resolved here (``_plan_auto``); one ``_Drape`` run uses one
+    method ("auto" acting there as "slsqp").
     """
     t0 = time.perf_counter()
     targets = targets or compute_targets(problem)
