@@ -22,7 +22,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -454,17 +454,8 @@ class _Drape:
         cs = self._cs if self._cs is not None else self.constraints(P, ev_state(ev))
         free = cs.free
         if s.w_front_alignment and ev.fronts and not self.is_2d:
-            lay = ev.layout
-            for fr in ev.fronts:
-                gg = int(lay.grip[fr.span, 1 - fr.end])
-                if gg < 0 or gg not in free or not lay.edge[fr.span]:
-                    continue
-                o = np.asarray(fr.point[:2])
-                d = self.T[gg, :2] - o
-                n = float(np.linalg.norm(d))
-                if n < s.L_tol:
-                    continue
-                self._cross_gradient(P, gg, o, d / n, s.w_front_alignment, gP)
+            for gg, o, d in self._front_lines(ev, free):
+                self._cross_gradient(P, gg, o, d, s.w_front_alignment, gP)
         w = np.where(cs.active, s.w_target, s.w_target_near)
         r = P[free] - self.T[free]
         nr = np.linalg.norm(r, axis=1)
@@ -553,8 +544,18 @@ class _Drape:
         """Sum over the edge spans from a contact front to a free gripper of the plan-view
         distance of the gripper to the line from the front to its target [m], smoothed
         at zero (``SMOOTH_LENGTH``)."""
-        lay = ev.layout
         total = 0.0
+        for g, o, d in self._front_lines(ev, free):
+            r = P[g, :2] - o
+            total += math.hypot(r[0] * d[1] - r[1] * d[0], SMOOTH_LENGTH)
+        return total
+
+    def _front_lines(self, ev: PlyEvaluation, free: np.ndarray
+                     ) -> Iterator[tuple[int, FloatArray, FloatArray]]:
+        """The lines of ``front_alignment``: per edge span from a contact front to a free
+        gripper farther than L_tol in plan view from its target, the gripper, the front's
+        plan-view point [m] and the unit direction from it to the target [-]."""
+        lay = ev.layout
         for fr in ev.fronts:
             g = int(lay.grip[fr.span, 1 - fr.end])
             if g < 0 or g not in free or not lay.edge[fr.span]:
@@ -564,10 +565,7 @@ class _Drape:
             n = float(np.linalg.norm(d))
             if n < self.settings.L_tol:
                 continue
-            d = d / n
-            r = P[g, :2] - o
-            total += math.hypot(r[0] * d[1] - r[1] * d[0], SMOOTH_LENGTH)
-        return total
+            yield g, o, d / n
 
     def clearance_shortfall(self, ev: PlyEvaluation) -> float:
         """Sum over the ply's samples of how far each lies below the height that rule (a)
