@@ -276,6 +276,11 @@ def _progress_printer(enabled: bool) -> Callable[[dict[str, Any]], None] | None:
         return None
 
     def show(info: dict[str, Any]) -> None:
+        if "attempt" in info:  # step_method auto: a second plan from the start
+            sys.stderr.write(f"\nflexplan: the {info['after']} plan is not ok "
+                             f"({info['reason'][:80]}); planning again with "
+                             f"{info['attempt']}\n")
+            return
         sys.stderr.write(f"\rflexplan: iteration {info['iteration']:4d}  {info['phase']:<6}  "
                          f"placed {info['placed']}/{info['grippers']}  "
                          f"contact segments {info['segments']}   ")

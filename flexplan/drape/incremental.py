@@ -1337,6 +1337,8 @@ def _plan_auto(problem: Problem, targets: TargetSet, progress: Progress | None,
     first = _Drape(with_method("linearized"), targets, progress).run(t0)
     if first.ok or time.perf_counter() - t0 >= problem.settings.max_wall_time:
         return first
+    if progress is not None:
+        progress({"attempt": "slsqp", "after": "linearized", "reason": first.reason})
     second = _Drape(with_method("slsqp"), targets, progress).run(t0)
     attempt = {"step_method": "linearized", "status": first.status, "reason": first.reason,
                "iterations": first.quality.iterations, "cable_evaluations": first.evaluations,

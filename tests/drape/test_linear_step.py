@@ -171,8 +171,14 @@ def test_auto_plans_again_by_slsqp_when_the_linearized_plan_is_not_ok(monkeypatc
         return run(self, t0)
 
     monkeypatch.setattr(inc._Drape, "run", fail_linearized)
-    plan = inc.plan_drape(kit_problem("2d"))
+    seen = []
+    plan = inc.plan_drape(kit_problem("2d"), progress=seen.append)
     assert methods == ["linearized", "slsqp"]
+    # the progress stream says so before the second plan's iterations
+    notice = [i for i, info in enumerate(seen) if "attempt" in info]
+    assert len(notice) == 1 and seen[notice[0]]["attempt"] == "slsqp"
+    assert "forced to fail" in seen[notice[0]]["reason"]
+    assert any("iteration" in info for info in seen[notice[0] + 1:])
     assert plan.ok, plan.reason
     assert plan.settings.step_method == "slsqp"
     (first,) = plan.earlier_attempts
@@ -199,3 +205,13 @@ def test_auto_tries_no_second_plan_once_the_wall_clock_budget_is_spent():
     assert not plan.ok and "wall-clock budget" in plan.reason
     assert plan.settings.step_method == "linearized"
     assert plan.earlier_attempts == ()
+
+
+def test_the_progress_printer_announces_a_second_plan(capsys):
+    from flexplan.cli import _progress_printer
+
+    show = _progress_printer(True)
+    show({"attempt": "slsqp", "after": "linearized", "reason": "max target error 19 mm"})
+    err = capsys.readouterr().err
+    assert "the linearized plan is not ok (max target error 19 mm)" in err
+    assert "planning again with slsqp" in err
