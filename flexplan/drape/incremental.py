@@ -116,6 +116,7 @@ def _hinge_slope(x: FloatArray, delta: float) -> FloatArray:
     x = np.asarray(x, dtype=float)
     return np.where(x <= 0.0, 0.0, np.where(x < delta, x / delta, 1.0))
 
+
 Progress = Callable[[dict[str, Any]], None]
 
 
@@ -408,8 +409,9 @@ class _Drape:
         front) [1/rad]. The contact state, the fronts' points and the structure (spans,
         taut flags, layout) count as fixed, as in ``_Linear``, whose outputs are linear in
         the design vector: the chain rule through them is the linearized objective's
-        exact gradient (``_Drape._linear_step``). At a kink of a max(., 0) the one-sided
-        derivative from the right side of ``_hinge``'s flat piece is taken (zero)."""
+        exact gradient (``_Drape._linear_step``). At a kink (the compression term's
+        max(-H, 0), the clearance rule's min and max, a distance of zero) the derivative
+        of the piece ``objective`` evaluates there is taken."""
         s = self.settings
         gP = np.zeros_like(P, dtype=float)
         g = {name: np.zeros(np.shape(getattr(ev, name)))
