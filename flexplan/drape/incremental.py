@@ -348,14 +348,23 @@ class _Drape:
 
     def ply_point(self, ev: PlyEvaluation, u: float) -> FloatArray:
         """Point of a 2D strip at fabric coordinate ``u`` from gripper (1,1) [m]."""
+        found = self._strip_span(ev, u)
+        if found is None:
+            return self.seed_point.copy()  # the seed is already in contact
+        i, s = found
+        return np.array([np.interp(s, ev.s[i], ev.points[i, :, k]) for k in range(3)])
+
+    def _strip_span(self, ev: PlyEvaluation, u: float) -> tuple[int, float] | None:
+        """The span of a 2D strip holding fabric coordinate ``u`` [m] from gripper (1,1)
+        and ``u`` on its cable's own coordinate [m], or None where no span holds it (the
+        point lies on the mold)."""
         pitch = self.grid.pitch_x
         cable = min(int(u // pitch), self.grid.nx - 2)
         s = u - cable * pitch
-        lay = ev.layout
-        for i in np.flatnonzero(lay.cable == cable):
+        for i in np.flatnonzero(ev.layout.cable == cable):
             if ev.s[i, 0] - 1e-12 <= s <= ev.s[i, -1] + 1e-12:
-                return np.array([np.interp(s, ev.s[i], ev.points[i, :, k]) for k in range(3)])
-        return self.seed_point.copy()  # the seed is already in contact
+                return int(i), s
+        return None
 
     def objective(self, P: FloatArray, ev: PlyEvaluation, phase: str) -> float:
         """Objective of ``phase`` at positions ``P`` with evaluation ``ev`` [-].
@@ -431,10 +440,7 @@ class _Drape:
                 if nr > 0.0:
                     gP[self.seed] += r / (nr * unit)
                 for a in self.alignment:
-                    o = self.seed_point[:2]
-                    d = self.T[a, :2] - o
-                    d = d / max(np.linalg.norm(d), 1e-12)
-                    self._cross_gradient(P, a, o, d, s.w_alignment, gP)
+                    self._cross_gradient(P, a, *self._alignment_line(a), s.w_alignment, gP)
                 if self.grid.cells:
                     cos = np.clip(cell_cos_angle(P, self.grid.cells), -1.0, 1.0)
                     shear = np.arcsin(cos)
@@ -484,25 +490,16 @@ class _Drape:
         """Adds weight x the derivative of ``clearance_shortfall`` to ``g["gap"]`` and
         ``g["points"]`` (the fronts fixed)."""
         s = self.settings
-        keep = ~ev.replaced
         m = ev.points.shape[1]
-        pts = ev.points[keep].reshape(-1, 3)
-        gap = ev.gap[keep].ravel()
-        fronts = self._fronts if self._fronts is not None else self.seed_point[None]
-        diff = pts[:, None, :] - fronts[None, :, :]
+        keep, gap, diff, cap = self._clearance_inputs(ev)
         d2 = np.sum(diff**2, axis=2)
         near = np.argmin(d2, axis=1)
-        d = np.sqrt(d2[np.arange(len(pts)), near])
-        cap = np.full(int(np.sum(keep)), s.c_sat_mold)
-        if s.c_sat_front is not None:
-            lay = ev.layout
-            cap[(lay.edge & lay.is_fixed.any(axis=1))[keep]] = min(s.c_sat_front, s.c_sat_mold)
-        cap = np.repeat(cap, m)
+        d = np.sqrt(d2[np.arange(len(gap)), near])
         raw = s.c_dist_mold * np.maximum(d - s.L_tol, 0.0)
         need = np.minimum(raw, cap)
         h = weight * _hinge_slope(need - gap, SMOOTH_LENGTH) / m
         slope = np.where((d > s.L_tol) & (raw < cap), s.c_dist_mold, 0.0)
-        unit = diff[np.arange(len(pts)), near] / np.where(d > 0.0, d, np.inf)[:, None]
+        unit = diff[np.arange(len(gap)), near] / np.where(d > 0.0, d, np.inf)[:, None]
         g["gap"][keep] -= h.reshape(-1, m)
         g["points"][keep] += ((h * slope)[:, None] * unit).reshape(-1, m, 3)
 
@@ -511,36 +508,31 @@ class _Drape:
         """Adds weight x the derivative of |ply_point(ev, u) - target| to ``g["points"]`` and
         ``g["s"]`` (the interpolation of ``ply_point``, the sample bracketing the fabric
         coordinate kept)."""
-        pitch = self.grid.pitch_x
-        cable = min(int(u // pitch), self.grid.nx - 2)
-        sc = u - cable * pitch
-        lay = ev.layout
-        for i in np.flatnonzero(lay.cable == cable):
-            si = ev.s[i]
-            if not si[0] - 1e-12 <= sc <= si[-1] + 1e-12:
-                continue
-            p = self.ply_point(ev, u)
-            r = p - target
-            nr = float(np.linalg.norm(r))
-            if nr == 0.0:
-                return
-            gv = weight * r / nr  # d/d(ply point)
-            if sc <= si[0]:
-                g["points"][i, 0] += gv
-                return
-            if sc >= si[-1]:
-                g["points"][i, -1] += gv
-                return
-            j = int(np.clip(np.searchsorted(si, sc, side="right") - 1, 0, len(si) - 2))
-            s0, s1 = si[j], si[j + 1]
-            t = (sc - s0) / (s1 - s0)
-            dp = ev.points[i, j + 1] - ev.points[i, j]
-            g["points"][i, j] += (1.0 - t) * gv
-            g["points"][i, j + 1] += t * gv
-            slope = float(gv @ dp)
-            g["s"][i, j] += slope * (sc - s1) / (s1 - s0) ** 2
-            g["s"][i, j + 1] -= slope * (sc - s0) / (s1 - s0) ** 2
+        found = self._strip_span(ev, u)
+        if found is None:
             return
+        i, sc = found
+        si = ev.s[i]
+        r = self.ply_point(ev, u) - target
+        nr = float(np.linalg.norm(r))
+        if nr == 0.0:
+            return
+        gv = weight * r / nr  # d/d(ply point)
+        if sc <= si[0]:
+            g["points"][i, 0] += gv
+            return
+        if sc >= si[-1]:
+            g["points"][i, -1] += gv
+            return
+        j = int(np.clip(np.searchsorted(si, sc, side="right") - 1, 0, len(si) - 2))
+        s0, s1 = si[j], si[j + 1]
+        t = (sc - s0) / (s1 - s0)
+        dp = ev.points[i, j + 1] - ev.points[i, j]
+        g["points"][i, j] += (1.0 - t) * gv
+        g["points"][i, j + 1] += t * gv
+        slope = float(gv @ dp)
+        g["s"][i, j] += slope * (sc - s1) / (s1 - s0) ** 2
+        g["s"][i, j + 1] -= slope * (sc - s0) / (s1 - s0) ** 2
 
     def front_alignment(self, P: FloatArray, ev: PlyEvaluation, free: np.ndarray) -> float:
         """Sum over the edge spans from a contact front to a free gripper of the plan-view
@@ -577,28 +569,42 @@ class _Drape:
         if ev.points.size == 0:
             return 0.0
         s = self.settings
-        keep = ~ev.replaced
-        pts = ev.points[keep].reshape(-1, 3)
-        gap = ev.gap[keep].ravel()
-        fronts = self._fronts if self._fronts is not None else self.seed_point[None]
-        d = np.sqrt(np.min(np.sum((pts[:, None, :] - fronts[None, :, :]) ** 2, axis=2), axis=1))
-        cap = np.full(int(np.sum(keep)), s.c_sat_mold)
-        if s.c_sat_front is not None:
-            lay = ev.layout
-            cap[(lay.edge & lay.is_fixed.any(axis=1))[keep]] = min(s.c_sat_front, s.c_sat_mold)
-        cap = np.repeat(cap, ev.points.shape[1])
+        _, gap, diff, cap = self._clearance_inputs(ev)
+        d = np.sqrt(np.min(np.sum(diff**2, axis=2), axis=1))
         # within L_tol of a front the ply is free to lay down (it must, around the seed)
         need = np.minimum(s.c_dist_mold * np.maximum(d - s.L_tol, 0.0), cap)
         return float(np.sum(_hinge(need - gap, SMOOTH_LENGTH))) / ev.points.shape[1]
 
+    def _clearance_inputs(self, ev: PlyEvaluation
+                          ) -> tuple[np.ndarray, FloatArray, FloatArray, FloatArray]:
+        """What ``clearance_shortfall`` and its derivative read, per sample of the spans not
+        replaced (``keep``, by span): the gaps [m], the offsets from every contact front
+        ``(samples, fronts, 3)`` [m] (the seed point before the first contact) and the
+        saturation height of the sample's span [m]."""
+        s = self.settings
+        keep = ~ev.replaced
+        pts = ev.points[keep].reshape(-1, 3)
+        fronts = self._fronts if self._fronts is not None else self.seed_point[None]
+        cap = np.full(int(np.sum(keep)), s.c_sat_mold)
+        if s.c_sat_front is not None:
+            lay = ev.layout
+            cap[(lay.edge & lay.is_fixed.any(axis=1))[keep]] = min(s.c_sat_front, s.c_sat_mold)
+        return (keep, ev.gap[keep].ravel(), pts[:, None, :] - fronts[None, :, :],
+                np.repeat(cap, ev.points.shape[1]))
+
     def _line_distance(self, P: FloatArray, a: int) -> float:
         """Plan-view distance of alignment gripper ``a`` to the line from the seed point
         to its own target [m] (paper Sec. 4.1), smoothed at zero (``SMOOTH_LENGTH``)."""
-        o = self.seed_point[:2]
-        d = self.T[a, :2] - o
-        d = d / max(np.linalg.norm(d), 1e-12)
+        o, d = self._alignment_line(a)
         r = P[a, :2] - o
         return float(math.hypot(r[0] * d[1] - r[1] * d[0], SMOOTH_LENGTH))
+
+    def _alignment_line(self, a: int) -> tuple[FloatArray, FloatArray]:
+        """The line of alignment gripper ``a``: the seed point in plan view [m] and the
+        unit direction from it to the gripper's target [-]."""
+        o = self.seed_point[:2]
+        d = self.T[a, :2] - o
+        return o, d / max(np.linalg.norm(d), 1e-12)
 
     # ------------------------------------------------------------------ constraints
 
