@@ -327,12 +327,14 @@ def plan(
             sys.stdout.write(json.dumps(s) + "\n")
         else:
             dur = s["drape_duration_s"]
+            method = ""
+            if s["step_method"]:
+                after = (f", after {s['earlier_attempts']} plan(s) not ok"
+                         if s["earlier_attempts"] else "")
+                method = f" (step method {s['step_method']}{after})"
             lines = [
                 f"status            {s['status']}" + (f" ({s['reason']})" if s["reason"] else ""),
-                f"iterations        {s['iterations']}" + (
-                    f" (step method {s['step_method']}"
-                    + (f", after {s['earlier_attempts']} plan(s) not ok)"
-                       if s["earlier_attempts"] else ")") if s["step_method"] else ""),
+                f"iterations        {s['iterations']}{method}",
                 f"max target error  {s['max_target_error_mm']:.2f} mm",
                 f"contact segments  {s['max_contact_segments']} (max over the drape)",
                 f"bridging gap      {s['max_bridging_gap_mm']:.2f} mm",
