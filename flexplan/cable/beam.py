@@ -1060,14 +1060,29 @@ def _tension_z(sh: CableShape, t: FloatArray) -> FloatArray:
 
 
 class _TensionQuad(NamedTuple):
-    """The length quadrature of an all-tension shape, N nodes on one grid for all cables."""
+    """The length quadrature of an all-tension shape, N nodes on one grid for all cables
+    (or, split, one grid per group of cables)."""
 
-    grid: _Grid
+    grid: _Grid | None
     coef: FloatArray  # (4, n): alpha, beta, gamma, -delta of ``CableShape._slope_coef``
-    basis: FloatArray  # (4, n, N): 1, tau, exp(k L (tau - 1)), exp(-k L tau)
-    zp: FloatArray  # (n, N) z' at the nodes, = coef . basis
-    s: FloatArray  # (n, N) sqrt(1 + z'^2)
+    basis: FloatArray | None  # (4, n, N): 1, tau, exp(k L (tau - 1)), exp(-k L tau)
+    zp: FloatArray | None  # (n, N) z' at the nodes, = coef . basis
+    s: FloatArray | None  # (n, N) sqrt(1 + z'^2)
     length: FloatArray  # (n,) [m]
+    #: a split quadrature (``_split_layers``): (cables, their quadrature) per group;
+    #: ``grid``, ``basis``, ``zp`` and ``s`` are then None
+    parts: tuple[tuple[NDArray[np.intp], _TensionQuad], ...] = ()
+
+
+def _layer_needs(absc: FloatArray, kl: FloatArray) -> FloatArray:
+    """k L / c_l per cable ``(n,)`` (``_needs_tension``) from |beta|, |gamma|, |delta| of
+    the slope coefficients ``absc`` (3, n): 0 for a cable without boundary layers
+    (gamma = delta = 0, as a taut span's weightless chord at H = ``TAUT_H``, k L ~ 1e16,
+    whose ~50 end-panel halvings would otherwise refine the grid of its whole batch)."""
+    raw = np.fmax(absc[1], absc[2])
+    jump = np.fmax(raw, _JUMP_FLOOR)
+    return np.where(raw > _ZERO, kl / (_LAYER_WIDTH_A - np.minimum(np.log(jump), _ZERO)),
+                    _ZERO)
 
 
 def _tension_grid(coef: FloatArray, kl: FloatArray) -> _Grid:
@@ -1077,8 +1092,7 @@ def _tension_grid(coef: FloatArray, kl: FloatArray) -> _Grid:
     the span far beyond any ply's)."""
     absc = np.abs(coef[1:])
     m_need = float(np.fmax.reduce(absc[0])) * (1.0 / _PANEL_CURVATURE)  # NaN cables: 0
-    jump = np.fmax(np.fmax(absc[1], absc[2]), _JUMP_FLOOR)
-    layer = float(np.fmax.reduce(kl / (_LAYER_WIDTH_A - np.minimum(np.log(jump), _ZERO))))
+    layer = float(np.fmax.reduce(_layer_needs(absc, kl)))
     m = math.ceil(m_need) if m_need <= _MAX_PANELS else (_MAX_PANELS if m_need > 0 else 0)
     m = max(_MIN_PANELS, m)
     worst = layer / m
@@ -1096,17 +1110,74 @@ def _tension_quadrature(fit: _TensionFit) -> _TensionQuad:
     C, D = fit.C, fit.D
     coef = np.array([fit.B - fit.PL, fit.PL + fit.PL, hk * (C + D), hk * (D - C)])
     grid = _tension_grid(coef, fit.kl)
-    n, N = hk.shape[0], grid.tau.shape[0]
+    if hk.shape[0] * grid.tau.shape[0] > _SPLIT_NODES:
+        groups = _split_layers(coef, fit.kl, grid)
+        if groups is not None:
+            span = fit.batch.span
+            parts = tuple((idx, _quadrature_on(coef[:, idx], fit.kl[idx], span[idx],
+                                               _tension_grid(coef[:, idx], fit.kl[idx])))
+                          for idx in groups)
+            length = np.empty(hk.shape[0])
+            for idx, part in parts:
+                length[idx] = part.length
+            return _TensionQuad(None, coef, None, None, None, length, parts)
+    return _quadrature_on(coef, fit.kl, fit.batch.span, grid)
+
+
+def _quadrature_on(coef: FloatArray, kl: FloatArray, span: FloatArray, grid: _Grid
+                   ) -> _TensionQuad:
+    """``_tension_quadrature`` of cables with slope coefficients ``coef`` (4, n), k L and
+    span ``(n,)`` on one ``grid``."""
+    n, N = kl.shape[0], grid.tau.shape[0]
     basis = np.empty((4, n, N))  # contiguous (n, N) blocks: same-shape ops stay fast
     basis[:2] = grid.poly[:, None, :]
-    ef = np.multiply(fit.kl[:, None], grid.tau_neg, out=basis[3])
+    ef = np.multiply(kl[:, None], grid.tau_neg, out=basis[3])
     np.exp(ef, out=ef)
     basis[2] = ef[:, ::-1]  # exp(k L (tau - 1)), by the grid's mirror symmetry
     zp = np.matmul(np.ascontiguousarray(coef.T)[:, None, :], basis.transpose(1, 0, 2))[:, 0]
     s = zp * zp
     s += 1.0
     np.sqrt(s, out=s)
-    return _TensionQuad(grid, coef, basis, zp, s, fit.batch.span * (s @ grid.w))
+    return _TensionQuad(grid, coef, basis, zp, s, span * (s @ grid.w))
+
+
+#: Node count (cables x nodes) of a shared tension grid above which ``_split_layers``
+#: looks for cables whose boundary layers alone make the grid fine: a cable near taut
+#: (k L up to ~1e16 in a Newton iterate) sets ~50 halvings of the end panels, ~1,000
+#: nodes, for every cable of a batch that would need ~100 (measured on the 6x4 kit:
+#: half the quadrature work, and a batch of 72 copies' diagonal halves at 400 MB).
+_SPLIT_NODES = 20_000
+#: Node-equivalent cost of one more grid (its ~15 numpy calls), for ``_split_layers``.
+_GRID_COST = 3_000
+
+
+def _split_layers(coef: FloatArray, kl: FloatArray, grid: _Grid
+                  ) -> tuple[NDArray[np.intp], NDArray[np.intp]] | None:
+    """The cables of an all-tension batch in two groups by the end refinement their
+    boundary layers need (``_tension_grid``: layer k L / c_l, halvings log2(layer / m)),
+    split where the nodes of two grids (the composite rule's count, 10 (m + 2 j)) plus
+    ``_GRID_COST`` are fewest; None when that does not save a third of ``grid``'s nodes.
+    The uniform panels m stay shared (they follow the outer curvature, which varies
+    little across a ply's cables)."""
+    n = kl.shape[0]
+    absc = np.abs(coef[1:])
+    m_need = float(np.fmax.reduce(absc[0])) * (1.0 / _PANEL_CURVATURE)
+    m = max(_MIN_PANELS, math.ceil(min(m_need, _MAX_PANELS)))
+    layer = _layer_needs(absc, kl)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        halvings = np.ceil(np.log2(np.fmax(layer / m, 1.0)))
+    halvings = np.where(np.isfinite(halvings), halvings, 0.0)  # NaN cables: none
+    order = np.argsort(halvings, kind="stable")
+    sorted_j = halvings[order]
+    # splitting after position i: cables order[:i + 1] at sorted_j[i], the rest at the top
+    count = np.arange(1, n + 1)
+    nodes = _GAUSS_POINTS * (m + 2.0 * sorted_j)
+    cost = count * nodes + (n - count) * nodes[-1] + _GRID_COST
+    cost[-1] = np.inf  # no split
+    i = int(np.argmin(cost))
+    if not cost[i] < (2.0 / 3.0) * n * grid.tau.shape[0]:
+        return None
+    return np.sort(order[:i + 1]), np.sort(order[i + 1:])
 
 
 class _TensionDH(NamedTuple):
@@ -1124,6 +1195,11 @@ def _tension_moments(quad: _TensionQuad) -> tuple[FloatArray, ...]:
     """Moments of rho = z'/s over the nodes, ``(n,)`` each: w, w tau, w eg, w (tau - 1) eg,
     w ef, w tau ef (eg = exp(k L (tau - 1)), ef = exp(-k L tau)). One GEMM on three
     same-shape products; as contiguous rows, and none of them has to cancel."""
+    if quad.parts:
+        out = np.empty((6, quad.length.shape[0]))
+        for idx, part in quad.parts:
+            out[:, idx] = _tension_moments(part)
+        return tuple(out)
     n, N = quad.zp.shape
     prod = np.empty((3, n, N))
     rho = np.divide(quad.zp, quad.s, out=prod[0])
@@ -1510,6 +1586,11 @@ def _first_pole(span: FloatArray, EI: FloatArray, f0: BoolArray, f1: BoolArray) 
 
 #: (k L)^2 of the first pole by number of prescribed-slope ends (``_BRANCH_KL2``).
 _BRANCH1_KL2 = np.array([_BRANCH_KL2[i][0] for i in range(3)])
+#: Guesses of ``solve_length`` at or above this [N] are a taut cable's ``TAUT_H`` (a slack
+#: cable's H is below ~1e5 N: its excess over the chord is above ``LENGTH_RTOL``): a cable
+#: slack again starts from the parabolic estimate instead, not ~60 Newton halvings of
+#: 1e30 N (clipped to e^10 a step) on grids refined for k L ~ 1e16.
+_TAUT_GUESS = 0.01 * TAUT_H
 #: Newton steps of the warm start before ``solve_length`` falls back to its full search;
 #: a guess within a few per cent converges in 3 or 4.
 _WARM_NEWTON = 12
@@ -1572,7 +1653,8 @@ def _newton_branch1(span, rise, q, EI, fabric, s0, s1, f0, f1, chord, pole, w, w
 def _solve_length_warm(span, rise, q, EI, fabric, s0, s1, f0, f1, guess
                        ) -> LengthSolution | None:
     """``solve_length`` with a warm start on validated ``(n,)`` arrays, when every cable
-    is slack, its guess lies on branch 1 and the lean Newton converges there; else None.
+    is slack, its guess lies on branch 1 (and is no taut cable's ``TAUT_H``) and the lean
+    Newton converges there; else None.
 
     No branch test: a root on branch 1 (H above the first pole) exists exactly when the
     length just above the pole exceeds the fabric, since on branch 1 the length falls
@@ -1582,6 +1664,8 @@ def _solve_length_warm(span, rise, q, EI, fabric, s0, s1, f0, f1, guess
     chord = np.hypot(span, rise)
     if np.logical_or.reduce(chord >= fabric * (1.0 - LENGTH_RTOL)):
         return None  # taut cables: the general path
+    if not np.maximum.reduce(guess) < _TAUT_GUESS:
+        return None  # a cable taut at the guess, slack now: ``_newton_start`` starts it
     pole = _first_pole(span, EI, f0, f1)
     w_lo = np.log(np.abs(pole) * BRANCH_MARGIN)
     d = guess - pole
@@ -1743,7 +1827,8 @@ def _newton_start(span, rise, q, excess, guess, second, pole, w_lo, w_hi) -> Flo
     w_default = np.where(np.isfinite(w_default), w_default, w_lo + 1.0)
     with np.errstate(invalid="ignore"):
         w_guess = np.log(guess - pole)
-    use_guess = np.isfinite(w_guess) & (w_guess > w_lo) & (w_guess < w_hi)
+    use_guess = (np.isfinite(w_guess) & (w_guess > w_lo) & (w_guess < w_hi)
+                 & (guess < _TAUT_GUESS))
     w = np.where(use_guess, w_guess, w_default)
     return np.minimum(np.maximum(w, w_lo + 1e-3), np.where(second, w_hi - 1e-3, np.inf))
 
