@@ -56,6 +56,17 @@ JOINT_ACCEPT_STEP = 1e-7
 MAX_LOG_STEP = 1.0
 #: Largest Newton change of a gripper slope per step [-] (keeps Newton on one branch).
 MAX_TILT_STEP = 0.25
+#: Contact states whose layouts (with their joint Newton patterns) a model keeps, the
+#: oldest dropped first; a batch replica keeps fewer, its patterns being ``copies`` times
+#: larger (the 6x4 kit's batches of 69 copies: ~25 MB a state, 1 GB after 27 iterations
+#: when every state was kept).
+LAYOUT_CACHE = 8
+REPLICA_LAYOUT_CACHE = 2
+#: Spans solved together in one batch replica at most (``evaluate_batch`` solves larger
+#: batches in chunks of copies): keeps a batch's quadrature nodes and joint Newton
+#: patterns within a few tens of MB. The 3x2 kits' batches of 18 copies (at most ~600
+#: spans) are one chunk.
+BATCH_SPANS = 1500
 #: [m] The first evaluation of a contact state starts from the last solved evaluation
 #: when every gripper is within this of where it was then (``_inherited_start``).
 INHERIT_DISTANCE = 1e-3
@@ -204,6 +215,7 @@ class PlyModel:
         self.samples = samples
         self.is_2d = surface.dim == 2
         self._layouts: dict[ContactState, Layout] = {}
+        self._layout_cache = LAYOUT_CACHE
         self._warm: dict[tuple[ContactState, str], FloatArray] = {}
         self.evaluations = 0
         self._t = np.linspace(0.0, 1.0, samples)
@@ -239,7 +251,7 @@ class PlyModel:
         return {cell: (v[0], v[1]) for cell, v in out.items()}
 
     def layout(self, state: ContactState) -> Layout:
-        """The spans for a contact state (cached)."""
+        """The spans for a contact state (cached, ``LAYOUT_CACHE`` states)."""
         cached = self._layouts.get(state)
         if cached is not None:
             return cached
@@ -279,6 +291,8 @@ class PlyModel:
                      s1=np.array([r[2] for r in rows], dtype=float), grip=grip, fixed=fixed,
                      is_fixed=is_fixed, edge=edge, free_grippers=free,
                      whole_diagonal_cells=cells)
+        if len(self._layouts) >= self._layout_cache:
+            del self._layouts[next(iter(self._layouts))]  # the oldest
         self._layouts[state] = lay
         return lay
 
@@ -406,6 +420,33 @@ class PlyModel:
                 or len(warm_H) != len(lay1.cable)):
             return [self.evaluate(p, state) for p in Pb]
         self.evaluations += B
+        n1 = len(lay1.cable)
+        chunks = min(B, -(-B * n1 // BATCH_SPANS))  # equal chunks (sizes within one)
+        out: list[PlyEvaluation] = []
+        found: list[tuple] = []
+        for part in np.array_split(Pb, chunks) if chunks > 1 else (Pb,):
+            evs, solved = self._solve_copies(part, state, lay1, warm_tilt, warm_H)
+            out += evs
+            found.append(solved)
+        warm_P = self._warm.get((state, "P"))
+        if warm_P is not None:
+            # from the joint Newton's copies only: they share the warm start's held
+            # grippers, so their differences are derivatives (a nested solve may hold or
+            # release a gripper, a jump)
+            P, H, tilt, fin, taut = (np.concatenate(v) for v in zip(*found, strict=True))
+            self._predictors[state] = _Predictor.from_batch(
+                warm_P, warm_H, warm_tilt, P.reshape(B, N, 3), H.reshape(B, n1),
+                tilt.reshape(B, N, 2), fin, taut.reshape(B, n1))
+        return out
+
+    def _solve_copies(self, Pb: FloatArray, state: ContactState, lay1: Layout,
+                      warm_tilt: FloatArray, warm_H: FloatArray
+                      ) -> tuple[list[PlyEvaluation], tuple]:
+        """One chunk of ``evaluate_batch``: the evaluations of the configurations ``Pb``
+        (B, N, 3) [m], solved as one replica, and what ``_Predictor.from_batch`` takes of
+        them (positions, H, tilts, joint Newton finished, taut)."""
+        N = self.grid.count
+        B = len(Pb)
         rep = self._replica(B)
         rstate = _replicate_state(state, B, N, len(self.cables))
         P = np.concatenate([self._with_placed(p, state) for p in Pb])
@@ -440,20 +481,13 @@ class PlyModel:
             H[sl], taut[sl] = sol_b.H, sol_b.taut
             converged[b] = self.last_converged and bool(np.all(sol_b.ok | sol_b.taut))
             shape = None
-        warm_P = self._warm.get((state, "P"))
-        if warm_P is not None:
-            # from the joint Newton's copies only: they share the warm start's held
-            # grippers, so their differences are derivatives (a nested solve may hold or
-            # release a gripper, a jump)
-            self._predictors[state] = _Predictor.from_batch(
-                warm_P, warm_H, warm_tilt, P.reshape(B, N, 3), H.reshape(B, n1),
-                tilt.reshape(B, N, 2), res.finished, taut.reshape(B, n1))
+        solved = (P, H.copy(), tilt.copy(), res.finished, taut.copy())
         if shape is None:
             shape = rep._shape(lay, span, rise, fabric, direction, H, tilt, taut, free_end)
         ok = ~taut
         hung = rep._hang(lay, rstate, P, ends, fabric, span, direction, tilt,
                          _JointSolution(H=H, shape=shape, ok=ok, taut=taut))
-        return _split_batch(self, lay1, B, P, cos, limited, converged, hung)
+        return _split_batch(self, lay1, B, P, cos, limited, converged, hung), solved
 
     def _with_placed(self, positions: FloatArray, state: ContactState) -> FloatArray:
         """Gripper positions ``(N, 3)`` [m] with the placed ones where they were laid."""
@@ -482,6 +516,7 @@ class PlyModel:
         rep.__dict__.pop("diagonal_pairs", None)
         rep._layouts, rep._warm, rep._warm_halves, rep._replicas = {}, {}, {}, {}
         rep._lengths = {}
+        rep._layout_cache = REPLICA_LAYOUT_CACHE
         self._replicas[copies] = rep
         return rep
 

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from flexplan.cable.ply_model import PlyModel, _points_at
-from tests.cable.test_warm_and_batch import linear_states
+from flexplan.cable.ply_model import LAYOUT_CACHE, PlyModel, _points_at
+from tests.cable.test_warm_and_batch import linear_states, same
 
 
 def test_points_at_is_np_interp_row_by_row():
@@ -54,3 +54,25 @@ def test_cached_patterns_do_not_change_an_evaluation():
         np.testing.assert_array_equal(getattr(warm, name), getattr(fresh, name), err_msg=name)
     assert [(f.span, f.end, f.angle) for f in warm.fronts] == \
         [(f.span, f.end, f.angle) for f in fresh.fronts]
+
+
+def test_a_model_keeps_the_layouts_of_its_last_states():
+    """Layouts (with their joint Newton patterns, ~25 MB a state in the 6x4 kit's batch
+    replicas) are kept for the last ``LAYOUT_CACHE`` contact states only; a state
+    evaluated again after its layout was dropped gets the same layout, and from the same
+    warm start the same evaluation (to the solvers' tolerances)."""
+    problem, states = linear_states("krogh2019-3d", "krogh2019-ex2", 1)
+    distinct = list({s: (P, s) for P, s in states}.values())
+    assert len(distinct) > LAYOUT_CACHE + 1
+    model = PlyModel(problem.ply, problem.surface)
+    for P, s in distinct:
+        model.evaluate(P, s)
+    assert len(model._layouts) == LAYOUT_CACHE
+    assert list(model._layouts) == [s for _, s in distinct[-LAYOUT_CACHE:]]
+    P, s = distinct[1]
+    fresh = PlyModel(problem.ply, problem.surface)
+    for name in ("cable", "s0", "s1", "grip", "fixed", "is_fixed", "edge"):
+        np.testing.assert_array_equal(getattr(model.layout(s), name),
+                                      getattr(fresh.layout(s), name), err_msg=name)
+    fresh._warm = {k: v for k, v in model._warm.items() if k[0] == s}
+    same(model.evaluate(P, s), fresh.evaluate(P, s))

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from flexplan.cable import ply_model
 from flexplan.cable.contact import ContactState
 from flexplan.cable.ply_model import PlyModel
 from flexplan.config import load_problem
@@ -281,3 +282,31 @@ def test_a_new_contact_state_continues_from_the_last_solved_one():
     assert inherited >= 20 and equal >= 10
     assert max(cold_jumps) > 0.3, "the set-up must have a branch the cold solve leaves"
     assert np.median(jumps) < 0.05
+
+
+def test_a_batch_in_chunks_equals_the_batch_in_one(monkeypatch):
+    """Example 2's straight-line drape in contact: a batch solved in chunks of copies
+    (``BATCH_SPANS``, which keeps large plies' batches small in memory) gives every copy
+    what the batch in one piece gives it, and the predictor learns from all copies."""
+    problem, states = linear_states("krogh2019-3d", "krogh2019-ex2", 12)
+    P, state = next((P, s) for P, s in states if s.intervals)
+    Ps = P[None] + 1e-5 * np.random.default_rng(4).standard_normal((18, *P.shape))
+
+    def batch():
+        model = PlyModel(problem.ply, problem.surface)
+        model.evaluate(P, state)
+        return model, model.evaluate_batch(Ps, state)
+
+    whole_model, whole = batch()
+    n1 = len(whole_model.layout(state).cable)
+    monkeypatch.setattr(ply_model, "BATCH_SPANS", 4 * n1)
+    chunked_model, chunked = batch()
+    assert set(whole_model._replicas) == {18}
+    assert set(chunked_model._replicas) == {3, 4}  # at most 4 each: 4, 4, 4, 3, 3
+    assert chunked_model.evaluations == whole_model.evaluations
+    for a, b in zip(chunked, whole, strict=True):
+        same(a, b)
+    pa, pb = chunked_model._predictors[state], whole_model._predictors[state]
+    assert pa.d_pos.shape == pb.d_pos.shape == (18, P.size)
+    np.testing.assert_allclose(pa.d_force, pb.d_force, atol=1e-9)
+    np.testing.assert_allclose(pa.dtilt, pb.dtilt, atol=1e-9)
