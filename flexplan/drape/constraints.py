@@ -113,44 +113,59 @@ class ConstraintSet:
         return val[keep], jac[keep]
 
     # ---- (c) segment lengths, Eqs. (3c), (5), (6); (d) inclination, Eq. (3d)
-    def _segments(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+    @cached_property
+    def _segment_table(self) -> tuple:
+        """The segments as arrays (``_segments``): per segment its free end's column
+        block, the other end's (-1 when fixed) and gripper (-1 for a fixed point), that
+        point, L_seg, the upper bound's factor, c_min, relaxed; per constraint row (the
+        order of ``scale``: the upper bound, then unless relaxed the lower bound and the
+        inclination) its segment and family."""
         s = self.settings
-        P = self._free_geometry(x)[0]
         col = {int(g): k for k, g in enumerate(self.free)}
-        na = len(self.axes)
-        vals: list[float] = []
-        rows: list[FloatArray] = []
-        tg2 = np.tan(s.gamma) ** 2
-        for seg in self.segments:
-            pb = P[seg.b] if seg.b >= 0 else seg.point
-            d = P[seg.a] - pb
-            dist = float(np.linalg.norm(d))
-            u = d / max(dist, 1e-12)
-            cmax = 1.0 if seg.relaxed else s.c_max_seg
+        segs = self.segments
+        a = np.array([col[seg.a] for seg in segs], dtype=int)
+        b_col = np.array([col.get(seg.b, -1) if seg.b >= 0 else -1 for seg in segs], dtype=int)
+        b_grip = np.array([seg.b for seg in segs], dtype=int)
+        point = np.array([seg.point if seg.b < 0 else np.zeros(3) for seg in segs],
+                         dtype=float).reshape(len(segs), 3)
+        length = np.array([seg.length for seg in segs], dtype=float)
+        relaxed = np.array([seg.relaxed for seg in segs], dtype=bool)
+        c_max = np.where(relaxed, 1.0, s.c_max_seg)
+        c_min = np.array([s.c_min_seg if seg.c_min is None else seg.c_min for seg in segs],
+                         dtype=float)
+        row_seg = np.concatenate([[i] if seg.relaxed else [i, i, i]
+                                  for i, seg in enumerate(segs)]).astype(int)
+        row_kind = np.concatenate([[0] if seg.relaxed else [0, 1, 2] for seg in segs]
+                                  ).astype(int)
+        return a, b_col, b_grip, point, length, c_max, c_min, row_seg, row_kind
 
-            vals.append(cmax * seg.length - dist)
-            rows.append(self._pair_row(seg, col, -u))
-            if not seg.relaxed:
-                c_min = s.c_min_seg if seg.c_min is None else seg.c_min
-                vals.append(dist - c_min * seg.length)
-                rows.append(self._pair_row(seg, col, u))
-                horiz2 = d[0] ** 2 + d[1] ** 2
-                vals.append(tg2 * horiz2 - d[2] ** 2)
-                rows.append(self._pair_row(
-                    seg, col, np.array([2 * tg2 * d[0], 2 * tg2 * d[1], -2 * d[2]])))
-        if not vals:
-            return np.zeros(0), np.zeros((0, len(self.free) * na))
-        return np.array(vals), np.array(rows)
-
-    def _pair_row(self, seg: EdgeSegment, col: dict[int, int], vec: FloatArray) -> FloatArray:
-        """Jacobian row of a function of ``P[a] - P[b]`` whose gradient there is ``vec``."""
+    def _segments(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
         na = len(self.axes)
-        r = np.zeros(len(self.free) * na)
-        for k, ax in enumerate(self.axes):
-            r[col[seg.a] * na + k] += vec[ax]
-            if seg.b >= 0 and seg.b in col:
-                r[col[seg.b] * na + k] -= vec[ax]
-        return r
+        n = len(self.free) * na
+        if not self.segments:
+            return np.zeros(0), np.zeros((0, n))
+        a, b_col, b_grip, point, length, c_max, c_min, row_seg, row_kind = \
+            self._segment_table
+        P = self._free_geometry(x)[0]
+        pb = np.where((b_grip >= 0)[:, None], P[np.maximum(b_grip, 0)], point)
+        d = P[self.free[a]] - pb
+        dist = np.sqrt((d * d).sum(axis=1))  # as np.linalg.norm of each, bit for bit
+        u = d / np.maximum(dist, 1e-12)[:, None]
+        tg2 = np.tan(self.settings.gamma) ** 2
+        # values and gradients (with respect to the free end) of the three families
+        vals = np.stack([c_max * length - dist, dist - c_min * length,
+                         tg2 * (d[:, 0] ** 2 + d[:, 1] ** 2) - d[:, 2] ** 2])
+        grads = np.stack([-u, u, np.column_stack([2 * tg2 * d[:, 0], 2 * tg2 * d[:, 1],
+                                                  -2 * d[:, 2]])])
+        m = len(row_seg)
+        g = grads[row_kind, row_seg][:, list(self.axes)]  # (m, na)
+        jac = np.zeros((m, n))
+        rows = np.arange(m)[:, None]
+        cols = np.arange(na)[None, :]
+        jac[rows, a[row_seg][:, None] * na + cols] = g
+        other = b_col[row_seg] >= 0
+        jac[rows[other], b_col[row_seg][other][:, None] * na + cols] -= g[other]
+        return vals[row_kind, row_seg], jac
 
     # ---- beyond the paper: no touch-down away from the target (3D)
     @cached_property

@@ -120,3 +120,39 @@ def test_an_infeasible_start_breaks_nothing_that_held(trial, monkeypatch):
     assert np.all(c1[held] >= -FEASIBILITY_TOL)
     assert np.all(c1[~held] >= c0[~held] - FEASIBILITY_TOL)
     assert np.max(np.abs(P_new - P)) <= d.settings.move_limit * (1 + 1e-9)
+
+
+def test_segment_constraints_row_by_row():
+    """(c) and (d) of every segment of the 2D straight-line drape's waypoints (fronts as
+    fixed ends, placed grippers, segments relaxed near their targets), against Eqs. (3c),
+    (3d) written out segment by segment, and their Jacobian against central differences."""
+    from flexplan.drape.incremental import plan_drape
+
+    problem = load_problem(ROOT / "molds/krogh2019-2d.yaml", ROOT / "plies/krogh2019-2d.yaml")
+    d = _Drape(problem, compute_targets(problem), None)
+    s = d.settings
+    plan = plan_drape(problem, strategy="linear")
+    kinds = set()
+    for w0, w1 in zip(plan.waypoints[:-1], plan.waypoints[1:], strict=True):
+        cs = d.constraints(w1.positions, w0.state)
+        if len(cs.free) == 0:
+            continue
+        x0 = cs.x0()
+        P = cs.positions(x0)
+        want = []
+        for seg in cs.segments:
+            dv = P[seg.a] - (P[seg.b] if seg.b >= 0 else seg.point)
+            dist = np.linalg.norm(dv)
+            kinds.add(("front" if seg.b < 0 else "gripper", seg.relaxed))
+            want.append((1.0 if seg.relaxed else s.c_max_seg) * seg.length - dist)
+            if not seg.relaxed:
+                c_min = s.c_min_seg if seg.c_min is None else seg.c_min
+                want += [dist - c_min * seg.length,
+                         np.tan(s.gamma) ** 2 * (dv[0] ** 2 + dv[1] ** 2) - dv[2] ** 2]
+        np.testing.assert_array_equal(cs.named_values(x0)["cd"], want)
+        jac = cs._segments(x0)[1]
+        h = 1e-7
+        fd = np.column_stack([(cs._segments(x0 + h * e)[0] - cs._segments(x0 - h * e)[0])
+                              / (2 * h) for e in np.eye(len(x0))])
+        assert np.max(np.abs(fd - jac), initial=0.0) < 1e-6
+    assert {("front", False), ("gripper", False), ("gripper", True)} <= kinds
