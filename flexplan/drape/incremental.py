@@ -1017,15 +1017,22 @@ class _Drape:
                     message = "the model cannot be linearized here"
                     break
             model = lin
+            kept: list = [None, None, None]  # the last point: v's bytes, positions, outputs
 
-            def flin(v: FloatArray, model: _Linear = model) -> float:
-                xx = x0 + dg * v
-                return self.objective(cs.positions(xx), model.at(xx), obj.phase)
+            def point(v: FloatArray, model: _Linear = model, kept: list = kept) -> tuple:
+                """Positions and linearized outputs at ``v`` (SLSQP asks for the objective
+                and then its gradient at the same point)."""
+                key = np.asarray(v, dtype=float).tobytes()
+                if kept[0] != key:
+                    xx = x0 + dg * v
+                    kept[:] = [key, cs.positions(xx), model.at(xx)]
+                return kept[1], kept[2]
+
+            def flin(v: FloatArray) -> float:
+                return self.objective(*point(v), obj.phase)
 
             def glin(v: FloatArray, model: _Linear = model) -> FloatArray:
-                xx = x0 + dg * v
-                P = cs.positions(xx)
-                gP, g = self.objective_gradient(P, model.at(xx), obj.phase)
+                gP, g = self.objective_gradient(*point(v), obj.phase)
                 return dg * (model.pullback(g) + gP[np.ix_(cs.free, cs.axes)].ravel())
 
             lo, hi = np.maximum(-1.0, u - radius), np.minimum(1.0, u + radius)
