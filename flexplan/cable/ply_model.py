@@ -62,6 +62,10 @@ MAX_TILT_STEP = 0.25
 #: when every state was kept).
 LAYOUT_CACHE = 8
 REPLICA_LAYOUT_CACHE = 2
+#: Batch replicas (one per number of copies) a model keeps, the oldest dropped first: the
+#: chunk sizes of ``evaluate_batch`` change as contact splits spans and grippers are
+#: placed, and each replica holds its own layouts.
+REPLICA_CACHE = 4
 #: Spans solved together in one batch replica at most (``evaluate_batch`` solves larger
 #: batches in chunks of copies): keeps a batch's quadrature nodes and joint Newton
 #: patterns within a few tens of MB. The 3x2 kits' batches of 18 copies (at most ~600
@@ -498,7 +502,8 @@ class PlyModel:
 
     def _replica(self, copies: int) -> PlyModel:
         """A model of ``copies`` disjoint copies of this ply (grippers, cables and cells
-        numbered copy by copy), which ``evaluate_batch`` solves in one go (cached)."""
+        numbered copy by copy), which ``evaluate_batch`` solves in one go (cached, the last
+        ``REPLICA_CACHE`` sizes)."""
         rep = self._replicas.get(copies)
         if rep is not None:
             return rep
@@ -517,6 +522,8 @@ class PlyModel:
         rep._layouts, rep._warm, rep._warm_halves, rep._replicas = {}, {}, {}, {}
         rep._lengths = {}
         rep._layout_cache = REPLICA_LAYOUT_CACHE
+        if len(self._replicas) >= REPLICA_CACHE:
+            del self._replicas[next(iter(self._replicas))]  # the oldest
         self._replicas[copies] = rep
         return rep
 

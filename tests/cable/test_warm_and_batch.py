@@ -310,3 +310,10 @@ def test_a_batch_in_chunks_equals_the_batch_in_one(monkeypatch):
     assert pa.d_pos.shape == pb.d_pos.shape == (18, P.size)
     np.testing.assert_allclose(pa.d_force, pb.d_force, atol=1e-9)
     np.testing.assert_allclose(pa.dtilt, pb.dtilt, atol=1e-9)
+    # every chunk size makes a replica; the model keeps the last REPLICA_CACHE of them
+    for per in (2, 5, 6, 9):  # chunks of 2; 5, 5, 4, 4; 6; 9 copies
+        monkeypatch.setattr(ply_model, "BATCH_SPANS", per * n1)
+        for a, b in zip(chunked_model.evaluate_batch(Ps, state), whole, strict=True):
+            same(a, b)
+    assert ply_model.REPLICA_CACHE == 4
+    assert list(chunked_model._replicas) == [2, 5, 6, 9]
