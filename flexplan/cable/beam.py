@@ -1144,8 +1144,10 @@ def _quadrature_on(coef: FloatArray, kl: FloatArray, span: FloatArray, grid: _Gr
 #: Node count (cables x nodes) of a shared tension grid above which ``_split_layers``
 #: looks for cables whose boundary layers alone make the grid fine: a cable near taut
 #: (k L up to ~1e16 in a Newton iterate) sets ~50 halvings of the end panels, ~1,000
-#: nodes, for every cable of a batch that would need ~100 (measured on the 6x4 kit:
-#: half the quadrature work, and a batch of 72 copies' diagonal halves at 400 MB).
+#: nodes, for every cable of a batch that would need ~100 (the 6x4 kit, before the rules
+#: of ``_layer_needs`` and ``_TAUT_GUESS``, which remove most such cables: grids over 300
+#: nodes were half the quadrature work, and one batch of 69 copies' re-hung diagonal
+#: halves peaked at ~520 MB).
 _SPLIT_NODES = 20_000
 #: Node-equivalent cost of one more grid (its ~15 numpy calls), for ``_split_layers``.
 _GRID_COST = 3_000
@@ -1588,8 +1590,8 @@ def _first_pole(span: FloatArray, EI: FloatArray, f0: BoolArray, f1: BoolArray) 
 _BRANCH1_KL2 = np.array([_BRANCH_KL2[i][0] for i in range(3)])
 #: Guesses of ``solve_length`` at or above this [N] are a taut cable's ``TAUT_H`` (a slack
 #: cable's H is below ~1e5 N: its excess over the chord is above ``LENGTH_RTOL``): a cable
-#: slack again starts from the parabolic estimate instead, not ~60 Newton halvings of
-#: 1e30 N (clipped to e^10 a step) on grids refined for k L ~ 1e16.
+#: slack again starts from the parabolic estimate instead of walking down from 1e30 N in
+#: Newton steps clipped to e^10 (six or seven of them, on grids refined for k L ~ 1e16).
 _TAUT_GUESS = 0.01 * TAUT_H
 #: Newton steps of the warm start before ``solve_length`` falls back to its full search;
 #: a guess within a few per cent converges in 3 or 4.

@@ -81,8 +81,8 @@ def test_a_weightless_chord_does_not_refine_the_grid():
 
 def test_a_taut_spans_force_as_guess_starts_from_the_parabola():
     """Cables slack again after being taut (their guess: TAUT_H): the warm solve converges
-    to the cold solution in no more steps than the cold start, not ~60 clipped Newton
-    halvings of 1e30 N."""
+    to the cold solution in no more steps than the cold start, not by walking down from
+    1e30 N in clipped Newton steps."""
     args = _tension_batch(20, seed=9, kl=(0.5, 1.5))
     args["q"] = np.full(20, MG)
     H = args.pop("H")
