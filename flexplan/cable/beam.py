@@ -799,7 +799,8 @@ def _needs_tension(sh: CableShape, idx: Index) -> tuple[NDArray, NDArray]:
     jump = k * np.maximum(np.abs(sh.c1[idx]), np.abs(sh.c2[idx]))
     c_l = _LAYER_WIDTH + np.log(1.0 / np.maximum(jump, 1e-300)).clip(0.0, 30.0)
     kl = k * sh.span[idx]
-    return 2.0 * np.abs(sh.P[idx]) * sh.span[idx], kl / c_l
+    # no layer, no refinement: a taut span's weightless chord (``_layer_needs``)
+    return 2.0 * np.abs(sh.P[idx]) * sh.span[idx], np.where(jump > 0.0, kl / c_l, 0.0)
 
 
 _EVAL: dict[int, Callable[..., NDArray]] = {

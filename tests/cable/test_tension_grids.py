@@ -97,3 +97,20 @@ def test_a_taut_spans_force_as_guess_starts_from_the_parabola():
     dl_dh = solve_shape(H=H, **args).sensitivities().dlength_dH
     assert np.all(np.abs((warm.H - cold.H) * dl_dh) <= 2e-12 * fabric)
     assert np.all(warm.iterations[marked] <= cold.iterations[marked])
+
+
+def test_a_weightless_chord_does_not_refine_the_general_grid():
+    """The same chord in a batch that takes the general path (one cable in compression):
+    the composite grid is the one of the batch without it."""
+    args = _stack(_ply_like(30, seed=4), {k: np.array([v]) for k, v in dict(
+        span=0.1, rise=0.0, q=MG, EI=EI, H=-0.1, slope0=0.1, slope1=-0.1, free0=False,
+        free1=False).items()})
+    alone = solve_shape(**args)
+    chord = dict(span=0.12, rise=0.03, q=0.0, EI=EI, H=TAUT_H, slope0=0.0, slope1=0.0,
+                 free0=True, free1=True)
+    both = solve_shape(**_stack(args, {k: np.array([v]) for k, v in chord.items()}))
+    assert both._fit is None, "the batch must take the general path"
+    grids = [[b.grid.tau.size for b in sh._length_nodes[1]] for sh in (alone, both)]
+    assert grids[0] == grids[1]
+    assert both.length()[-1] == pytest.approx(np.hypot(0.12, 0.03), rel=1e-15)
+    np.testing.assert_allclose(both.length()[:-1], alone.length(), rtol=1e-15, atol=0)
