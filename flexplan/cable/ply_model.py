@@ -58,8 +58,8 @@ MAX_LOG_STEP = 1.0
 MAX_TILT_STEP = 0.25
 #: Contact states whose layouts (with their joint Newton patterns) a model keeps, the
 #: oldest dropped first; a batch replica keeps fewer, its patterns being ``copies`` times
-#: larger (the 6x4 kit's batches of 69 copies: ~25 MB a state, 1 GB after 27 iterations
-#: when every state was kept).
+#: larger (the 6x4 kit's batch of 69 copies: ~25 MB a state; every state was kept
+#: before, and that plan had reached 1,042 MB after 27 iterations).
 LAYOUT_CACHE = 8
 REPLICA_LAYOUT_CACHE = 2
 #: Batch replicas (one per number of copies) a model keeps, the oldest dropped first: the
@@ -404,7 +404,8 @@ class PlyModel:
 
         Meant for finite-difference gradients: the B copies are solved together, as one
         ply of B disjoint copies (``_replica``) whose joint Newton is a stack of B small
-        systems, so the cost of a batch is near that of one evaluation. Every copy starts
+        systems, so the cost of a batch is near that of one evaluation (batches of more
+        than ``BATCH_SPANS`` spans in equal chunks of copies, for memory). Every copy starts
         from this model's warm start for ``state``; a copy whose joint Newton fails takes
         the nested solve on its own. The warm start is left as it was.
         """
