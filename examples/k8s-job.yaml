@@ -53,7 +53,7 @@ spec:
               name=$(basename "$1" .yaml)
               exec flexplan batch "$1" -o "/data/runs/$name" --workers 1
           env:
-            - {name: OMP_NUM_THREADS, value: "1"}        # one CPU per pod: no BLAS threads
+            - {name: OMP_NUM_THREADS, value: "1"}        # one CPU per pod: no BLAS threads (the default)
             - {name: OPENBLAS_NUM_THREADS, value: "1"}
           resources:
             requests: {cpu: "1", memory: 1Gi}
