@@ -379,8 +379,7 @@ class CableShape:
     def _length_on_grid(self, m_need: float, layer: float
                         ) -> tuple[FloatArray, _LengthBlock | None]:
         m = max(_MIN_PANELS, math.ceil(m_need))
-        worst = layer / m
-        j = math.ceil(math.log2(worst)) if 1.0 < worst < 1e18 else 0
+        j = _end_halvings(layer / m)
         grid = _quadrature(m, j)
         if np.iscomplexobj(self.A):
             return self._length_dual(grid), None
@@ -1075,6 +1074,19 @@ class _TensionQuad(NamedTuple):
     parts: tuple[tuple[NDArray[np.intp], _TensionQuad], ...] = ()
 
 
+def _uniform_panels(m_need: float) -> int:
+    """Uniform panels of a shared tension grid for the batch's curvature need ``m_need``
+    (capped at ``_MAX_PANELS``; NaN, all cables NaN: the fewest)."""
+    m = math.ceil(m_need) if m_need <= _MAX_PANELS else (_MAX_PANELS if m_need > 0 else 0)
+    return max(_MIN_PANELS, m)
+
+
+def _end_halvings(worst: float) -> int:
+    """Halvings of the end panels for a boundary layer ``worst`` = (k L / c_l) / m panels
+    wide: none below 1 or from 1e18 on (non-finite included)."""
+    return math.ceil(math.log2(worst)) if 1.0 < worst < 1e18 else 0
+
+
 def _layer_needs(absc: FloatArray, kl: FloatArray) -> FloatArray:
     """k L / c_l per cable ``(n,)`` (``_needs_tension``) from |beta|, |gamma|, |delta| of
     the slope coefficients ``absc`` (3, n): 0 for a cable without boundary layers
@@ -1094,10 +1106,8 @@ def _tension_grid(coef: FloatArray, kl: FloatArray) -> _Grid:
     absc = np.abs(coef[1:])
     m_need = float(np.fmax.reduce(absc[0])) * (1.0 / _PANEL_CURVATURE)  # NaN cables: 0
     layer = float(np.fmax.reduce(_layer_needs(absc, kl)))
-    m = math.ceil(m_need) if m_need <= _MAX_PANELS else (_MAX_PANELS if m_need > 0 else 0)
-    m = max(_MIN_PANELS, m)
-    worst = layer / m
-    j = math.ceil(math.log2(worst)) if 1.0 < worst < 1e18 else 0
+    m = _uniform_panels(m_need)
+    j = _end_halvings(layer / m)
     for points, layer_max, m_max in _SINGLE_PANEL:
         if points < _GAUSS_POINTS * (m + 2 * j) and layer <= layer_max and m_need <= m_max:
             return _single_panel(points)
@@ -1165,11 +1175,10 @@ def _split_layers(coef: FloatArray, kl: FloatArray, grid: _Grid
     n = kl.shape[0]
     absc = np.abs(coef[1:])
     m_need = float(np.fmax.reduce(absc[0])) * (1.0 / _PANEL_CURVATURE)
-    m = max(_MIN_PANELS, math.ceil(min(m_need, _MAX_PANELS)))
-    layer = _layer_needs(absc, kl)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        halvings = np.ceil(np.log2(np.fmax(layer / m, 1.0)))
-    halvings = np.where(np.isfinite(halvings), halvings, 0.0)  # NaN cables: none
+    m = _uniform_panels(m_need)
+    worst = _layer_needs(absc, kl) / m
+    with np.errstate(divide="ignore", invalid="ignore"):  # ``_end_halvings`` per cable
+        halvings = np.where((worst > 1.0) & (worst < 1e18), np.ceil(np.log2(worst)), 0.0)
     order = np.argsort(halvings, kind="stable")
     sorted_j = halvings[order]
     # splitting after position i: cables order[:i + 1] at sorted_j[i], the rest at the top

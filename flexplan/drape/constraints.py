@@ -117,9 +117,9 @@ class ConstraintSet:
     def _segment_table(self) -> tuple:
         """The segments as arrays (``_segments``): per segment its free end's column
         block, the other end's (-1 when fixed) and gripper (-1 for a fixed point), that
-        point, L_seg, the upper bound's factor, c_min, relaxed; per constraint row (the
-        order of ``scale``: the upper bound, then unless relaxed the lower bound and the
-        inclination) its segment and family."""
+        point, L_seg, the upper bound's factor (1 when relaxed) and c_min; per constraint
+        row (the order of ``scale``: the upper bound, then unless relaxed the lower bound
+        and the inclination) its segment and family."""
         s = self.settings
         col = {int(g): k for k, g in enumerate(self.free)}
         segs = self.segments
