@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections import Counter
 from dataclasses import replace
 from pathlib import Path
 
@@ -22,6 +23,16 @@ from flexplan.config import load_problem
 from flexplan.drape import incremental
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+class _Counters:
+    """The evaluation counters of several ply models, summed."""
+
+    def __init__(self, models) -> None:
+        for name in ("evaluations", "batch_copies", "fast_solves", "predicted_solves",
+                     "batch_fast", "inherited_solves"):
+            setattr(self, name, sum(getattr(m, name) for m in models))
+        self.joint_exits = sum((m.joint_exits for m in models), Counter())
 
 
 def main() -> None:
@@ -44,7 +55,9 @@ def main() -> None:
     t0 = time.perf_counter()
     plan = incremental.plan_drape(problem)
     wall = time.perf_counter() - t0
-    m = models[0]
+    # plan_drape builds a _Drape for its checks first; "auto" may run two plans: the
+    # counters of the models that evaluated, summed
+    m = _Counters(models)
     single = m.evaluations - m.batch_copies
     print(f"{args.mold} / {args.ply}: {plan.status}, {len(plan.waypoints) - 1} iterations, "
           f"{m.evaluations} evaluations, {wall:.1f} s")
