@@ -621,50 +621,74 @@ class PlyModel:
         return cum / total * fabric[:, None]
 
     def _moment_system(self, lay, tilt, span, rise, fabric, direction, free_end, H_guess,
-                       unknown):
+                       unknown, *, jacobian: bool = True):
         """Moment residual ``(n_u,)`` [N m] of the free grippers, its Jacobian with respect
-        to their tilts (H following each span's length constraint), and the span solution."""
-        n = self.grid.count
-        dim = 1 if self.is_2d else 2
+        to their tilts (H following each span's length constraint; None unless
+        ``jacobian``: ``_moment_jacobian`` gives it later) and the span solution."""
         slopes = self._slopes(lay, tilt, direction)
         sol = self._solve_spans(span, rise, fabric, slopes, free_end, H_guess)
         if len(unknown) == 0:
             return np.zeros(0), np.zeros((0, 0)), sol
+        n = self.grid.count
+        dim = 1 if self.is_2d else 2
         M = sol.shape.end_moments()  # (n_s, 2) EI z'' at t = 0 and t = L
-        sens = sol.shape.sensitivities()
-        lH = np.where(np.abs(sens.dlength_dH) > 0, sens.dlength_dH, np.inf)
-        dH_ds0 = -sens.dlength_dslope0 / lH
-        dH_ds1 = -sens.dlength_dslope1 / lH
-        dM = np.empty((len(span), 2, 2))  # [end of the moment, end of the slope]
-        dM[:, 0, 0] = sens.dmoment0_dslope0 + sens.dmoment0_dH * dH_ds0
-        dM[:, 0, 1] = sens.dmoment0_dslope1 + sens.dmoment0_dH * dH_ds1
-        dM[:, 1, 0] = sens.dmoment1_dslope0 + sens.dmoment1_dH * dH_ds0
-        dM[:, 1, 1] = sens.dmoment1_dslope1 + sens.dmoment1_dH * dH_ds1
         R = np.zeros((n, 2))
-        J = np.zeros((n, 2, n, 2))
         use = lay.edge & ~sol.taut & np.all(np.isfinite(M), axis=1)
-        dd = direction[:, :, None] * direction[:, None, :]  # (n_s, 2, 2) d d^T
         for e, sign in ((0, -1.0), (1, 1.0)):
             # the moment at end e acts on that end's gripper (edge spans, gripper ends)
             ue = use & ~lay.is_fixed[:, e]
             np.add.at(R, lay.grip[ue, e], (sign * M[ue, e])[:, None] * direction[ue])
+        idx = np.asarray(unknown, dtype=int)
+        one = self._one_span_grippers(lay, use, idx) if dim == 2 else None
+        if one is not None:  # a gripper with one slack edge span: as ``_one_span_rows``
+            sp, g = one
+            self._one_span_rows(2 * g, 2 * g, direction[sp], g, R=R, tilt=tilt)
+        Rv = R[idx, :dim].ravel()
+        J = self._moment_jacobian(lay, sol, direction, unknown, use, one) if jacobian else None
+        return Rv, J, sol
+
+    def _one_span_grippers(self, lay, use, idx):
+        """(spans, grippers) of the unknown grippers ``idx`` with exactly one slack edge
+        span among the spans ``use`` (``_one_span_rows``), or None."""
+        n = self.grid.count
+        sp, en = np.nonzero(use[:, None] & ~lay.is_fixed)
+        gs = lay.grip[sp, en]
+        count = np.bincount(gs, minlength=n)
+        one = (count[gs] == 1) & np.isin(gs, idx)
+        return (sp[one], gs[one]) if one.any() else None
+
+    def _moment_jacobian(self, lay, sol, direction, unknown, use=None, one=None):
+        """The Jacobian ``(n_u, n_u)`` [N m] of ``_moment_system``'s residual at its span
+        solution ``sol`` (``use``: the spans whose moments count, ``one``: the one-span
+        grippers, both as ``_moment_system`` found them; found again when None)."""
+        n = self.grid.count
+        dim = 1 if self.is_2d else 2
+        idx = np.asarray(unknown, dtype=int)
+        if use is None:
+            M = sol.shape.end_moments()
+            use = lay.edge & ~sol.taut & np.all(np.isfinite(M), axis=1)
+            one = self._one_span_grippers(lay, use, idx) if dim == 2 else None
+        sens = sol.shape.sensitivities()
+        lH = np.where(np.abs(sens.dlength_dH) > 0, sens.dlength_dH, np.inf)
+        dH_ds0 = -sens.dlength_dslope0 / lH
+        dH_ds1 = -sens.dlength_dslope1 / lH
+        dM = np.empty((len(lay.cable), 2, 2))  # [end of the moment, end of the slope]
+        dM[:, 0, 0] = sens.dmoment0_dslope0 + sens.dmoment0_dH * dH_ds0
+        dM[:, 0, 1] = sens.dmoment0_dslope1 + sens.dmoment0_dH * dH_ds1
+        dM[:, 1, 0] = sens.dmoment1_dslope0 + sens.dmoment1_dH * dH_ds0
+        dM[:, 1, 1] = sens.dmoment1_dslope1 + sens.dmoment1_dH * dH_ds1
+        J = np.zeros((n, 2, n, 2))
+        dd = direction[:, :, None] * direction[:, None, :]  # (n_s, 2, 2) d d^T
+        for e, sign in ((0, -1.0), (1, 1.0)):
+            ue = use & ~lay.is_fixed[:, e]
             for f in (0, 1):
                 uf = ue & ~lay.is_fixed[:, f]
                 np.add.at(J, (lay.grip[uf, e], slice(None), lay.grip[uf, f]),
                           (sign * dM[uf, e, f])[:, None, None] * dd[uf])
-        idx = np.asarray(unknown, dtype=int)
-        if dim == 2:  # a gripper with one slack edge span: as ``_one_span_rows``
-            sp, en = np.nonzero(use[:, None] & ~lay.is_fixed)
-            gs = lay.grip[sp, en]
-            count = np.bincount(gs, minlength=n)
-            one = (count[gs] == 1) & np.isin(gs, idx)
-            if one.any():  # R (n, 2) and J (n, 2, n, 2) as a flat vector and matrix
-                g = gs[one]
-                self._one_span_rows(2 * g, 2 * g, direction[sp[one]], g, R=R, tilt=tilt,
-                                    J=J.reshape(2 * n, 2 * n))
-        Rv = R[idx, :dim].ravel()
-        Jm = J[np.ix_(idx, range(dim), idx, range(dim))].reshape(len(idx) * dim, -1)
-        return Rv, Jm, sol
+        if one is not None:  # R (n, 2) and J (n, 2, n, 2) as a flat vector and matrix
+            sp, g = one
+            self._one_span_rows(2 * g, 2 * g, direction[sp], g, J=J.reshape(2 * n, 2 * n))
+        return J[np.ix_(idx, range(dim), idx, range(dim))].reshape(len(idx) * dim, -1)
 
     def _solve_joint(self, lay, span, rise, fabric, direction, free_end, H, tilt, unknown,
                      held=(), blocks=1) -> _JointResult:
@@ -1114,12 +1138,15 @@ class PlyModel:
                 if fast.finished[0]:
                     self.inherited_solves += 1
                     return self._accept_joint(lay, state, fast, held, positions)
+        # Jacobians only where a step is taken (none for rejected trials or at the end)
         R, J, sol = self._moment_system(lay, tilt, span, rise, fabric, direction, free_end,
-                                        H_guess, unknown)
+                                        H_guess, unknown, jacobian=False)
         for _ in range(MAX_TILT_NEWTON):
             if np.max(np.abs(R), initial=0.0) < tol:
                 converged = True
                 break
+            if J is None:
+                J = self._moment_jacobian(lay, sol, direction, unknown)
             try:
                 step = np.linalg.solve(J, -R)
             except np.linalg.LinAlgError:
@@ -1132,10 +1159,10 @@ class PlyModel:
             for alpha in (1.0, 0.5, 0.25, 0.125, 0.0625):
                 trial = tilt.copy()
                 trial[unknown, :dim] += alpha * step.reshape(len(unknown), dim)
-                Rt, Jt, st = self._moment_system(lay, trial, span, rise, fabric, direction,
-                                                 free_end, sol.H, unknown)
+                Rt, _, st = self._moment_system(lay, trial, span, rise, fabric, direction,
+                                                free_end, sol.H, unknown, jacobian=False)
                 if np.all(np.isfinite(Rt)) and np.linalg.norm(Rt) < norm0:
-                    tilt, R, J, sol, accepted = trial, Rt, Jt, st, True
+                    tilt, R, J, sol, accepted = trial, Rt, None, st, True
                     break
             if not accepted:
                 break
@@ -1147,7 +1174,7 @@ class PlyModel:
                 limited |= over
                 unknown = [g for g in unknown if not limited[g]]
                 R, J, sol = self._moment_system(lay, tilt, span, rise, fabric, direction,
-                                                free_end, sol.H, unknown)
+                                                free_end, sol.H, unknown, jacobian=False)
         self.last_converged = converged
         if converged and remember:
             self._remember(lay, state, tilt, sol.H, limited, positions)

@@ -129,6 +129,53 @@ def test_free_grippers_balance_their_moments():
     assert np.max(np.abs(res)) < 1e-8 * scale
 
 
+@pytest.mark.parametrize("dim", [2, 3])
+def test_nested_moment_jacobian_matches_central_differences(dim):
+    """The nested solve's Newton system (``_moment_system``): the Jacobian of the free
+    grippers' moment residual with respect to their tilts (each span's H following its
+    length constraint) against central differences of the residual, and the residual the
+    same with and without the Jacobian (the line search asks for the residual alone)."""
+    if dim == 3:
+        p, surf = ply(3, 2), flat(3)
+        P = level_grid(p, 0.146, 0.08)
+        P[4, 2] += 0.02
+        P[1, 0] += 0.003
+    else:
+        p, surf = ply(3, 1, 0.1, MAT_2D), flat(2, -1.0)
+        P = np.array([[0.0, 0, 0.05], [0.095, 0, 0.03], [0.19, 0, 0.06]])
+    model = PlyModel(p, surf)
+    state = ContactState()
+    lay = model.layout(state)
+    lengths = model.cable_lengths(model.evaluate(P).cell_cos, state)
+    _, fabric, span, direction, rise = model._span_geometry(lay, P, lengths)
+    free_end = lay.is_fixed.copy()
+    unknown = [int(g) for g in lay.free_grippers]
+    k = 2 if dim == 3 else 1
+    rng = np.random.default_rng(3)
+    tilt = np.zeros((p.grid.count, 2))
+    tilt[:, :k] = rng.uniform(-0.2, 0.2, size=(p.grid.count, k))
+
+    def residual(t):
+        R, J, _ = model._moment_system(lay, t, span, rise, fabric, direction, free_end, None,
+                                       unknown, jacobian=False)
+        assert J is None
+        return R
+
+    R, J, _ = model._moment_system(lay, tilt, span, rise, fabric, direction, free_end, None,
+                                   unknown)
+    np.testing.assert_array_equal(residual(tilt), R)
+    h = 1e-6
+    fd = np.empty_like(J)
+    for c, (g, comp) in enumerate((g, comp) for g in unknown for comp in range(k)):
+        tp, tm = tilt.copy(), tilt.copy()
+        tp[g, comp] += h
+        tm[g, comp] -= h
+        fd[:, c] = (residual(tp) - residual(tm)) / (2 * h)
+    scale = np.max(np.abs(J))
+    assert scale > 0
+    np.testing.assert_allclose(J, fd, rtol=0, atol=1e-6 * scale)
+
+
 def test_tilt_limit_is_enforced():
     """A strip whose middle gripper sits far below its neighbours would need > 40 deg tilt
     at the ends; the prescribed-slope condition holds them at the limit (paper Sec. 3.1)."""
