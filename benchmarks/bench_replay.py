@@ -11,6 +11,7 @@ model can be compared on the same work (run both with the same recording).
     .venv/bin/python benchmarks/bench_replay.py record out/ex1.calls \\
         [--mold krogh2019-3d] [--ply krogh2019-ex1] [--iterations 200]
     .venv/bin/python benchmarks/bench_replay.py replay out/ex1.calls [--runs 2] [--calls N]
+        [--paths]
 """
 
 from __future__ import annotations
@@ -84,6 +85,58 @@ def replay(args: argparse.Namespace) -> None:
               f"{n_single} single {t_single:.1f} s ({n_single / max(t_single, 1e-9):.0f}/s, "
               f"{unconverged} unconverged), {n - n_single} in batches {t_batch:.1f} s "
               f"({(n - n_single) / max(t_batch, 1e-9):.0f}/s)")
+    if args.paths:
+        paths(problem, calls)
+
+
+def paths(problem, calls) -> None:
+    """One more pass, timed by the solver that answered: single evaluations by the joint
+    Newton (warm), from the last solved state (a new contact state), or the nested solve
+    (converged or not); batch copies by the joint Newton or the nested fallback; and why
+    the joint Newton gave up (``PlyModel.joint_exits``)."""
+    model = PlyModel(problem.ply, problem.surface)
+    fallback = [0, 0.0]
+    solve_tilts = PlyModel._solve_tilts
+
+    def timed(self, *a, **k):
+        t0 = time.perf_counter()
+        out = solve_tilts(self, *a, **k)
+        if not k.get("remember", True):  # a batch copy the joint Newton gave up on
+            fallback[0] += 1
+            fallback[1] += time.perf_counter() - t0
+        return out
+
+    PlyModel._solve_tilts = timed  # type: ignore[method-assign]
+    count: dict[str, int] = {}
+    spent: dict[str, float] = {}
+    t_batch = 0.0
+    try:
+        for kind, P, state in calls:
+            t0 = time.perf_counter()
+            if kind == "batch":
+                model.evaluate_batch(P, state)
+                t_batch += time.perf_counter() - t0
+                continue
+            fast, inherited = model.fast_solves, model.inherited_solves
+            ev = model.evaluate(P, state)
+            dt = time.perf_counter() - t0
+            if model.fast_solves > fast:
+                path = "joint Newton"
+            elif model.inherited_solves > inherited:
+                path = "from the last state"
+            else:
+                path = "nested, " + ("converged" if ev.converged else "not converged")
+            count[path] = count.get(path, 0) + 1
+            spent[path] = spent.get(path, 0.0) + dt
+    finally:
+        PlyModel._solve_tilts = solve_tilts  # type: ignore[method-assign]
+    print("single evaluations by solver: " + "; ".join(
+        f"{p} {count[p]}, {spent[p]:.2f} s ({1e3 * spent[p] / count[p]:.1f} ms)"
+        for p in sorted(count)))
+    print(f"batch copies {model.batch_copies} in {t_batch:.2f} s: joint Newton "
+          f"{model.batch_fast}, nested fallback {fallback[0]} in {fallback[1]:.2f} s")
+    print("joint Newton gave up (singles and copies): " + (", ".join(
+        f"{why} {k}" for why, k in model.joint_exits.most_common() if k) or "never"))
 
 
 def main() -> None:
@@ -98,6 +151,8 @@ def main() -> None:
     p.add_argument("file")
     p.add_argument("--runs", type=int, default=1)
     p.add_argument("--calls", type=int, default=None, help="replay only the first N calls")
+    p.add_argument("--paths", action="store_true",
+                   help="then one more pass, timed by the solver that answered")
     args = ap.parse_args()
     if args.cmd == "record":
         record(args)
