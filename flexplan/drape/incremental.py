@@ -343,6 +343,9 @@ class _Drape:
                       self.settings.seed_patch_radius)
         self._cs: ConstraintSet | None = None  # the current iteration's constraints
         self._fronts: FloatArray | None = None  # and its contact fronts [m]
+        #: the last ``_clearance_inputs``: (evaluation, fronts, inputs, squared distances);
+        #: the objective and its gradient at one point read the same evaluation
+        self._clearance_kept: tuple | None = None
 
     # ------------------------------------------------------------------ objective
 
@@ -491,8 +494,7 @@ class _Drape:
         ``g["points"]`` (the fronts fixed)."""
         s = self.settings
         m = ev.points.shape[1]
-        keep, gap, diff, cap = self._clearance_inputs(ev)
-        d2 = np.sum(diff**2, axis=2)
+        keep, gap, diff, cap, d2 = self._clearance_inputs(ev)
         near = np.argmin(d2, axis=1)
         d = np.sqrt(d2[np.arange(len(gap)), near])
         raw = s.c_dist_mold * np.maximum(d - s.L_tol, 0.0)
@@ -569,28 +571,35 @@ class _Drape:
         if ev.points.size == 0:
             return 0.0
         s = self.settings
-        _, gap, diff, cap = self._clearance_inputs(ev)
-        d = np.sqrt(np.min(np.sum(diff**2, axis=2), axis=1))
+        _, gap, _, cap, d2 = self._clearance_inputs(ev)
+        d = np.sqrt(np.min(d2, axis=1))
         # within L_tol of a front the ply is free to lay down (it must, around the seed)
         need = np.minimum(s.c_dist_mold * np.maximum(d - s.L_tol, 0.0), cap)
         return float(np.sum(_hinge(need - gap, SMOOTH_LENGTH))) / ev.points.shape[1]
 
     def _clearance_inputs(self, ev: PlyEvaluation
-                          ) -> tuple[np.ndarray, FloatArray, FloatArray, FloatArray]:
+                          ) -> tuple[np.ndarray, FloatArray, FloatArray, FloatArray, FloatArray]:
         """What ``clearance_shortfall`` and its derivative read, per sample of the spans not
         replaced (``keep``, by span): the gaps [m], the offsets from every contact front
-        ``(samples, fronts, 3)`` [m] (the seed point before the first contact) and the
-        saturation height of the sample's span [m]."""
+        ``(samples, fronts, 3)`` [m] (the seed point before the first contact), the
+        saturation height of the sample's span [m] and the squared distances to the fronts
+        ``(samples, fronts)`` [m^2]. Kept for the last evaluation (not to be changed)."""
+        fronts = self._fronts if self._fronts is not None else self.seed_point[None]
+        kept = self._clearance_kept
+        if kept is not None and kept[0] is ev and kept[1] is fronts:
+            return kept[2]
         s = self.settings
         keep = ~ev.replaced
         pts = ev.points[keep].reshape(-1, 3)
-        fronts = self._fronts if self._fronts is not None else self.seed_point[None]
         cap = np.full(int(np.sum(keep)), s.c_sat_mold)
         if s.c_sat_front is not None:
             lay = ev.layout
             cap[(lay.edge & lay.is_fixed.any(axis=1))[keep]] = min(s.c_sat_front, s.c_sat_mold)
-        return (keep, ev.gap[keep].ravel(), pts[:, None, :] - fronts[None, :, :],
-                np.repeat(cap, ev.points.shape[1]))
+        diff = pts[:, None, :] - fronts[None, :, :]
+        out = (keep, ev.gap[keep].ravel(), diff, np.repeat(cap, ev.points.shape[1]),
+               np.sum(diff**2, axis=2))
+        self._clearance_kept = (ev, fronts, out)
+        return out
 
     def _line_distance(self, P: FloatArray, a: int) -> float:
         """Plan-view distance of alignment gripper ``a`` to the line from the seed point

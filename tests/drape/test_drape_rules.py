@@ -227,6 +227,30 @@ def test_clearance_cap_lets_a_taut_front_span_come_down():
         assert d.clearance_shortfall(ev) > 1e-3
 
 
+def test_the_clearance_inputs_kept_follow_the_evaluation_and_the_fronts():
+    """``_clearance_inputs`` keeps its last answer for the objective and its gradient at
+    one point: another evaluation, or the same one after the iteration's fronts changed,
+    gets its own, the same as a fresh drape's (and the shortfall its own value)."""
+    d = kit("gentle", "gentle-3x2", c_sat_front=None)
+    seeded = ContactState(placed=(d.seed,), placed_at=(tuple(d.T[d.seed]),))
+    g = next(c.b if c.a == d.seed else c.a for c in d.model.cables
+             if c.kind == "edge" and d.seed in (c.a, c.b))
+    high, low = (d.model.evaluate(_front_span_pose(d, g, e), seeded) for e in (20.0, 16.0))
+    fronts = [d.front_points(seeded), np.array([d.T[d.seed] + [0.02, 0.0, 0.0]])]
+
+    def fresh(ev, f):
+        other = kit("gentle", "gentle-3x2", c_sat_front=None)
+        other._fronts = f
+        return other.clearance_shortfall(ev)
+
+    for f in (*fronts, fronts[0]):
+        d._fronts = f
+        for ev in (high, low, high):
+            assert d.clearance_shortfall(ev) == fresh(ev, f)
+    assert fresh(high, fronts[0]) != fresh(low, fronts[0])
+    assert fresh(high, fronts[0]) != fresh(high, fronts[1])
+
+
 @pytest.mark.parametrize(("short", "radius", "segments"),
                          [(15e-3, 0.0, 2), (15e-3, 30e-3, 1), (45e-3, 30e-3, 2)])
 def test_contact_near_a_laid_crossover_is_one_segment(short, radius, segments):
