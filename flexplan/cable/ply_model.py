@@ -628,24 +628,31 @@ class PlyModel:
         slopes = self._slopes(lay, tilt, direction)
         sol = self._solve_spans(span, rise, fabric, slopes, free_end, H_guess)
         if len(unknown) == 0:
-            return np.zeros(0), np.zeros((0, 0)), sol
+            return np.zeros(0), np.zeros((0, 0)) if jacobian else None, sol
         n = self.grid.count
         dim = 1 if self.is_2d else 2
-        M = sol.shape.end_moments()  # (n_s, 2) EI z'' at t = 0 and t = L
+        idx = np.asarray(unknown, dtype=int)
+        M, use, one = self._balance_spans(lay, sol, idx)
         R = np.zeros((n, 2))
-        use = lay.edge & ~sol.taut & np.all(np.isfinite(M), axis=1)
         for e, sign in ((0, -1.0), (1, 1.0)):
             # the moment at end e acts on that end's gripper (edge spans, gripper ends)
             ue = use & ~lay.is_fixed[:, e]
             np.add.at(R, lay.grip[ue, e], (sign * M[ue, e])[:, None] * direction[ue])
-        idx = np.asarray(unknown, dtype=int)
-        one = self._one_span_grippers(lay, use, idx) if dim == 2 else None
         if one is not None:  # a gripper with one slack edge span: as ``_one_span_rows``
             sp, g = one
             self._one_span_rows(2 * g, 2 * g, direction[sp], g, R=R, tilt=tilt)
         Rv = R[idx, :dim].ravel()
         J = self._moment_jacobian(lay, sol, direction, unknown, use, one) if jacobian else None
         return Rv, J, sol
+
+    def _balance_spans(self, lay, sol, idx):
+        """What the nested solve's balance at the span solution ``sol`` sums: the end
+        moments ``(n_s, 2)`` [N m] (EI z'' at t = 0 and t = L), the spans whose moments
+        count (slack edge spans with finite moments) and, in 3D, the unknown grippers
+        ``idx`` with one such span (``_one_span_grippers``)."""
+        M = sol.shape.end_moments()
+        use = lay.edge & ~sol.taut & np.all(np.isfinite(M), axis=1)
+        return M, use, None if self.is_2d else self._one_span_grippers(lay, use, idx)
 
     def _one_span_grippers(self, lay, use, idx):
         """(spans, grippers) of the unknown grippers ``idx`` with exactly one slack edge
@@ -665,9 +672,7 @@ class PlyModel:
         dim = 1 if self.is_2d else 2
         idx = np.asarray(unknown, dtype=int)
         if use is None:
-            M = sol.shape.end_moments()
-            use = lay.edge & ~sol.taut & np.all(np.isfinite(M), axis=1)
-            one = self._one_span_grippers(lay, use, idx) if dim == 2 else None
+            _, use, one = self._balance_spans(lay, sol, idx)
         sens = sol.shape.sensitivities()
         lH = np.where(np.abs(sens.dlength_dH) > 0, sens.dlength_dH, np.inf)
         dH_ds0 = -sens.dlength_dslope0 / lH

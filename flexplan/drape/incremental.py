@@ -343,8 +343,8 @@ class _Drape:
                       self.settings.seed_patch_radius)
         self._cs: ConstraintSet | None = None  # the current iteration's constraints
         self._fronts: FloatArray | None = None  # and its contact fronts [m]
-        #: the last ``_clearance_inputs``: (evaluation, fronts, inputs, squared distances);
-        #: the objective and its gradient at one point read the same evaluation
+        #: the last ``_clearance_inputs``: (evaluation, fronts, its answer); the objective
+        #: and its gradient at one point read the same evaluation
         self._clearance_kept: tuple | None = None
 
     # ------------------------------------------------------------------ objective
