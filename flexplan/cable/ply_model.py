@@ -146,7 +146,7 @@ class PlyEvaluation:
     tilt: FloatArray  #: (N, 2) gripper tangent-plane gradient [dz/dx, dz/dy] [-]
     tilt_limited: np.ndarray  #: (N,) bool: held at the tilt limit
     end_slopes: FloatArray  #: (n_s, 2) slope dz/dt at both ends [-]
-    end_shears: FloatArray  #: (n_s, 2) vertical support forces at both ends [N]
+    end_shears: FloatArray  #: (n_s, 2) vertical support forces at both ends [N]; 0 if taut
     cell_cos: FloatArray  #: (n_cells,) fibre-angle cosine per cell [-]
     crossover_gap: FloatArray  #: (n_cells,) diagonal crossover height above the mold [m]
     replaced: np.ndarray  #: (n_s,) bool: lower diagonal replaced by its two halves
@@ -177,7 +177,8 @@ class PlyEvaluation:
         return float(np.max(g, initial=0.0))
 
     def reactions(self, n_grippers: int) -> FloatArray:
-        """Force every gripper exerts on the ply, ``(N, 3)`` [N] (horizontal H, vertical shear)."""
+        """Force every gripper exerts on the ply, ``(N, 3)`` [N] (horizontal H, vertical
+        shear). Taut spans are left out: an inextensible chord's tension is not determined."""
         out = np.zeros((n_grippers, 3))
         d = self.ends[:, 1, :2] - self.ends[:, 0, :2]
         span = np.linalg.norm(d, axis=1)
@@ -553,8 +554,10 @@ class PlyModel:
         n_cells = len(self.grid.cells)
         crossover = np.full(n_cells, np.nan)
         end_slopes = shape.end_slopes()
-        end_shears = shape.end_shears()
         taut = sol.taut
+        # a taut span's tension is not determined (an inextensible chord): its shape may
+        # carry any large H (``TAUT_H`` in the joint Newton), so no vertical force either
+        end_shears = np.where(taut[:, None], 0.0, shape.end_shears())
         extra = self._postprocess_diagonals(lay, P, tilt, pts, s_abs, fabric)
         if extra is None:
             gap = self._gap(pts)
@@ -1332,7 +1335,8 @@ class PlyModel:
         return lo, cells, m, {
             "cable": cable, "s0": s0, "s1": s1, "grip": grip, "fixed": free_end,
             "ends": ends, "H": sol.H, "fabric": half, "points": hp, "s": hs, "taut": sol.taut,
-            "end_slopes": sol.shape.end_slopes(), "end_shears": sol.shape.end_shears(),
+            "end_slopes": sol.shape.end_slopes(),
+            "end_shears": np.where(sol.taut[:, None], 0.0, sol.shape.end_shears()),
         }
 
 

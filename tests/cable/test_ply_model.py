@@ -129,6 +129,32 @@ def test_free_grippers_balance_their_moments():
     assert np.max(np.abs(res)) < 1e-8 * scale
 
 
+def test_taut_spans_carry_no_reaction():
+    """A taut span is an inextensible chord whose tension the model does not determine
+    (any large H hangs it straight; the warm joint Newton uses ``TAUT_H``): reactions
+    leave it out. A 3-gripper strip, its first span pulled taut at a 30 deg incline:
+    the first gripper carries nothing, and the vertical reactions sum to the weight the
+    slack span carries, q L = mg x its chord (Eq. 1: F' = q), in both the first (nested)
+    evaluation and a warm one."""
+    p = ply(3, 1, pitch=0.08, mat=MAT_2D)
+    model = PlyModel(p, flat(2, -1.0))
+    c, s = math.cos(math.radians(30)), math.sin(math.radians(30))
+    chord = 0.08 * (1.0 + 1e-6)  # just longer than the fabric: taut
+    P = np.array([[0.0, 0, 0.06], [chord * c, 0, 0.06 + chord * s],
+                  [chord * c + 0.07, 0, 0.06 + chord * s]])
+    for k in range(3):  # the first from scratch, then warm starts 1 um apart
+        ev = model.evaluate(P + np.array([0.0, 0.0, 1e-6 * k]) * (np.arange(3) == 2)[:, None])
+        assert ev.converged
+        assert ev.taut[0] and not ev.taut[1]
+        R = ev.reactions(3)
+        assert np.all(np.isfinite(R))
+        np.testing.assert_allclose(R[0], 0.0, atol=1e-12)
+        a, b = ev.ends[1]
+        weight = MAT_2D.mg * np.linalg.norm(b - a)
+        assert R[:, 2].sum() == pytest.approx(weight, rel=1e-9)
+        assert np.all(ev.end_shears[0] == 0.0)
+
+
 @pytest.mark.parametrize("dim", [2, 3])
 def test_nested_moment_jacobian_matches_central_differences(dim):
     """The nested solve's Newton system (``_moment_system``): the Jacobian of the free
