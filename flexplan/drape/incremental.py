@@ -173,9 +173,11 @@ def _nearest_elastic(cs: ConstraintSet, x0: FloatArray, x: FloatArray, radius: f
     """The point nearest ``x`` [m] within ``radius`` [m] (max norm) of the iteration's
     start ``x0`` that breaks no constraint the start meets and worsens none it violates
     (the elastic set: each constraint relaxed to its start value where that is
-    negative); ``x`` itself when it lies in that set, None when the projection fails."""
+    negative); ``x`` itself when it lies in that set, None when the projection fails.
+    In it means within ``FEASIBILITY_TOL`` [m or m^2] of the set, whatever ``radius``:
+    the values divided by the scale are in units of the move limit, not of the radius."""
     c0 = np.minimum(cs.evaluate(x0)[0], 0.0) / cs.scale
-    tol = FEASIBILITY_TOL / radius
+    tol = FEASIBILITY_TOL / cs.settings.move_limit
 
     def inside(v: FloatArray) -> bool:
         return bool(np.all(cs.evaluate(x0 + radius * v)[0] / cs.scale - c0 >= -tol))

@@ -13,7 +13,7 @@ import pytest
 from flexplan.cable.advance import contact_segments
 from flexplan.cable.contact import ContactInterval, ContactState
 from flexplan.config import load_problem
-from flexplan.drape.incremental import REACHED_FABRIC, _Drape
+from flexplan.drape.incremental import FEASIBILITY_TOL, REACHED_FABRIC, _Drape
 from flexplan.targets import compute_targets
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -406,22 +406,27 @@ def test_a_penetrating_commit_is_settled_further_before_the_step_is_cut(monkeypa
     assert np.array_equal(P, P1) and commit.state == twice and ev.max_penetration == 0.0
 
 
-def test_a_shortened_move_keeps_the_lower_bound_of_c():
+@pytest.mark.parametrize(("arc", "offset"), [(4e-3, 1e-6), (6e-4, 0.0)])
+def test_a_shortened_move_keeps_the_lower_bound_of_c(arc, offset):
     """Halving a move (``_limit_penetration``, ``_settle_step``) moves along a chord:
     a pair that turns at c_min,seg L apart at both ends comes closer on the way (the
     lower bound of (c) is not convex). ``_shortened`` keeps such a point in the elastic
-    set of the iteration's constraints, next to the plain midpoint."""
+    set of the iteration's constraints, next to the plain midpoint. Also for a short
+    move (0.6 mm of arc from the bound itself: the midpoint 0.3 um inside it): the
+    elastic set's tolerance is ``FEASIBILITY_TOL`` whatever the move's length (Example 2,
+    session 14: a move cut to 1/64 kept a point 1.7 um inside the bound, its test's
+    tolerance divided by the move's own length)."""
     d = ex1()
     P0 = d.start.copy()
     seg = next(sg for sg in d.constraints(P0, ContactState()).segments
                if sg.b >= 0 and not sg.relaxed)
     a, b, L = seg.a, seg.b, seg.length
     c_min = d.settings.c_min_seg
-    # put b at c_min L (+1 um) from a, then turn it about a by 4 mm of arc
+    # put b at c_min L (+ offset) from a, then turn it about a by ``arc``
     r = P0[b] - P0[a]
-    r[:2] *= (c_min * L + 1e-6) / np.linalg.norm(r)
+    r[:2] *= (c_min * L + offset) / np.linalg.norm(r)
     P0[b] = P0[a] + r
-    turn = 4e-3 / np.linalg.norm(r[:2])
+    turn = arc / np.linalg.norm(r[:2])
     c, s = np.cos(turn), np.sin(turn)
     P1 = P0.copy()
     P1[b, :2] = P0[a, :2] + np.array([[c, -s], [s, c]]) @ r[:2]
@@ -429,9 +434,9 @@ def test_a_shortened_move_keeps_the_lower_bound_of_c():
     dist = lambda P: float(np.linalg.norm(P[a] - P[b]))  # noqa: E731
     assert dist(P1) >= c_min * L
     plain = P0 + 0.5 * (P1 - P0)
-    assert dist(plain) < c_min * L - 1e-6, "the set-up must dip inside the bound"
+    assert dist(plain) < c_min * L - 2 * FEASIBILITY_TOL, "the set-up must dip inside"
     P = d._shortened(P0, P1, 0.5)
-    assert dist(P) >= c_min * L - 1e-9
+    assert dist(P) >= c_min * L - FEASIBILITY_TOL
     x = lambda Q: Q[np.ix_(cs.free, cs.axes)].ravel()  # noqa: E731
     start = cs.evaluate(x(P0))[0]
     assert np.all(cs.evaluate(x(P))[0] >= np.minimum(start, 0.0) - 1e-9)
