@@ -529,7 +529,9 @@ class LengthSolution:
     H : (n,) float [N], horizontal force giving arc length == fabric length; ``TAUT_H``
         for taut cables.
     shape : the ``CableShape`` at ``H``; for taut cables the weightless straight chord
-        (zero H, q and moments in the shape: its forces mean nothing there).
+        (zero q and moments, pinned ends, H = ``TAUT_H`` as in the ply model's joint
+        Newton: its forces mean nothing there; with every slack cable in tension the
+        shape is then an all-tension one, with closed-form derivatives).
     ok : (n,) bool, the length equation was solved to ``LENGTH_SOLVE_RTOL`` (False for
         taut cables and for failures, which are logged).
     taut : (n,) bool, chord >= fabric length (relative ``LENGTH_RTOL``): no slack solution.
@@ -1764,9 +1766,9 @@ def solve_length(
         if not ok[act].all():
             logger.debug("solve_length: %d of %d cables did not converge",
                          int((~ok[act]).sum()), act.size)
-    if shape is None:
-        shape = _solve(span, rise, np.where(taut, 0.0, q), EI, np.where(taut, 0.0, H), s0, s1,
-                       f0 | taut, f1 | taut)
+    if shape is None:  # taut cables at H = TAUT_H: no series regime for them
+        shape = _solve(span, rise, np.where(taut, 0.0, q), EI, H, s0, s1, f0 | taut,
+                       f1 | taut)
     return LengthSolution(H=H, shape=shape, ok=ok, taut=taut, iterations=its,
                           branch=branch, fabric_length=fabric)
 

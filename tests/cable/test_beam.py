@@ -644,3 +644,38 @@ def test_warm_start_on_the_wrong_branch_falls_back():
                         np.array([0.13]), np.array([0.5]), np.array([0.5]),
                         np.array([False]), np.array([False]), H_guess=guess)
     assert warm.ok[0] and warm.branch[0] == 2 and abs(warm.H[0] - cold.H[0]) < 1e-9
+
+
+def test_taut_cables_keep_a_slack_batch_in_tension():
+    """A length solve with taut cables among slack ones in tension: the taut cables hang
+    as weightless straight chords at H = ``TAUT_H`` (as in the ply model's joint Newton),
+    so the whole shape is an all-tension one (closed-form derivatives, no complex steps;
+    at H = 0 they made the batch take the general path). The slack cables' H, shape, end
+    moments and sensitivities are those of the same cables solved alone."""
+    span = np.array([0.10, 0.12, 0.15, 0.10])
+    rise = np.array([0.0, 0.01, -0.02, 0.03])
+    chord = np.hypot(span, rise)
+    fabric = chord * np.array([1.004, 1.0 - 1e-6, 1.01, 1.0])  # cables 1 and 3 taut
+    s0, s1 = np.array([0.05, 0.0, -0.1, 0.2]), np.array([-0.05, 0.1, 0.0, 0.0])
+    f0, f1 = np.array([False, False, True, False]), np.array([False, True, False, False])
+    q = MG * chord / span
+    sol = solve_length(span, rise, q, EI, fabric, s0, s1, f0, f1)
+    assert sol.taut.tolist() == [False, True, False, True] and sol.ok[[0, 2]].all()
+    assert sol.shape._fit is not None, "an all-tension shape"
+    t = span[:, None] * np.linspace(0.0, 1.0, 21)
+    z = sol.shape.z(t)
+    np.testing.assert_allclose(z[[1, 3]], (rise[:, None] * t / span[:, None])[[1, 3]],
+                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(sol.shape.end_moments()[[1, 3]], 0.0, atol=1e-15)
+    slack = np.array([0, 2])
+    alone = solve_length(span[slack], rise[slack], q[slack], EI, fabric[slack], s0[slack],
+                         s1[slack], f0[slack], f1[slack])
+    np.testing.assert_allclose(sol.H[slack], alone.H, rtol=1e-13)
+    np.testing.assert_allclose(z[slack], alone.shape.z(t[slack]), rtol=0, atol=1e-15)
+    m_scale = MG * span[slack] ** 2 + alone.H * span[slack]
+    assert np.all(np.abs(sol.shape.end_moments()[slack] - alone.shape.end_moments())
+                  <= 1e-13 * m_scale[:, None])
+    rows, ref = sol.shape.sensitivity_rows()[:, slack], alone.shape.sensitivity_rows()
+    assert np.all(np.isfinite(rows))
+    scale = np.abs(ref).max(axis=1, keepdims=True)
+    assert np.all(np.abs(rows - ref) <= 1e-10 * scale)
