@@ -247,10 +247,10 @@ class OptimizationModel(Strict):
         None, description="a gripper within L_tol of its target stays within L_tol "
         "(default true)")
     step_method: Literal["slsqp", "linearized", "auto"] | None = Field(
-        None, description="how an iteration finds its step: SLSQP on the ply model "
-        "(default), a trust region on the model linearized from its gradient's batch "
-        "(fewer evaluations, less robust on 3x2 grids) or auto (linearized, then SLSQP "
-        "when that plan is not ok)")
+        None, description="how an iteration finds its step: SLSQP on the ply model, a "
+        "trust region on the model linearized from its gradient's batch (fewer "
+        "evaluations, less robust on 3x2 grids) or auto (the default: linearized, again "
+        "from a smaller trust region when that plan is not ok, then SLSQP)")
     elastic_steps: bool | None = Field(
         None, description="an infeasible iteration breaks no constraint its start met "
         "(default true)")

@@ -68,6 +68,9 @@ LINEAR_ACCEPT = 0.1
 LINEAR_FTOL = 1e-6
 LINEAR_MIN_STEP = 1e-7
 LINEAR_SUBPROBLEM_FTOL = 1e-9
+#: The first trust radius [move limits] of ``step_method`` "auto"'s second linearized plan,
+#: tried when the first is not ok, before SLSQP's (``_plan_auto``).
+RETRY_LINEAR_RADIUS = 0.125
 #: A step that moves no coordinate more than this is no progress [m].
 STALL_STEP = 2e-5
 #: Iterations without progress before a stall is declared.
@@ -318,8 +321,10 @@ class _Linear:
 class _Drape:
     """One planning run."""
 
-    def __init__(self, problem: Problem, targets: TargetSet, progress: Progress | None):
+    def __init__(self, problem: Problem, targets: TargetSet, progress: Progress | None,
+                 linear_radius: float = LINEAR_RADIUS):
         self.problem = problem
+        self.linear_radius = linear_radius  #: first trust radius of a linearized step
         self.surface = problem.surface
         self.ply = problem.ply
         self.grid = problem.ply.grid
@@ -1013,7 +1018,7 @@ class _Drape:
         u = np.zeros(n)
         f = obj.value(x0)
         viol = cs.violation(x0)
-        radius = LINEAR_RADIUS  # [move limits]
+        radius = self.linear_radius  # [move limits]
         nfev, rounds, lin = 1, 0, None
         message = f"trust region limit of {LINEAR_ROUNDS} rounds reached"
         cons = _scaled_constraints(cs, x0, dg)
@@ -1349,25 +1354,51 @@ def plan_drape(problem: Problem, *, strategy: str = "optimized",
 
 def _plan_auto(problem: Problem, targets: TargetSet, progress: Progress | None,
                t0: float) -> DrapePlan:
-    """``step_method`` "auto": a linearized plan; when it is not ok, a plan by SLSQP from
-    the start, both within one wall-clock budget (``max_wall_time`` from ``t0``).
+    """``step_method`` "auto": a linearized plan; when it is not ok, a second linearized
+    plan whose steps start from a smaller trust region (``RETRY_LINEAR_RADIUS``); when
+    that is not ok either, a plan by SLSQP from the start; all within one wall-clock
+    budget (``max_wall_time`` from ``t0``).
 
-    The optimized drape is path-sensitive (``benchmarks/bench_robustness.py``): the two
-    methods fail on different starts, so the second plan mostly succeeds where the first
-    did not, and the fast method decides the usual cost. The SLSQP plan is returned when
-    the first is not ok (also when neither is: it is the reference method), with the
-    first in ``earlier_attempts`` and the evaluations and wall time of both."""
+    The optimized drape is path-sensitive (``benchmarks/bench_robustness.py``): a change
+    at round-off level takes another path, and plans that fail do so on a few starts,
+    not on the same ones for two variants. The linearized plan is ok on most starts
+    (Example 1: 17 of 20 from starts 0-19 nm apart), about a fifth of SLSQP's cost, so a
+    second linearized variant mostly succeeds where the first did not, at that cost;
+    SLSQP's plan (the reference method) is the last resort, and returned when nothing is
+    ok. The plan returned lists the ones tried before it in ``earlier_attempts`` and
+    counts the evaluations and wall time of all."""
     def with_method(method: str) -> Problem:
         return replace(problem, settings=replace(problem.settings, step_method=method))
 
-    first = _Drape(with_method("linearized"), targets, progress).run(t0)
-    if first.ok or time.perf_counter() - t0 >= problem.settings.max_wall_time:
-        return first
-    if progress is not None:
-        progress({"attempt": "slsqp", "after": "linearized", "reason": first.reason})
-    second = _Drape(with_method("slsqp"), targets, progress).run(t0)
-    attempt = {"step_method": "linearized", "status": first.status, "reason": first.reason,
-               "iterations": first.quality.iterations, "cable_evaluations": first.evaluations,
-               "wall_time_s": first.wall_time}
-    return replace(second, evaluations=first.evaluations + second.evaluations,
-                   wall_time=time.perf_counter() - t0, earlier_attempts=(attempt,))
+    def attempt(plan: DrapePlan, method: str, radius: float | None) -> dict:
+        out = {"step_method": method, "status": plan.status, "reason": plan.reason,
+               "iterations": plan.quality.iterations, "cable_evaluations": plan.evaluations,
+               "wall_time_s": plan.wall_time}
+        if radius is not None:
+            out["trust_radius"] = radius
+        return out
+
+    tries = [("linearized", LINEAR_RADIUS), ("linearized", RETRY_LINEAR_RADIUS),
+             ("slsqp", None)]
+    done: list[tuple[DrapePlan, dict]] = []
+    plan = None
+    for method, radius in tries:
+        if done:
+            if time.perf_counter() - t0 >= problem.settings.max_wall_time:
+                break
+            if progress is not None:
+                progress({"attempt": method, "after": done[-1][1]["step_method"],
+                          "reason": done[-1][0].reason})
+        drape = _Drape(with_method(method), targets, progress,
+                       linear_radius=LINEAR_RADIUS if radius is None else radius)
+        plan = drape.run(t0)
+        if plan.ok:
+            break
+        done.append((plan, attempt(plan, method, radius)))
+    assert plan is not None
+    earlier = tuple(a for p, a in done if p is not plan)
+    if not earlier:
+        return plan
+    return replace(plan, evaluations=sum(p.evaluations for p, _ in done if p is not plan)
+                   + plan.evaluations, wall_time=time.perf_counter() - t0,
+                   earlier_attempts=earlier)

@@ -157,15 +157,15 @@ def test_auto_is_the_default_and_keeps_a_linearized_plan_that_is_ok():
     assert plan.earlier_attempts == ()
 
 
-def test_auto_plans_again_by_slsqp_when_the_linearized_plan_is_not_ok(monkeypatch):
-    # the linearized plan is made to fail at its start (an infeasible plan that never
-    # started, as a refused input gives); the SLSQP plan that follows is the one returned,
-    # the first recorded, the evaluations of both counted
+def test_auto_plans_again_by_slsqp_when_the_linearized_plans_are_not_ok(monkeypatch):
+    # both linearized plans are made to fail at their start (an infeasible plan that
+    # never started, as a refused input gives); the SLSQP plan that follows is the one
+    # returned, the two before it recorded, the evaluations of all counted
     run = inc._Drape.run
     methods = []
 
     def fail_linearized(self, t0):
-        methods.append(self.settings.step_method)
+        methods.append((self.settings.step_method, self.linear_radius))
         if self.settings.step_method == "linearized":
             return self.refuse(["forced to fail"], "optimized", t0)
         return run(self, t0)
@@ -173,27 +173,71 @@ def test_auto_plans_again_by_slsqp_when_the_linearized_plan_is_not_ok(monkeypatc
     monkeypatch.setattr(inc._Drape, "run", fail_linearized)
     seen = []
     plan = inc.plan_drape(kit_problem("2d"), progress=seen.append)
-    assert methods == ["linearized", "slsqp"]
-    # the progress stream says so before the second plan's iterations
+    assert [m for m, _ in methods] == ["linearized", "linearized", "slsqp"]
+    assert [r for _, r in methods[:2]] == [inc.LINEAR_RADIUS, inc.RETRY_LINEAR_RADIUS]
+    # the progress stream says so before each further plan's iterations
     notice = [i for i, info in enumerate(seen) if "attempt" in info]
-    assert len(notice) == 1 and seen[notice[0]]["attempt"] == "slsqp"
-    assert "forced to fail" in seen[notice[0]]["reason"]
-    assert any("iteration" in info for info in seen[notice[0] + 1:])
+    assert [seen[i]["attempt"] for i in notice] == ["linearized", "slsqp"]
+    assert all("forced to fail" in seen[i]["reason"] for i in notice)
+    assert any("iteration" in info for info in seen[notice[-1] + 1:])
     assert plan.ok, plan.reason
     assert plan.settings.step_method == "slsqp"
-    (first,) = plan.earlier_attempts
-    assert first["step_method"] == "linearized" and first["status"] == "infeasible"
+    first, second = plan.earlier_attempts
+    assert first["step_method"] == second["step_method"] == "linearized"
+    assert (first["trust_radius"], second["trust_radius"]) == (inc.LINEAR_RADIUS,
+                                                               inc.RETRY_LINEAR_RADIUS)
+    assert first["status"] == second["status"] == "infeasible"
     assert "forced to fail" in first["reason"]
     alone = run(inc._Drape(kit_problem("2d", step_method="slsqp"), plan_targets(), None),
                 inc.time.perf_counter())
     assert first["cable_evaluations"] >= 1
-    assert plan.evaluations == first["cable_evaluations"] + alone.evaluations
+    assert plan.evaluations == (first["cable_evaluations"] + second["cable_evaluations"]
+                                + alone.evaluations)
     assert plan.quality.iterations == alone.quality.iterations
-    assert plan.wall_time >= first["wall_time_s"]
-    # plan.json records the attempt without its wall time (that goes to "timing")
+    assert plan.wall_time >= first["wall_time_s"] + second["wall_time_s"]
+    # plan.json records the attempts without their wall time (that goes to "timing")
     doc = plan_document(kit_problem("2d"), plan, None, {})
     assert doc["diagnostics"]["earlier_attempts"] == [
-        {k: v for k, v in first.items() if k != "wall_time_s"}]
+        {k: v for k, v in a.items() if k != "wall_time_s"} for a in (first, second)]
+
+
+def test_auto_keeps_the_second_linearized_plan_when_it_is_ok(monkeypatch):
+    # the first linearized plan fails; the second, its steps from the smaller first
+    # trust region, is the plan of the linearized method run so (no SLSQP plan)
+    run = inc._Drape.run
+    radii = []
+    used = []
+    linear_step = inc._Drape._linear_step
+
+    def fail_first(self, t0):
+        radii.append(self.linear_radius)
+        if len(radii) == 1:
+            return self.refuse(["forced to fail"], "optimized", t0)
+        return run(self, t0)
+
+    def spy(self, cs, obj, x0):
+        used.append(self.linear_radius)
+        return linear_step(self, cs, obj, x0)
+
+    monkeypatch.setattr(inc._Drape, "run", fail_first)
+    monkeypatch.setattr(inc._Drape, "_linear_step", spy)
+    plan = inc.plan_drape(kit_problem("2d"))
+    assert radii == [inc.LINEAR_RADIUS, inc.RETRY_LINEAR_RADIUS]
+    assert used and set(used) == {inc.RETRY_LINEAR_RADIUS}
+    assert plan.ok, plan.reason
+    assert plan.settings.step_method == "linearized"
+    (first,) = plan.earlier_attempts
+    assert first["trust_radius"] == inc.LINEAR_RADIUS and first["status"] == "infeasible"
+    alone = run(inc._Drape(kit_problem("2d", step_method="linearized"), plan_targets(), None,
+                           linear_radius=inc.RETRY_LINEAR_RADIUS), inc.time.perf_counter())
+    assert plan.evaluations == first["cable_evaluations"] + alone.evaluations
+    assert plan.quality.iterations == alone.quality.iterations
+    # the radius reaches the steps: the default one takes another path (2D: 25
+    # iterations and 684 evaluations against 26 and 808)
+    default = run(inc._Drape(kit_problem("2d", step_method="linearized"), plan_targets(),
+                             None), inc.time.perf_counter())
+    assert (default.quality.iterations, default.evaluations) != (
+        alone.quality.iterations, alone.evaluations)
 
 
 def plan_targets():
