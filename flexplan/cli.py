@@ -276,10 +276,12 @@ def _progress_printer(enabled: bool) -> Callable[[dict[str, Any]], None] | None:
         return None
 
     def show(info: dict[str, Any]) -> None:
-        if "attempt" in info:  # step_method auto: a second plan from the start
+        if "attempt" in info:  # step_method auto: another plan from the start
+            how = info["attempt"]
+            if "trust_radius" in info:
+                how += f" from a first trust radius of {info['trust_radius']:g} move limits"
             sys.stderr.write(f"\nflexplan: the {info['after']} plan is not ok "
-                             f"({info['reason'][:80]}); planning again with "
-                             f"{info['attempt']}\n")
+                             f"({info['reason'][:80]}); planning again with {how}\n")
             return
         sys.stderr.write(f"\rflexplan: iteration {info['iteration']:4d}  {info['phase']:<6}  "
                          f"placed {info['placed']}/{info['grippers']}  "

@@ -1387,8 +1387,9 @@ def _plan_auto(problem: Problem, targets: TargetSet, progress: Progress | None,
             if time.perf_counter() - t0 >= problem.settings.max_wall_time:
                 break
             if progress is not None:
-                progress({"attempt": method, "after": done[-1][1]["step_method"],
-                          "reason": done[-1][0].reason})
+                info = {"attempt": method, "after": done[-1][1]["step_method"],
+                        "reason": done[-1][0].reason}
+                progress(info if radius is None else {**info, "trust_radius": radius})
         drape = _Drape(with_method(method), targets, progress,
                        linear_radius=LINEAR_RADIUS if radius is None else radius)
         plan = drape.run(t0)

@@ -178,6 +178,8 @@ def test_auto_plans_again_by_slsqp_when_the_linearized_plans_are_not_ok(monkeypa
     # the progress stream says so before each further plan's iterations
     notice = [i for i, info in enumerate(seen) if "attempt" in info]
     assert [seen[i]["attempt"] for i in notice] == ["linearized", "slsqp"]
+    assert seen[notice[0]]["trust_radius"] == inc.RETRY_LINEAR_RADIUS
+    assert "trust_radius" not in seen[notice[1]]
     assert all("forced to fail" in seen[i]["reason"] for i in notice)
     assert any("iteration" in info for info in seen[notice[-1] + 1:])
     assert plan.ok, plan.reason
@@ -259,3 +261,8 @@ def test_the_progress_printer_announces_a_second_plan(capsys):
     err = capsys.readouterr().err
     assert "the linearized plan is not ok (max target error 19 mm)" in err
     assert "planning again with slsqp" in err
+    show({"attempt": "linearized", "after": "linearized", "reason": "a stall",
+          "trust_radius": 0.125})
+    err = capsys.readouterr().err
+    assert ("planning again with linearized from a first trust radius of 0.125 move "
+            "limits") in err
