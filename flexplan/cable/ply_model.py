@@ -555,9 +555,7 @@ class PlyModel:
         crossover = np.full(n_cells, np.nan)
         end_slopes = shape.end_slopes()
         taut = sol.taut
-        # a taut span's tension is not determined (an inextensible chord): its shape may
-        # carry any large H (``TAUT_H`` in the joint Newton), so no vertical force either
-        end_shears = np.where(taut[:, None], 0.0, shape.end_shears())
+        end_shears = shape.end_shears()
         extra = self._postprocess_diagonals(lay, P, tilt, pts, s_abs, fabric)
         if extra is None:
             gap = self._gap(pts)
@@ -584,6 +582,9 @@ class PlyModel:
             replaced = np.concatenate([replaced, np.zeros(len(add["H"]), dtype=bool)])
             end_slopes = np.concatenate([end_slopes, add["end_slopes"]])
             end_shears = np.concatenate([end_shears, add["end_shears"]])
+        # a taut span's tension is not determined (an inextensible chord): its shape may
+        # carry any large H (``TAUT_H`` in the joint Newton), so no vertical force either
+        end_shears = np.where(taut[:, None], 0.0, end_shears)
         full_tilt = np.zeros((self.grid.count, 2))
         full_tilt[lay.free_grippers] = tilt[lay.free_grippers]
         placed = np.array(state.placed, dtype=int)
@@ -1335,8 +1336,7 @@ class PlyModel:
         return lo, cells, m, {
             "cable": cable, "s0": s0, "s1": s1, "grip": grip, "fixed": free_end,
             "ends": ends, "H": sol.H, "fabric": half, "points": hp, "s": hs, "taut": sol.taut,
-            "end_slopes": sol.shape.end_slopes(),
-            "end_shears": np.where(sol.taut[:, None], 0.0, sol.shape.end_shears()),
+            "end_slopes": sol.shape.end_slopes(), "end_shears": sol.shape.end_shears(),
         }
 
 
