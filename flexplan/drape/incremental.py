@@ -1380,26 +1380,24 @@ def _plan_auto(problem: Problem, targets: TargetSet, progress: Progress | None,
 
     tries = [("linearized", LINEAR_RADIUS), ("linearized", RETRY_LINEAR_RADIUS),
              ("slsqp", None)]
-    done: list[tuple[DrapePlan, dict]] = []
-    plan = None
+    tried: list[tuple[DrapePlan, dict]] = []  # every plan run, in order
     for method, radius in tries:
-        if done:
+        if tried:  # the last one is not ok
             if time.perf_counter() - t0 >= problem.settings.max_wall_time:
                 break
             if progress is not None:
-                info = {"attempt": method, "after": done[-1][1]["step_method"],
-                        "reason": done[-1][0].reason}
+                info = {"attempt": method, "after": tried[-1][1]["step_method"],
+                        "reason": tried[-1][0].reason}
                 progress(info if radius is None else {**info, "trust_radius": radius})
         drape = _Drape(with_method(method), targets, progress,
                        linear_radius=LINEAR_RADIUS if radius is None else radius)
         plan = drape.run(t0)
+        tried.append((plan, attempt(plan, method, radius)))
         if plan.ok:
             break
-        done.append((plan, attempt(plan, method, radius)))
-    assert plan is not None
-    earlier = tuple(a for p, a in done if p is not plan)
-    if not earlier:
+    *before, (plan, _) = tried
+    if not before:
         return plan
-    return replace(plan, evaluations=sum(p.evaluations for p, _ in done if p is not plan)
-                   + plan.evaluations, wall_time=time.perf_counter() - t0,
-                   earlier_attempts=earlier)
+    return replace(plan, evaluations=sum(p.evaluations for p, _ in tried),
+                   wall_time=time.perf_counter() - t0,
+                   earlier_attempts=tuple(a for _, a in before))
