@@ -76,6 +76,11 @@ class ConstraintSet:
         """Design vector of the iteration's start."""
         return self.base[np.ix_(self.free, self.axes)].ravel()
 
+    # Every family returns its values ``(k,)`` and, per row, the derivatives ``(k, n_axes)``
+    # with respect to the coordinates of the row's gripper (the free end of a segment); a
+    # segment's other end, when a free gripper, takes the opposite. ``_pattern`` places
+    # them in the Jacobian, the same for every point of the iteration.
+
     # ---- (a) height above the mold, Eq. (3a) and (4); plus z >= mold for every gripper
     def _height(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
         s = self.settings
@@ -87,14 +92,10 @@ class ConstraintSet:
         keep = self.active | self.settings.keep_height_near_target
         dmin = np.where(keep, dmin, 0.0)
         val = P[:, 2] - h - dmin
-        nf, na = len(self.free), len(self.axes)
-        jac = np.zeros((nf, nf * na))
         ddmin = np.where((keep & ~sat)[:, None],
                          s.c_dist_mold * d / np.maximum(dist, 1e-12)[:, None], 0.0)
-        full = np.column_stack([-grad_h[:, 0], -grad_h[:, 1], np.ones(nf)]) - ddmin
-        for k, ax in enumerate(self.axes):
-            jac[np.arange(nf), np.arange(nf) * na + k] = full[:, ax]
-        return val, jac
+        full = np.column_stack([-grad_h[:, 0], -grad_h[:, 1], np.ones(len(P))]) - ddmin
+        return val, full[:, self.axes]
 
     # ---- (b) the target cone, Eq. (3b)
     def _cone(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -104,13 +105,9 @@ class ConstraintSet:
         dxy = P[:, :2] - T[:, :2]
         r = np.sqrt(np.sum(dxy**2, axis=1) + CONE_EPS**2)
         val = (P[:, 2] - T[:, 2]) * tb - r
-        nf, na = len(self.free), len(self.axes)
-        full = np.column_stack([-dxy[:, 0] / r, -dxy[:, 1] / r, np.full(nf, tb)])
-        jac = np.zeros((nf, nf * na))
-        for k, ax in enumerate(self.axes):
-            jac[np.arange(nf), np.arange(nf) * na + k] = full[:, ax]
+        full = np.column_stack([-dxy[:, 0] / r, -dxy[:, 1] / r, np.full(len(P), tb)])
         keep = self.active
-        return val[keep], jac[keep]
+        return val[keep], full[np.ix_(keep, self.axes)]
 
     # ---- (c) segment lengths, Eqs. (3c), (5), (6); (d) inclination, Eq. (3d)
     @cached_property
@@ -140,12 +137,9 @@ class ConstraintSet:
         return a, b_col, b_grip, point, length, c_max, c_min, row_seg, row_kind
 
     def _segments(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
-        na = len(self.axes)
-        n = len(self.free) * na
         if not self.segments:
-            return np.zeros(0), np.zeros((0, n))
-        a, b_col, b_grip, point, length, c_max, c_min, row_seg, row_kind = \
-            self._segment_table
+            return np.zeros(0), np.zeros((0, len(self.axes)))
+        a, _, b_grip, point, length, c_max, c_min, row_seg, row_kind = self._segment_table
         P = self._free_geometry(x)[0]
         pb = np.where((b_grip >= 0)[:, None], P[np.maximum(b_grip, 0)], point)
         d = P[self.free[a]] - pb
@@ -157,15 +151,7 @@ class ConstraintSet:
                          tg2 * (d[:, 0] ** 2 + d[:, 1] ** 2) - d[:, 2] ** 2])
         grads = np.stack([-u, u, np.column_stack([2 * tg2 * d[:, 0], 2 * tg2 * d[:, 1],
                                                   -2 * d[:, 2]])])
-        m = len(row_seg)
-        g = grads[row_kind, row_seg][:, list(self.axes)]  # (m, na)
-        jac = np.zeros((m, n))
-        rows = np.arange(m)[:, None]
-        cols = np.arange(na)[None, :]
-        jac[rows, a[row_seg][:, None] * na + cols] = g
-        other = b_col[row_seg] >= 0
-        jac[rows[other], b_col[row_seg][other][:, None] * na + cols] -= g[other]
-        return vals[row_kind, row_seg], jac
+        return vals[row_kind, row_seg], grads[row_kind, row_seg][:, list(self.axes)]
 
     # ---- beyond the paper: no touch-down away from the target (3D)
     @cached_property
@@ -187,10 +173,8 @@ class ConstraintSet:
         under it, asked almost nothing, and was placed there."""
         s = self.settings
         rows = self._guarded
-        nf, na = len(self.free), len(self.axes)
-        jac = np.zeros((len(rows), nf * na))
         if len(rows) == 0:
-            return np.zeros(0), jac
+            return np.zeros(0), np.zeros((0, len(self.axes)))
         _, Pf, hf, gf = self._free_geometry(x)
         P, h, g = Pf[rows], hf[rows], gf[rows]
         dxy = P[:, :2] - self.targets[self.free][rows, :2]
@@ -198,9 +182,7 @@ class ConstraintSet:
         val = P[:, 2] - h - s.c_land * (r - s.land_radius)
         full = np.column_stack([-g[:, 0] - s.c_land * dxy[:, 0] / r,
                                 -g[:, 1] - s.c_land * dxy[:, 1] / r, np.ones(len(rows))])
-        for k, ax in enumerate(self.axes):
-            jac[np.arange(len(rows)), rows * na + k] = full[:, ax]
-        return val, jac
+        return val, full[:, self.axes]
 
     # ---- beyond the paper: a gripper within L_tol of its target stays so
     def _ball(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -212,28 +194,24 @@ class ConstraintSet:
         L_tol: a gripper left on its edge counted as farther than L_tol at the next
         iteration by round-off, where the cone then applied at once (gentle 3x2: drawn to
         20.000 mm, it started that iteration 1.9 mm outside the cone)."""
-        near = ~self.active & self.settings.stay_near_target
+        near = self._near
         P = self._free_geometry(x)[1][near]
         d = P - self.targets[self.free][near]
         dist = np.sqrt(np.sum(d**2, axis=1) + CONE_EPS**2)
         val = self.settings.L_tol - BALL_MARGIN - dist
-        nf, na = len(self.free), len(self.axes)
-        jac = np.zeros((nf, nf * na))
-        rows = np.flatnonzero(near)
-        for k, ax in enumerate(self.axes):
-            jac[rows, rows * na + k] = -d[:, ax] / dist
-        return val, jac[near]
+        return val, -d[:, self.axes] / dist[:, None]
 
     def _floor(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Every free gripper stays on or above the mold (it cannot enter it) [m]."""
         _, P, h, g = self._free_geometry(x)
         val = P[:, 2] - h
-        nf, na = len(self.free), len(self.axes)
-        full = np.column_stack([-g[:, 0], -g[:, 1], np.ones(nf)])
-        jac = np.zeros((nf, nf * na))
-        for k, ax in enumerate(self.axes):
-            jac[np.arange(nf), np.arange(nf) * na + k] = full[:, ax]
-        return val, jac
+        full = np.column_stack([-g[:, 0], -g[:, 1], np.ones(len(P))])
+        return val, full[:, self.axes]
+
+    @cached_property
+    def _near(self) -> np.ndarray:
+        """(n_free,) bool: the free grippers within L_tol of their targets the ball keeps."""
+        return ~self.active & self.settings.stay_near_target
 
     @cached_property
     def scale(self) -> FloatArray:
@@ -244,17 +222,48 @@ class ConstraintSet:
         parts = [np.full(len(self.free), dg), np.full(int(np.sum(self.active)), dg)]
         for seg in self.segments:
             parts.append(np.array([dg] if seg.relaxed else [dg, dg, dg * seg.length]))
-        parts.append(np.full(int(np.sum(~self.active & self.settings.stay_near_target)), dg))
+        parts.append(np.full(int(np.sum(self._near)), dg))
         parts.append(np.full(len(self._guarded), dg))
         parts.append(np.full(len(self.free), dg))
         return np.concatenate(parts)
 
+    def _families(self, x: FloatArray) -> list[tuple[FloatArray, FloatArray]]:
+        """(values, derivatives) of every family, in the order of ``scale``."""
+        return [self._height(x), self._cone(x), self._segments(x), self._ball(x),
+                self._landing(x), self._floor(x)]
+
+    @cached_property
+    def _pattern(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Where ``evaluate`` puts the derivatives of ``_families``: the rows ``(m, 1)``
+        and columns ``(m, n_axes)`` of every row's own gripper, and the rows and columns
+        of the segments' other ends that are free grippers (with the opposite sign)."""
+        nf = len(self.free)
+        seg = self._segment_table if self.segments else None
+        own = [np.arange(nf), np.flatnonzero(self.active),
+               seg[0][seg[7]] if seg is not None else np.zeros(0, dtype=int),
+               np.flatnonzero(self._near), self._guarded, np.arange(nf)]
+        block = np.concatenate(own).astype(int)
+        na = len(self.axes)
+        cols = np.arange(na)[None, :]
+        rows = np.arange(len(block))
+        other = np.zeros(len(block), dtype=int) - 1
+        if seg is not None:
+            start = len(own[0]) + len(own[1])
+            other[start:start + len(seg[7])] = seg[1][seg[7]]
+        two = np.flatnonzero(other >= 0)
+        return (rows[:, None], block[:, None] * na + cols, two[:, None],
+                other[two][:, None] * na + cols)
+
     def evaluate(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
         """All constraint values ``(m,)`` and their Jacobian ``(m, n)``."""
-        parts = [self._height(x), self._cone(x), self._segments(x), self._ball(x),
-                 self._landing(x), self._floor(x)]
-        return (np.concatenate([p[0] for p in parts]),
-                np.concatenate([p[1].reshape(-1, len(x)) for p in parts]))
+        parts = self._families(x)
+        val = np.concatenate([p[0] for p in parts])
+        deriv = np.concatenate([p[1] for p in parts])
+        rows, cols, rows_b, cols_b = self._pattern
+        jac = np.zeros((len(val), len(x)))
+        jac[rows, cols] = deriv
+        jac[rows_b, cols_b] -= deriv[rows_b[:, 0]]
+        return val, jac
 
     def violation(self, x: FloatArray) -> float:
         """Largest violation of any constraint [m or m^2]; 0 when feasible."""

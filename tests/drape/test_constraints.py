@@ -149,10 +149,14 @@ def test_segment_constraints_row_by_row():
                 c_min = s.c_min_seg if seg.c_min is None else seg.c_min
                 want += [dist - c_min * seg.length,
                          np.tan(s.gamma) ** 2 * (dv[0] ** 2 + dv[1] ** 2) - dv[2] ** 2]
-        np.testing.assert_array_equal(cs.named_values(x0)["cd"], want)
-        jac = cs._segments(x0)[1]
+        named = cs.named_values(x0)
+        np.testing.assert_array_equal(named["cd"], want)
+        rows = slice(len(named["a"]) + len(named["b"]),
+                     len(named["a"]) + len(named["b"]) + len(want))  # (a), (b), then these
+        jac = cs.evaluate(x0)[1][rows]
         h = 1e-7
-        fd = np.column_stack([(cs._segments(x0 + h * e)[0] - cs._segments(x0 - h * e)[0])
-                              / (2 * h) for e in np.eye(len(x0))])
+        fd = np.column_stack([(cs.named_values(x0 + h * e)["cd"]
+                               - cs.named_values(x0 - h * e)["cd"]) / (2 * h)
+                              for e in np.eye(len(x0))])
         assert np.max(np.abs(fd - jac), initial=0.0) < 1e-6
     assert {("front", False), ("gripper", False), ("gripper", True)} <= kinds
