@@ -1123,17 +1123,30 @@ class _Drape:
         rounds first (that fabric touches the mold and stays: one more round laid it
         there), then the move shortened by halving, as ``_limit_penetration`` does. When
         neither helps the whole move stands (the penetration is then the commit's,
-        whatever the step). Returns the positions, commit and evaluation."""
+        whatever the step). Returns the positions, commit and evaluation.
+
+        The committed ply must also be an equilibrium (``converged``): a commit changes
+        the spans (new fronts, shorter sub-cables), and the moment balance of the new
+        state may have no solution at positions where the old one had (a span at the
+        switch between buckling branches, ``beam.solve_length``). Kept, that iterate
+        cannot be linearized and the next step ran SLSQP on the model itself through the
+        non-converged region (Example 1: three such steps of 60 iterations, 2,363
+        evaluations and 30 of a 53 s plan); a shorter move whose commit converges is
+        taken instead, by the same halvings."""
         limit = min(PENETRATION_STEP_LIMIT, self.problem.quality.max_penetration)
         full = (P1, *self._settle_deep(P1, state, limit))
-        if full[2].max_penetration <= limit or np.array_equal(P1, P0):
+
+        def good(ev: PlyEvaluation) -> bool:
+            return ev.max_penetration <= limit and ev.converged
+
+        if good(full[2]) or np.array_equal(P1, P0):
             return full
         frac = 1.0
         for _ in range(5):
             frac *= 0.5
             P = self._shortened(P0, P1, frac)
             commit, ev = self._settle_deep(P, state, limit)
-            if ev.max_penetration <= limit:
+            if good(ev):
                 return P, commit, ev
         return full
 

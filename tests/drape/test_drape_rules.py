@@ -360,8 +360,9 @@ class _FakeCommit:
 
 
 class _FakeEv:
-    def __init__(self, depth):
+    def __init__(self, depth, converged=True):
         self.max_penetration = depth
+        self.converged = converged
 
 
 def test_a_step_whose_commit_penetrates_is_shortened(monkeypatch):
@@ -385,6 +386,31 @@ def test_a_step_whose_commit_penetrates_is_shortened(monkeypatch):
     deep["from"] = -1.0  # every move penetrates
     P, _commit, ev = d._settle_step(P0, P1, ContactState())
     assert np.array_equal(P, P1) and ev.max_penetration == 2.5e-3
+
+
+def test_a_step_whose_commit_does_not_converge_is_shortened(monkeypatch):
+    """A committed ply without moment balance (``converged`` False) is no iterate either:
+    ``_settle_step`` keeps the longest halving whose commit converges and does not
+    penetrate (here a commit converges for moves up to 0.4 of the way and penetrates
+    beyond 0.2: a quarter converges but penetrates, an eighth is kept), and the whole
+    move when none converges."""
+    d = ex1()
+    P0 = d.start.copy()
+    P1 = P0 + np.array([0.0, 0.0, -4e-3])
+    bad = {"from": 0.4}
+
+    def fake_settle(P, state, ev):
+        frac = float(np.max(np.abs(P - P0))) / 4e-3
+        return _FakeCommit(state), _FakeEv(2.5e-3 if frac > 0.2 else 0.0,
+                                           converged=frac <= bad["from"])
+
+    monkeypatch.setattr(d, "_settle", fake_settle)
+    monkeypatch.setattr(d.model, "evaluate", lambda P, state: None)
+    P, _commit, ev = d._settle_step(P0, P1, ContactState())
+    assert np.allclose(P, P0 + 0.125 * (P1 - P0)) and ev.converged
+    bad["from"] = -1.0  # no commit converges
+    P, _commit, ev = d._settle_step(P0, P1, ContactState())
+    assert np.array_equal(P, P1) and not ev.converged
 
 
 def test_a_penetrating_commit_is_settled_further_before_the_step_is_cut(monkeypatch):
