@@ -365,22 +365,29 @@ class _FakeEv:
         self.converged = converged
 
 
-def test_a_step_whose_commit_penetrates_is_shortened(monkeypatch):
-    """``_settle_step`` keeps the longest of the move halvings whose committed ply
-    penetrates at most PENETRATION_STEP_LIMIT (here: moves up to a quarter of the way),
-    and the whole move when none does (the penetration is then the commit's own). The
-    fake commits never change the state, so no further round can help."""
+def _moves_with(monkeypatch, commit_of):
+    """Example 1's drape whose commits are fakes: ``commit_of(frac)`` is the evaluation of
+    the commit after a move of ``frac`` of the way down 4 mm from the start (the state
+    never changes, so no further round can help). Returns the drape and the move."""
     d = ex1()
     P0 = d.start.copy()
     P1 = P0 + np.array([0.0, 0.0, -4e-3])
-    deep = {"from": 0.3}
 
     def fake_settle(P, state, ev):
-        frac = float(np.max(np.abs(P - P0))) / 4e-3
-        return _FakeCommit(state), _FakeEv(2.5e-3 if frac > deep["from"] else 0.0)
+        return _FakeCommit(state), commit_of(float(np.max(np.abs(P - P0))) / 4e-3)
 
     monkeypatch.setattr(d, "_settle", fake_settle)
     monkeypatch.setattr(d.model, "evaluate", lambda P, state: None)
+    return d, P0, P1
+
+
+def test_a_step_whose_commit_penetrates_is_shortened(monkeypatch):
+    """``_settle_step`` keeps the longest of the move halvings whose committed ply
+    penetrates at most PENETRATION_STEP_LIMIT (here: moves up to a quarter of the way),
+    and the whole move when none does (the penetration is then the commit's own)."""
+    deep = {"from": 0.3}
+    d, P0, P1 = _moves_with(monkeypatch,
+                            lambda frac: _FakeEv(2.5e-3 if frac > deep["from"] else 0.0))
     P, _commit, ev = d._settle_step(P0, P1, ContactState())
     assert np.allclose(P, P0 + 0.25 * (P1 - P0)) and ev.max_penetration == 0.0
     deep["from"] = -1.0  # every move penetrates
@@ -394,18 +401,9 @@ def test_a_step_whose_commit_does_not_converge_is_shortened(monkeypatch):
     penetrate (here a commit converges for moves up to 0.4 of the way and penetrates
     beyond 0.2: a quarter converges but penetrates, an eighth is kept), and the whole
     move when none converges."""
-    d = ex1()
-    P0 = d.start.copy()
-    P1 = P0 + np.array([0.0, 0.0, -4e-3])
     bad = {"from": 0.4}
-
-    def fake_settle(P, state, ev):
-        frac = float(np.max(np.abs(P - P0))) / 4e-3
-        return _FakeCommit(state), _FakeEv(2.5e-3 if frac > 0.2 else 0.0,
-                                           converged=frac <= bad["from"])
-
-    monkeypatch.setattr(d, "_settle", fake_settle)
-    monkeypatch.setattr(d.model, "evaluate", lambda P, state: None)
+    d, P0, P1 = _moves_with(monkeypatch, lambda frac: _FakeEv(
+        2.5e-3 if frac > 0.2 else 0.0, converged=frac <= bad["from"]))
     P, _commit, ev = d._settle_step(P0, P1, ContactState())
     assert np.allclose(P, P0 + 0.125 * (P1 - P0)) and ev.converged
     bad["from"] = -1.0  # no commit converges
