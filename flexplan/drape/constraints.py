@@ -238,18 +238,20 @@ class ConstraintSet:
         and columns ``(m, n_axes)`` of every row's own gripper, and the rows and columns
         of the segments' other ends that are free grippers (with the opposite sign)."""
         nf = len(self.free)
-        seg = self._segment_table if self.segments else None
-        own = [np.arange(nf), np.flatnonzero(self.active),
-               seg[0][seg[7]] if seg is not None else np.zeros(0, dtype=int),
+        # the segment rows' two ends: their free gripper, the other one (-1 when fixed)
+        seg_a = seg_b = np.zeros(0, dtype=int)
+        if self.segments:
+            a, b_col, *_, row_seg, _ = self._segment_table
+            seg_a, seg_b = a[row_seg], b_col[row_seg]
+        own = [np.arange(nf), np.flatnonzero(self.active), seg_a,
                np.flatnonzero(self._near), self._guarded, np.arange(nf)]
         block = np.concatenate(own).astype(int)
+        other = np.full(len(block), -1)
+        start = len(own[0]) + len(own[1])
+        other[start:start + len(seg_b)] = seg_b
         na = len(self.axes)
         cols = np.arange(na)[None, :]
         rows = np.arange(len(block))
-        other = np.zeros(len(block), dtype=int) - 1
-        if seg is not None:
-            start = len(own[0]) + len(own[1])
-            other[start:start + len(seg[7])] = seg[1][seg[7]]
         two = np.flatnonzero(other >= 0)
         return (rows[:, None], block[:, None] * na + cols, two[:, None],
                 other[two][:, None] * na + cols)
