@@ -59,16 +59,23 @@ class ConstraintSet:
 
     def _free_geometry(self, x: FloatArray
                        ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """All positions ``(N, 3)``, the free grippers' ``(n_free, 3)`` and the mold height
-        [m] and gradient [-] under those, for ``x``: computed once per point (``evaluate``
-        asks for them six times; the last point is kept). Not to be changed in place."""
+        """All positions ``(N, 3)``, the free grippers' ``(n_free, 3)``, their height above
+        the mold [m] and the derivatives of that height by their coordinates ``(n_free,
+        3)`` [-] (-dh/dx, -dh/dy, 1), for ``x``: computed once per point (``evaluate`` and
+        ``named_values`` ask for them per family; the last point is kept). Not to be
+        changed in place."""
         key = np.asarray(x, dtype=float).tobytes()
         kept = self.__dict__.get("_geometry")
         if kept is not None and kept[0] == key:
             return kept[1]
         P = self.positions(x)
         Pf = P[self.free]
-        out = (P, Pf, self.surface.height(Pf[:, :2]), self.surface.gradient(Pf[:, :2]))
+        h, grad = self.surface.height_and_gradient(Pf[:, :2])
+        above = Pf[:, 2] - h
+        up = np.empty((len(Pf), 3))
+        np.negative(grad, out=up[:, :2])
+        up[:, 2] = 1.0
+        out = (P, Pf, above, up)
         self.__dict__["_geometry"] = (key, out)
         return out
 
@@ -76,38 +83,55 @@ class ConstraintSet:
         """Design vector of the iteration's start."""
         return self.base[np.ix_(self.free, self.axes)].ravel()
 
-    # Every family returns its values ``(k,)`` and, per row, the derivatives ``(k, n_axes)``
-    # with respect to the coordinates of the row's gripper (the free end of a segment); a
-    # segment's other end, when a free gripper, takes the opposite. ``_pattern`` places
-    # them in the Jacobian, the same for every point of the iteration.
+    @cached_property
+    def _free_targets(self) -> FloatArray:
+        """(n_free, 3) the free grippers' targets [m]."""
+        return self.targets[self.free]
+
+    # Every family writes its values ``(k,)`` into ``val`` and, per row, the derivatives
+    # ``(k, 3)`` with respect to the coordinates of the row's gripper (the free end of a
+    # segment) into ``der``; a segment's other end, when a free gripper, takes the
+    # opposite. ``_pattern`` places them in the Jacobian, the same for every point of the
+    # iteration; ``_rows`` says which rows each family has.
 
     # ---- (a) height above the mold, Eq. (3a) and (4); plus z >= mold for every gripper
-    def _height(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+    @cached_property
+    def _height_kept(self) -> np.ndarray:
+        """(n_free,) bool: the free grippers (a) applies to (within L_tol only if
+        ``keep_height_near_target``)."""
+        return self.active | self.settings.keep_height_near_target
+
+    def _height(self, x: FloatArray, val: FloatArray, der: FloatArray) -> None:
         s = self.settings
-        _, P, h, grad_h = self._free_geometry(x)
+        _, P, above, up = self._free_geometry(x)
         d = P - self.near_front
-        dist = np.linalg.norm(d, axis=1)
-        sat = s.c_dist_mold * dist >= s.c_sat_mold
-        dmin = np.where(sat, s.c_sat_mold, s.c_dist_mold * dist)
-        keep = self.active | self.settings.keep_height_near_target
-        dmin = np.where(keep, dmin, 0.0)
-        val = P[:, 2] - h - dmin
+        dist = np.sqrt(np.add.reduce(d * d, axis=1))  # as np.linalg.norm of each
+        reach = s.c_dist_mold * dist
+        sat = reach >= s.c_sat_mold
+        keep = self._height_kept
+        dmin = np.where(keep, np.where(sat, s.c_sat_mold, reach), 0.0)
+        np.subtract(above, dmin, out=val)
         ddmin = np.where((keep & ~sat)[:, None],
                          s.c_dist_mold * d / np.maximum(dist, 1e-12)[:, None], 0.0)
-        full = np.column_stack([-grad_h[:, 0], -grad_h[:, 1], np.ones(len(P))]) - ddmin
-        return val, full[:, self.axes]
+        np.subtract(up, ddmin, out=der)
 
     # ---- (b) the target cone, Eq. (3b)
-    def _cone(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
-        P = self._free_geometry(x)[1]
-        T = self.targets[self.free]
+    @cached_property
+    def _cone_rows(self) -> np.ndarray:
+        """Positions in ``free`` of the grippers the cone applies to (the active ones)."""
+        return np.flatnonzero(self.active)
+
+    def _cone(self, x: FloatArray, val: FloatArray, der: FloatArray) -> None:
+        rows = self._cone_rows
+        P = self._free_geometry(x)[1][rows]
+        T = self._free_targets[rows]
         tb = np.tan(0.5 * self.settings.beta)
         dxy = P[:, :2] - T[:, :2]
-        r = np.sqrt(np.sum(dxy**2, axis=1) + CONE_EPS**2)
-        val = (P[:, 2] - T[:, 2]) * tb - r
-        full = np.column_stack([-dxy[:, 0] / r, -dxy[:, 1] / r, np.full(len(P), tb)])
-        keep = self.active
-        return val[keep], full[np.ix_(keep, self.axes)]
+        r = np.sqrt(np.add.reduce(dxy**2, axis=1) + CONE_EPS**2)
+        np.subtract((P[:, 2] - T[:, 2]) * tb, r, out=val)
+        np.divide(dxy, r[:, None], out=der[:, :2])
+        np.negative(der[:, :2], out=der[:, :2])
+        der[:, 2] = tb
 
     # ---- (c) segment lengths, Eqs. (3c), (5), (6); (d) inclination, Eq. (3d)
     @cached_property
@@ -136,22 +160,38 @@ class ConstraintSet:
                                   ).astype(int)
         return a, b_col, b_grip, point, length, c_max, c_min, row_seg, row_kind
 
-    def _segments(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+    @cached_property
+    def _segment_ends(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, FloatArray]:
+        """Per segment the gripper of its free end, where its other end is a gripper,
+        that gripper and the fixed points (``_segments``)."""
+        a, _, b_grip, point, *_ = self._segment_table
+        moving = np.flatnonzero(b_grip >= 0)
+        return self.free[a], moving, b_grip[moving], point
+
+    def _segments(self, x: FloatArray, val: FloatArray, der: FloatArray) -> None:
         if not self.segments:
-            return np.zeros(0), np.zeros((0, len(self.axes)))
-        a, _, b_grip, point, length, c_max, c_min, row_seg, row_kind = self._segment_table
+            return
+        *_, length, c_max, c_min, row_seg, row_kind = self._segment_table
+        ga, moving, gb, point = self._segment_ends
         P = self._free_geometry(x)[0]
-        pb = np.where((b_grip >= 0)[:, None], P[np.maximum(b_grip, 0)], point)
-        d = P[self.free[a]] - pb
-        dist = np.sqrt((d * d).sum(axis=1))  # as np.linalg.norm of each, bit for bit
+        pb = point.copy()
+        pb[moving] = P[gb]
+        d = P[ga] - pb
+        dist = np.sqrt(np.add.reduce(d * d, axis=1))  # as np.linalg.norm of each
         u = d / np.maximum(dist, 1e-12)[:, None]
         tg2 = np.tan(self.settings.gamma) ** 2
         # values and gradients (with respect to the free end) of the three families
-        vals = np.stack([c_max * length - dist, dist - c_min * length,
-                         tg2 * (d[:, 0] ** 2 + d[:, 1] ** 2) - d[:, 2] ** 2])
-        grads = np.stack([-u, u, np.column_stack([2 * tg2 * d[:, 0], 2 * tg2 * d[:, 1],
-                                                  -2 * d[:, 2]])])
-        return vals[row_kind, row_seg], grads[row_kind, row_seg][:, list(self.axes)]
+        vals = np.empty((3, len(d)))
+        vals[0] = c_max * length - dist
+        vals[1] = dist - c_min * length
+        vals[2] = tg2 * (d[:, 0] ** 2 + d[:, 1] ** 2) - d[:, 2] ** 2
+        grads = np.empty((3, len(d), 3))
+        np.negative(u, out=grads[0])
+        grads[1] = u
+        grads[2, :, :2] = 2 * tg2 * d[:, :2]
+        grads[2, :, 2] = -2 * d[:, 2]
+        val[:] = vals[row_kind, row_seg]
+        der[:] = grads[row_kind, row_seg]
 
     # ---- beyond the paper: no touch-down away from the target (3D)
     @cached_property
@@ -165,7 +205,7 @@ class ConstraintSet:
         r = np.linalg.norm(P[:, :2] - self.targets[self.free, :2], axis=1)
         return np.flatnonzero(r > s.land_radius)
 
-    def _landing(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def _landing(self, x: FloatArray, val: FloatArray, der: FloatArray) -> None:
         """Height above the mold minus c_land times the plan-view distance to the target
         beyond ``land_radius`` [m], for the guarded grippers: a gripper comes down to the
         mold (within GrpTol it is placed for good) only near its target. Example 2's
@@ -174,18 +214,16 @@ class ConstraintSet:
         s = self.settings
         rows = self._guarded
         if len(rows) == 0:
-            return np.zeros(0), np.zeros((0, len(self.axes)))
-        _, Pf, hf, gf = self._free_geometry(x)
-        P, h, g = Pf[rows], hf[rows], gf[rows]
-        dxy = P[:, :2] - self.targets[self.free][rows, :2]
-        r = np.sqrt(np.sum(dxy**2, axis=1) + CONE_EPS**2)
-        val = P[:, 2] - h - s.c_land * (r - s.land_radius)
-        full = np.column_stack([-g[:, 0] - s.c_land * dxy[:, 0] / r,
-                                -g[:, 1] - s.c_land * dxy[:, 1] / r, np.ones(len(rows))])
-        return val, full[:, self.axes]
+            return
+        _, Pf, above, up = self._free_geometry(x)
+        dxy = Pf[rows, :2] - self._free_targets[rows, :2]
+        r = np.sqrt(np.add.reduce(dxy**2, axis=1) + CONE_EPS**2)
+        np.subtract(above[rows], s.c_land * (r - s.land_radius), out=val)
+        np.subtract(up[rows, :2], s.c_land * dxy / r[:, None], out=der[:, :2])
+        der[:, 2] = 1.0
 
     # ---- beyond the paper: a gripper within L_tol of its target stays so
-    def _ball(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def _ball(self, x: FloatArray, val: FloatArray, der: FloatArray) -> None:
         """L_tol minus the distance to the target of every free gripper within L_tol of it
         at the start [m]. The paper's constraints vanish within L_tol, so nothing stopped a
         gripper there from being drawn out again, where (b) and (c) then hold at once from
@@ -194,24 +232,45 @@ class ConstraintSet:
         L_tol: a gripper left on its edge counted as farther than L_tol at the next
         iteration by round-off, where the cone then applied at once (gentle 3x2: drawn to
         20.000 mm, it started that iteration 1.9 mm outside the cone)."""
-        near = self._near
-        P = self._free_geometry(x)[1][near]
-        d = P - self.targets[self.free][near]
-        dist = np.sqrt(np.sum(d**2, axis=1) + CONE_EPS**2)
-        val = self.settings.L_tol - BALL_MARGIN - dist
-        return val, -d[:, self.axes] / dist[:, None]
+        rows = self._ball_rows
+        if len(rows) == 0:
+            return
+        d = self._free_geometry(x)[1][rows] - self._free_targets[rows]
+        dist = np.sqrt(np.add.reduce(d**2, axis=1) + CONE_EPS**2)
+        val[:] = self.settings.L_tol - BALL_MARGIN - dist
+        np.divide(d, dist[:, None], out=der)
+        np.negative(der, out=der)
 
-    def _floor(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def _floor(self, x: FloatArray, val: FloatArray, der: FloatArray) -> None:
         """Every free gripper stays on or above the mold (it cannot enter it) [m]."""
-        _, P, h, g = self._free_geometry(x)
-        val = P[:, 2] - h
-        full = np.column_stack([-g[:, 0], -g[:, 1], np.ones(len(P))])
-        return val, full[:, self.axes]
+        _, _, above, up = self._free_geometry(x)
+        val[:] = above
+        der[:] = up
 
     @cached_property
     def _near(self) -> np.ndarray:
         """(n_free,) bool: the free grippers within L_tol of their targets the ball keeps."""
         return ~self.active & self.settings.stay_near_target
+
+    @cached_property
+    def _ball_rows(self) -> np.ndarray:
+        """Positions in ``free`` of the grippers the ball keeps."""
+        return np.flatnonzero(self._near)
+
+    @cached_property
+    def _rows(self) -> tuple[tuple[str, object, slice], ...]:
+        """Per family, in the order of ``scale`` and ``evaluate``'s rows: its name, method
+        and rows."""
+        nf = len(self.free)
+        n_seg = sum(1 if seg.relaxed else 3 for seg in self.segments)
+        sizes = (("a", self._height, nf), ("b", self._cone, len(self._cone_rows)),
+                 ("cd", self._segments, n_seg), ("ball", self._ball, len(self._ball_rows)),
+                 ("landing", self._landing, len(self._guarded)), ("floor", self._floor, nf))
+        out, start = [], 0
+        for name, family, k in sizes:
+            out.append((name, family, slice(start, start + k)))
+            start += k
+        return tuple(out)
 
     @cached_property
     def scale(self) -> FloatArray:
@@ -227,14 +286,9 @@ class ConstraintSet:
         parts.append(np.full(len(self.free), dg))
         return np.concatenate(parts)
 
-    def _families(self, x: FloatArray) -> list[tuple[FloatArray, FloatArray]]:
-        """(values, derivatives) of every family, in the order of ``scale``."""
-        return [self._height(x), self._cone(x), self._segments(x), self._ball(x),
-                self._landing(x), self._floor(x)]
-
     @cached_property
     def _pattern(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Where ``evaluate`` puts the derivatives of ``_families``: the rows ``(m, 1)``
+        """Where ``evaluate`` puts the derivatives of the families: the rows ``(m, 1)``
         and columns ``(m, n_axes)`` of every row's own gripper, and the rows and columns
         of the segments' other ends that are free grippers (with the opposite sign)."""
         nf = len(self.free)
@@ -243,8 +297,8 @@ class ConstraintSet:
         if self.segments:
             a, b_col, *_, row_seg, _ = self._segment_table
             seg_a, seg_b = a[row_seg], b_col[row_seg]
-        own = [np.arange(nf), np.flatnonzero(self.active), seg_a,
-               np.flatnonzero(self._near), self._guarded, np.arange(nf)]
+        own = [np.arange(nf), self._cone_rows, seg_a, self._ball_rows, self._guarded,
+               np.arange(nf)]
         block = np.concatenate(own).astype(int)
         other = np.full(len(block), -1)
         start = len(own[0]) + len(own[1])
@@ -256,24 +310,32 @@ class ConstraintSet:
         return (rows[:, None], block[:, None] * na + cols, two[:, None],
                 other[two][:, None] * na + cols)
 
+    def _values(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """All constraint values ``(m,)`` and their rows' derivatives ``(m, 3)``."""
+        m = self._rows[-1][2].stop
+        val = np.empty(m)
+        der = np.empty((m, 3))
+        for _, family, rows in self._rows:
+            family(x, val[rows], der[rows])
+        return val, der
+
     def evaluate(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
         """All constraint values ``(m,)`` and their Jacobian ``(m, n)``."""
-        parts = self._families(x)
-        val = np.concatenate([p[0] for p in parts])
-        deriv = np.concatenate([p[1] for p in parts])
+        val, der = self._values(x)
+        if len(self.axes) != 3:
+            der = der[:, self.axes]
         rows, cols, rows_b, cols_b = self._pattern
         jac = np.zeros((len(val), len(x)))
-        jac[rows, cols] = deriv
-        jac[rows_b, cols_b] -= deriv[rows_b[:, 0]]
+        jac[rows, cols] = der
+        jac[rows_b, cols_b] -= der[rows_b[:, 0]]
         return val, jac
 
     def violation(self, x: FloatArray) -> float:
         """Largest violation of any constraint [m or m^2]; 0 when feasible."""
-        val, _ = self.evaluate(x)
+        val = self._values(x)[0]
         return float(max(0.0, -np.min(val, initial=0.0)))
 
     def named_values(self, x: FloatArray) -> dict[str, FloatArray]:
         """Values of each family, for diagnostics and independent checks."""
-        return {"a": self._height(x)[0], "b": self._cone(x)[0], "cd": self._segments(x)[0],
-                "ball": self._ball(x)[0], "landing": self._landing(x)[0],
-                "floor": self._floor(x)[0]}
+        val = self._values(x)[0]
+        return {name: val[rows] for name, _, rows in self._rows}

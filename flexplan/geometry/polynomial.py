@@ -129,6 +129,10 @@ class PolynomialSurface(Surface):
     def gradient(self, xy: ArrayLike) -> FloatArray:
         return self._derivatives(xy, _GRADIENT)
 
+    def height_and_gradient(self, xy: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        d = self._derivatives(xy, _HEIGHT + _GRADIENT)  # each order on its own: the same
+        return d[:, 0], d[:, 1:]
+
     def hessian(self, xy: ArrayLike) -> FloatArray:
         d = self._derivatives(xy, _HESSIAN)  # hxx, hxy, hyy
         return d[:, [0, 1, 1, 2]].reshape(-1, 2, 2)

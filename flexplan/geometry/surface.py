@@ -58,6 +58,11 @@ class Surface(ABC):
 
     # -- derived quantities -------------------------------------------------------------
 
+    def height_and_gradient(self, xy: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """``height`` [m] and ``gradient`` [-] at ``xy`` ``(n, 2)`` [m] in one call, each
+        as those give it."""
+        return self.height(xy), self.gradient(xy)
+
     def point(self, xy: ArrayLike) -> FloatArray:
         """Surface points above ``xy``: ``(n, 3)`` [m]."""
         p = as_xy(xy)

@@ -67,6 +67,18 @@ def test_gradient_matches_central_differences(name: str) -> None:
 
 
 @pytest.mark.parametrize("name", MOLDS)
+@pytest.mark.parametrize("n", [3, 50])  # the scalar path (a few points) and the array one
+def test_height_and_gradient_in_one_call_are_those_of_each(name: str, n: int) -> None:
+    """The constraints read both at once: the same numbers, bit for bit, as apart."""
+    s = MOLDS[name]()
+    xy = sample_xy(s, n)
+    h, g = s.height_and_gradient(xy)
+    np.testing.assert_array_equal(h, s.height(xy))
+    np.testing.assert_array_equal(g, s.gradient(xy))
+    assert h.shape == (n,) and g.shape == (n, 2)
+
+
+@pytest.mark.parametrize("name", MOLDS)
 def test_hessian_matches_central_differences(name: str) -> None:
     s = MOLDS[name]()
     xy = sample_xy(s, 50)
