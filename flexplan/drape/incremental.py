@@ -22,7 +22,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -353,6 +353,8 @@ class _Drape:
         #: the last ``_clearance_inputs``: (evaluation, fronts, its answer); the objective
         #: and its gradient at one point read the same evaluation
         self._clearance_kept: tuple | None = None
+        self._rows_kept: tuple | None = None  #: the last ``_clearance_rows``, with its keys
+        self._lines_kept: tuple | None = None  #: the last ``_front_lines``, with its keys
 
     # ------------------------------------------------------------------ objective
 
@@ -385,7 +387,7 @@ class _Drape:
         iterations.
         """
         s = self.settings
-        f = s.w_penetration * float(np.sum(_hinge(-ev.gap[~ev.replaced], SMOOTH_LENGTH)))
+        f = s.w_penetration * float(_hinge(-ev.gap[~ev.replaced], SMOOTH_LENGTH).sum())
         if s.w_clearance:
             f += s.w_clearance * self.clearance_shortfall(ev)
         if not ev.converged:
@@ -405,19 +407,19 @@ class _Drape:
                     f += s.w_shear * float(np.sum(np.sqrt(shear**2 + SMOOTH_SHEAR**2)))
         else:
             angles = np.array([fr.angle for fr in ev.fronts])
-            f += float(np.sum(np.sqrt(angles**2 + SMOOTH_ANGLE**2) - SMOOTH_ANGLE))
+            f += float((np.sqrt(angles**2 + SMOOTH_ANGLE**2) - SMOOTH_ANGLE).sum())
             if s.w_compression:
                 H = ev.H[: len(ev.layout.edge)][ev.layout.edge & ~ev.taut[: len(ev.layout.edge)]]
-                f += s.w_compression * float(np.sum(np.maximum(-H, 0.0)))
+                f += s.w_compression * float(np.maximum(-H, 0.0).sum())
             cs = self._cs if self._cs is not None else self.constraints(P, ev_state(ev))
             free = cs.free
             if s.w_front_alignment and ev.fronts and not self.is_2d:
                 f += s.w_front_alignment * self.front_alignment(P, ev, free)
             w = np.where(cs.active, s.w_target, s.w_target_near)
-            f += float(np.sum(w * np.linalg.norm(P[free] - self.T[free], axis=1)))
+            f += float((w * np.linalg.norm(P[free] - self.T[free], axis=1)).sum())
             if not self.is_2d:
                 gaps = ev.crossover_gap[np.isfinite(ev.crossover_gap)]
-                f += s.w_diag_sag * float(np.sum(_hinge(s.c_diag_sag - gaps, SMOOTH_LENGTH)))
+                f += s.w_diag_sag * float(_hinge(s.c_diag_sag - gaps, SMOOTH_LENGTH).sum())
         return float(f)
 
     def objective_gradient(self, P: FloatArray, ev: PlyEvaluation, phase: str
@@ -554,21 +556,34 @@ class _Drape:
         return total
 
     def _front_lines(self, ev: PlyEvaluation, free: np.ndarray
-                     ) -> Iterator[tuple[int, FloatArray, FloatArray]]:
+                     ) -> list[tuple[int, FloatArray, FloatArray]]:
         """The lines of ``front_alignment``: per edge span from a contact front to a free
         gripper farther than L_tol in plan view from its target, the gripper, the front's
-        plan-view point [m] and the unit direction from it to the target [-]."""
+        plan-view point [m] and the unit direction from it to the target [-]. Kept for the
+        last fronts (their spans, ends and point objects) and ``free``: the linearized
+        model's evaluations (``_Linear.at``) share them."""
         lay = ev.layout
+        kept = self._lines_kept
+        if (kept is not None and kept[0] is lay and kept[1] is free
+                and len(kept[2]) == len(ev.fronts)
+                and all(a is fr.point and b == (fr.span, fr.end)
+                        for (a, b), fr in zip(kept[2], ev.fronts, strict=True))):
+            return kept[3]
+        lines = []
+        free_set = set(free.tolist())
         for fr in ev.fronts:
             g = int(lay.grip[fr.span, 1 - fr.end])
-            if g < 0 or g not in free or not lay.edge[fr.span]:
+            if g < 0 or g not in free_set or not lay.edge[fr.span]:
                 continue
             o = np.asarray(fr.point[:2])
             d = self.T[g, :2] - o
             n = float(np.linalg.norm(d))
             if n < self.settings.L_tol:
                 continue
-            yield g, o, d / n
+            lines.append((g, o, d / n))
+        self._lines_kept = (lay, free, [(fr.point, (fr.span, fr.end)) for fr in ev.fronts],
+                            lines)
+        return lines
 
     def clearance_shortfall(self, ev: PlyEvaluation) -> float:
         """Sum over the ply's samples of how far each lies below the height that rule (a)
@@ -582,7 +597,7 @@ class _Drape:
         d = np.sqrt(np.min(d2, axis=1))
         # within L_tol of a front the ply is free to lay down (it must, around the seed)
         need = np.minimum(s.c_dist_mold * np.maximum(d - s.L_tol, 0.0), cap)
-        return float(np.sum(_hinge(need - gap, SMOOTH_LENGTH))) / ev.points.shape[1]
+        return float(_hinge(need - gap, SMOOTH_LENGTH).sum()) / ev.points.shape[1]
 
     def _clearance_inputs(self, ev: PlyEvaluation
                           ) -> tuple[np.ndarray, FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -595,17 +610,30 @@ class _Drape:
         kept = self._clearance_kept
         if kept is not None and kept[0] is ev and kept[1] is fronts:
             return kept[2]
+        keep, every, cap = self._clearance_rows(ev)
+        pts = ev.points.reshape(-1, 3) if every else ev.points[keep].reshape(-1, 3)
+        diff = pts[:, None, :] - fronts[None, :, :]
+        out = (keep, ev.gap.ravel() if every else ev.gap[keep].ravel(), diff, cap,
+               (diff**2).sum(axis=2))
+        self._clearance_kept = (ev, fronts, out)
+        return out
+
+    def _clearance_rows(self, ev: PlyEvaluation) -> tuple[np.ndarray, bool, FloatArray]:
+        """The spans ``_clearance_inputs`` reads (not replaced), whether that is every span,
+        and the saturation height of each of their samples [m]; kept for the last layout,
+        replaced flags and sample count (the linearized model's evaluations share them)."""
+        m = ev.points.shape[1]
+        kept = self._rows_kept
+        if kept is not None and kept[0] is ev.layout and kept[1] is ev.replaced and kept[2] == m:
+            return kept[3]
         s = self.settings
         keep = ~ev.replaced
-        pts = ev.points[keep].reshape(-1, 3)
         cap = np.full(int(np.sum(keep)), s.c_sat_mold)
         if s.c_sat_front is not None:
             lay = ev.layout
             cap[(lay.edge & lay.is_fixed.any(axis=1))[keep]] = min(s.c_sat_front, s.c_sat_mold)
-        diff = pts[:, None, :] - fronts[None, :, :]
-        out = (keep, ev.gap[keep].ravel(), diff, np.repeat(cap, ev.points.shape[1]),
-               np.sum(diff**2, axis=2))
-        self._clearance_kept = (ev, fronts, out)
+        out = (keep, bool(np.all(keep)), np.repeat(cap, m))
+        self._rows_kept = (ev.layout, ev.replaced, m, out)
         return out
 
     def _line_distance(self, P: FloatArray, a: int) -> float:
