@@ -560,11 +560,11 @@ class _Drape:
         """The lines of ``front_alignment``: per edge span from a contact front to a free
         gripper farther than L_tol in plan view from its target, the gripper, the front's
         plan-view point [m] and the unit direction from it to the target [-]. Kept for the
-        last fronts (their spans, ends and point objects) and ``free``: the linearized
-        model's evaluations (``_Linear.at``) share them."""
+        last fronts (their spans, ends and point objects), ``free`` and settings: the
+        linearized model's evaluations (``_Linear.at``) share them."""
         lay = ev.layout
         kept = self._lines_kept
-        if (kept is not None and kept[0] is lay and kept[1] is free
+        if (kept is not None and kept[0] is lay and kept[1] is free and kept[4] is self.settings
                 and len(kept[2]) == len(ev.fronts)
                 and all(a is fr.point and b == (fr.span, fr.end)
                         for (a, b), fr in zip(kept[2], ev.fronts, strict=True))):
@@ -582,7 +582,7 @@ class _Drape:
                 continue
             lines.append((g, o, d / n))
         self._lines_kept = (lay, free, [(fr.point, (fr.span, fr.end)) for fr in ev.fronts],
-                            lines)
+                            lines, self.settings)
         return lines
 
     def clearance_shortfall(self, ev: PlyEvaluation) -> float:
@@ -621,10 +621,12 @@ class _Drape:
     def _clearance_rows(self, ev: PlyEvaluation) -> tuple[np.ndarray, bool, FloatArray]:
         """The spans ``_clearance_inputs`` reads (not replaced), whether that is every span,
         and the saturation height of each of their samples [m]; kept for the last layout,
-        replaced flags and sample count (the linearized model's evaluations share them)."""
+        replaced flags, sample count and settings (the linearized model's evaluations share
+        them)."""
         m = ev.points.shape[1]
         kept = self._rows_kept
-        if kept is not None and kept[0] is ev.layout and kept[1] is ev.replaced and kept[2] == m:
+        if (kept is not None and kept[0] is ev.layout and kept[1] is ev.replaced
+                and kept[2] == m and kept[4] is self.settings):
             return kept[3]
         s = self.settings
         keep = ~ev.replaced
@@ -633,7 +635,7 @@ class _Drape:
             lay = ev.layout
             cap[(lay.edge & lay.is_fixed.any(axis=1))[keep]] = min(s.c_sat_front, s.c_sat_mold)
         out = (keep, bool(np.all(keep)), np.repeat(cap, m))
-        self._rows_kept = (ev.layout, ev.replaced, m, out)
+        self._rows_kept = (ev.layout, ev.replaced, m, out, self.settings)
         return out
 
     def _line_distance(self, P: FloatArray, a: int) -> float:

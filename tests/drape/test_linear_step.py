@@ -266,3 +266,42 @@ def test_the_progress_printer_announces_a_second_plan(capsys):
     err = capsys.readouterr().err
     assert ("planning again with linearized from a first trust radius of 0.125 move "
             "limits") in err
+
+
+@pytest.mark.parametrize("kit", ["2d", "ex2"])
+def test_the_objective_reusing_kept_rows_and_lines_is_that_of_a_fresh_start(kit):
+    # the clearance rows and front lines are kept from the last evaluation of the same
+    # layout and fronts (the linearized model's points share them); interleaving the
+    # linearized points with the batch's own evaluations (new objects) must give, bit for
+    # bit, what each gives with nothing kept; rule (a)'s clearance is asked far above the
+    # ply (c_dist,mold, c_sat,mold) so that every sample counts
+    d = drape(kit, c_dist_mold=10.0, c_sat_mold=1.0)
+    obj, x0 = contact_objective(d)
+    lin = inc._Linear.of(x0, obj.ev, obj.batch)
+    rng = np.random.default_rng(1)
+    points = []
+    for e, b in zip(np.eye(len(x0))[:4], obj.batch[:4], strict=True):
+        x = x0 + 1e-4 * rng.normal(size=len(x0))
+        points += [(x, lin.at(x)), (x0 + inc.FD_STEP * e, b)]
+    # the same layout with another span re-hung, and with the fronts moved: what the
+    # kept values are keyed on
+    b = obj.batch[0]
+    flipped = b.replaced.copy()
+    flipped[0] = not flipped[0]
+    moved = tuple(inc.Front(fr.span, fr.end, tuple(np.add(fr.point, 1e-3)), fr.angle)
+                  for fr in b.fronts)
+    points += [(x0, replace(b, replaced=flipped)), (x0, replace(b, fronts=moved)),
+               (x0, b)]
+    P_of = obj.cs.positions
+    kept = [d.objective(P_of(x), ev, "drape") for x, ev in points]
+    kept_g = [d.objective_gradient(P_of(x), ev, "drape") for x, ev in points]
+    for (x, ev), f, (gP, g) in zip(points, kept, kept_g, strict=True):
+        d._clearance_kept = d._rows_kept = d._lines_kept = None
+        assert d.objective(P_of(x), ev, "drape") == f
+        d._clearance_kept = d._rows_kept = d._lines_kept = None
+        gP0, g0 = d.objective_gradient(P_of(x), ev, "drape")
+        np.testing.assert_array_equal(gP, gP0)
+        for name in g0:
+            np.testing.assert_array_equal(g[name], g0[name])
+    assert d.clearance_shortfall(obj.ev) > 0.0
+    assert d.front_alignment(P_of(x0), obj.ev, obj.cs.free) > 0.0 or kit == "2d"
