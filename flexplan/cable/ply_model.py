@@ -398,8 +398,8 @@ class PlyModel:
             converged=self.last_converged and bool(np.all(sol.ok | sol.taut)),
             fronts=_fronts(*fronts), **hung)
 
-    def evaluate_batch(self, positions: FloatArray, state: ContactState | None = None
-                       ) -> list[PlyEvaluation]:
+    def evaluate_batch(self, positions: FloatArray, state: ContactState | None = None,
+                       predict: bool = True) -> list[PlyEvaluation]:
         """``evaluate`` of several gripper configurations ``(B, N, 3)`` [m] with one contact
         state, each equal to what ``evaluate`` gives (to the solvers' tolerances).
 
@@ -408,13 +408,17 @@ class PlyModel:
         systems, so the cost of a batch is near that of one evaluation (batches of more
         than ``BATCH_SPANS`` spans in equal chunks of copies, for memory). Every copy starts
         from this model's warm start for ``state``; a copy whose joint Newton fails takes
-        the nested solve on its own. The warm start is left as it was.
+        the nested solve on its own. The warm start is left as it was; the batch's
+        finite-difference copies become the state's predictor of the next trial points
+        (``_Predictor``), unless ``predict`` is False (a second, smaller batch around the
+        same point), which also solves a single configuration as a batch of one, so as to
+        leave the warm start alone.
         """
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            return self._evaluate_batch(positions, state)
+            return self._evaluate_batch(positions, state, predict)
 
-    def _evaluate_batch(self, positions: FloatArray, state: ContactState | None
-                        ) -> list[PlyEvaluation]:
+    def _evaluate_batch(self, positions: FloatArray, state: ContactState | None,
+                        predict: bool = True) -> list[PlyEvaluation]:
         state = state or ContactState()
         N = self.grid.count
         Pb = np.asarray(positions, dtype=float).reshape(-1, N, 3)
@@ -422,7 +426,7 @@ class PlyModel:
         lay1 = self.layout(state)
         warm_tilt = self._warm.get((state, "tilt"))
         warm_H = self._warm.get((state, "H"))
-        if (B < 2 or len(lay1.cable) == 0 or warm_tilt is None or warm_H is None
+        if ((B < 2 and predict) or len(lay1.cable) == 0 or warm_tilt is None or warm_H is None
                 or len(warm_H) != len(lay1.cable)):
             return [self.evaluate(p, state) for p in Pb]
         self.evaluations += B
@@ -435,7 +439,7 @@ class PlyModel:
             out += evs
             found.append(solved)
         warm_P = self._warm.get((state, "P"))
-        if warm_P is not None:
+        if warm_P is not None and predict:
             # from the joint Newton's copies only: they share the warm start's held
             # grippers, so their differences are derivatives (a nested solve may hold or
             # release a gripper, a jump)

@@ -220,6 +220,7 @@ class _Objective:
         self._g: FloatArray | None = None
         self.ev: PlyEvaluation | None = None  #: the evaluation at ``_x``
         self.batch: list[PlyEvaluation] = []  #: the gradient's evaluations at ``_x``
+        self.steps: FloatArray = np.zeros(0)  #: their steps along each coordinate [m]
 
     def _value(self, x: FloatArray) -> float:
         P = self.cs.positions(x)
@@ -235,29 +236,49 @@ class _Objective:
         return self._f
 
     def grad(self, x: FloatArray) -> FloatArray:
+        """Forward differences, ``FD_STEP`` [m] per coordinate, all in one batch, each from
+        the warm start of the point itself (so the gradient does not depend on the order
+        of the steps). A copy whose moment balance does not converge, at a converged
+        point, is taken a step backward instead when that one converges (one more small
+        batch): the ply model's branch rule (``beam.solve_length``) makes its balance
+        discontinuous in a band next to a degenerate first mode, and a forward copy that
+        lands in it would carry ``UNCONVERGED_PENALTY`` / ``FD_STEP`` into the gradient and
+        leave the step without a linearization (``_Linear.of``), to SLSQP on the model
+        (Example 2's first plan: three such steps, 60 iterations and 377-576 evaluations
+        each, 25 of its 95 s)."""
         f0 = self.value(x)
         if self._g is None:
-            # all forward steps in one batch, each from the warm start of the point itself
-            # (so the gradient does not depend on the order of the steps)
-            X = self._x[None, :] + FD_STEP * np.eye(len(x))
-            Ps = np.array([self.cs.positions(xp) for xp in X])
+            n = len(x)
+            h = np.full(n, FD_STEP)
+            Ps = np.array([self.cs.positions(xp) for xp in self._x[None, :] + FD_STEP * np.eye(n)])
             evs = self.d.model.evaluate_batch(Ps, self.state)
-            self.batch = evs
-            self._g = np.array([(self.d.objective(P, ev, self.phase) - f0) / FD_STEP
-                                for P, ev in zip(Ps, evs, strict=True)])
+            back = [j for j, ev in enumerate(evs) if not ev.converged]
+            if back and self.ev is not None and self.ev.converged:
+                Pb = np.array([self.cs.positions(self._x - FD_STEP * np.eye(n)[j]) for j in back])
+                # a second batch must not replace the first one's predictor of trial points
+                for j, P, ev in zip(back, Pb, self.d.model.evaluate_batch(
+                        Pb, self.state, predict=False), strict=True):
+                    if ev.converged:
+                        Ps[j], evs[j], h[j] = P, ev, -FD_STEP
+            self.batch, self.steps = evs, h
+            self._g = np.array([(self.d.objective(P, ev, self.phase) - f0) / hj
+                                for P, ev, hj in zip(Ps, evs, h, strict=True)])
         return self._g
 
 
 class _Linear:
     """The ply model's outputs that the objective reads (sample gaps and points, front
     angles, span forces, crossover gaps), at ``x0`` and to first order around it, from
-    the forward-difference batch of the gradient there (``FD_STEP`` [m] per coordinate).
+    the finite-difference batch of the gradient there (``steps`` [m] per coordinate:
+    ``FD_STEP``, or minus it for a copy taken backward, ``_Objective.grad``).
     ``at(x)`` is a ``PlyEvaluation`` of the linearized model: the objective of it costs
     no ply evaluation (``_Drape._linear_step``)."""
 
     FIELDS = ("gap", "points", "s", "crossover_gap")
 
-    def __init__(self, x0: FloatArray, ev0: PlyEvaluation, evs: list[PlyEvaluation]):
+    def __init__(self, x0: FloatArray, ev0: PlyEvaluation, evs: list[PlyEvaluation],
+                 steps: FloatArray | None = None):
+        steps = np.full(len(evs), FD_STEP) if steps is None else np.asarray(steps, float)
         self.x0 = np.array(x0, dtype=float)
         self.ev0 = ev0
         # every field flat, one after the other: y = y0 + dx @ J in one product
@@ -276,15 +297,15 @@ class _Linear:
                 if name == "H":
                     rows = np.where(slack, rows, 0.0)
             base.append(b.ravel())
-            jac.append(np.nan_to_num(rows.reshape(len(evs), -1) / FD_STEP))
+            jac.append(np.nan_to_num(rows.reshape(len(evs), -1) / steps[:, None]))
             self.parts.append((name, start, start + b.size, b.shape))
             start += b.size
         self.y0 = np.concatenate(base)
         self.J = np.concatenate(jac, axis=1)
 
     @staticmethod
-    def of(x0: FloatArray, ev0: PlyEvaluation | None, evs: list[PlyEvaluation]
-           ) -> _Linear | None:
+    def of(x0: FloatArray, ev0: PlyEvaluation | None, evs: list[PlyEvaluation],
+           steps: FloatArray | None = None) -> _Linear | None:
         """The linearization, or None where the copies differ from ``ev0`` in structure
         (spans, re-hung halves, fronts) or did not converge. A span taut at ``x0`` or in
         a copy keeps its force (a taut span's H is a flag value, not a function of x);
@@ -298,7 +319,7 @@ class _Linear:
                     or any(f.span != g.span or f.end != g.end
                            for f, g in zip(e.fronts, ev0.fronts, strict=True))):
                 return None
-        return _Linear(x0, ev0, evs)
+        return _Linear(x0, ev0, evs, steps)
 
     def pullback(self, g: dict[str, FloatArray]) -> FloatArray:
         """The design-vector gradient ``(n,)`` of a function of the outputs whose
@@ -1056,7 +1077,7 @@ class _Drape:
             x = x0 + dg * u
             if lin is None:
                 obj.grad(x)
-                lin = _Linear.of(x, obj.ev, obj.batch)
+                lin = _Linear.of(x, obj.ev, obj.batch, obj.steps)
                 if lin is None:
                     if rounds == 1:
                         return None

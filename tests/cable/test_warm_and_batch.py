@@ -224,6 +224,31 @@ def test_the_batch_predictor_starts_a_trial_point_next_to_its_answer():
     assert model.predicted_solves == before + 1
 
 
+def test_a_second_batch_leaves_the_predictor_and_the_warm_start_alone():
+    """``predict=False`` (the optimizer's backward copies after a forward batch): the
+    predictor of the first batch and the warm start stay as they were, and each copy, a
+    single one included (a batch of one), equals ``evaluate`` from that warm start."""
+    problem, states = linear_states("krogh2019-3d", "krogh2019-ex2", 12)
+    P, state = states[2]
+    model = PlyModel(problem.ply, problem.surface)
+    model.evaluate(P, state)
+    rng = np.random.default_rng(5)
+    model.evaluate_batch(P[None] + 1e-6 * rng.standard_normal((6, *P.shape)), state)
+    pred, warm = model._predictors[state], dict(model._warm)
+    for k in (1, 2):
+        Ps = P[None] - 1e-6 * rng.standard_normal((k, *P.shape))
+        before = model.evaluations
+        batch = model.evaluate_batch(Ps, state, predict=False)
+        assert model.evaluations == before + k
+        assert model._predictors[state] is pred
+        assert model._warm.keys() == warm.keys()
+        assert all(np.array_equal(model._warm[key], warm[key]) for key in warm)
+        for Pk, ev in zip(Ps, batch, strict=True):
+            single = PlyModel(problem.ply, problem.surface)
+            single._warm = dict(warm)
+            same(ev, single.evaluate(Pk, state))
+
+
 def test_a_warm_start_beyond_the_tilt_limit_gives_the_cold_answer():
     """A start that lies beyond the 40 deg limit (as a first-order prediction may, for a
     held gripper or a free one) must not leave any tilt there: the evaluation equals the

@@ -305,3 +305,43 @@ def test_the_objective_reusing_kept_rows_and_lines_is_that_of_a_fresh_start(kit)
             np.testing.assert_array_equal(g[name], g0[name])
     assert d.clearance_shortfall(obj.ev) > 0.0
     assert d.front_alignment(P_of(x0), obj.ev, obj.cs.free) > 0.0 or kit == "2d"
+
+
+def test_a_forward_copy_that_does_not_converge_is_taken_backward(monkeypatch):
+    # the first batch's copy 1 comes back unconverged (as one in the branch-switch band
+    # of the ply model does): the gradient takes that coordinate a step backward (the
+    # backward difference of single evaluations, the other coordinates as in a clean
+    # run), and the linearization, made with the signed steps, passes through that copy
+    clean = drape("ex1")
+    obj0, x0 = first_objective(clean)
+    g_fwd = obj0.grad(x0).copy()
+    e1 = np.eye(len(x0))[1]
+    g_back = (obj0.value(x0) - obj0.value(x0 - inc.FD_STEP * e1)) / inc.FD_STEP
+    d = drape("ex1")
+    obj, x0 = first_objective(d)
+    real = d.model.evaluate_batch
+    calls = []
+
+    def batch(Ps, state=None, predict=True):
+        evs = real(Ps, state, predict)
+        calls.append(predict)
+        if len(calls) == 1:
+            evs[1] = replace(evs[1], converged=False)
+        return evs
+
+    monkeypatch.setattr(d.model, "evaluate_batch", batch)
+    g = obj.grad(x0)
+    assert calls == [True, False]
+    steps = np.full(len(x0), inc.FD_STEP)
+    steps[1] = -inc.FD_STEP
+    np.testing.assert_array_equal(obj.steps, steps)
+    assert all(ev.converged for ev in obj.batch)
+    np.testing.assert_array_equal(np.delete(g, 1), np.delete(g_fwd, 1))
+    assert g[1] == pytest.approx(g_back, rel=1e-6)
+    assert abs(g_back - g_fwd[1]) > 1e-3 * abs(g_fwd[1])  # (the test can tell them apart)
+    lin = inc._Linear.of(x0, obj.ev, obj.batch, obj.steps)
+    assert lin is not None
+    back = lin.at(x0 - inc.FD_STEP * e1)
+    for name in ("gap", "points", "crossover_gap"):
+        np.testing.assert_allclose(getattr(back, name), getattr(obj.batch[1], name),
+                                   rtol=0, atol=1e-12)
