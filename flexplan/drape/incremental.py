@@ -68,9 +68,9 @@ LINEAR_ACCEPT = 0.1
 LINEAR_FTOL = 1e-6
 LINEAR_MIN_STEP = 1e-7
 LINEAR_SUBPROBLEM_FTOL = 1e-9
-#: The first trust radius [move limits] of ``step_method`` "auto"'s second linearized plan,
-#: tried when the first is not ok, before SLSQP's (``_plan_auto``).
-RETRY_LINEAR_RADIUS = 0.125
+#: The first trust radii [move limits] of ``step_method`` "auto"'s further linearized
+#: plans, each tried when the plans before are not ok, before SLSQP's (``_plan_auto``).
+RETRY_LINEAR_RADII = (0.125, 0.0625)
 #: A step that moves no coordinate more than this is no progress [m].
 STALL_STEP = 2e-5
 #: Iterations without progress before a stall is declared.
@@ -1418,19 +1418,22 @@ def plan_drape(problem: Problem, *, strategy: str = "optimized",
 
 def _plan_auto(problem: Problem, targets: TargetSet, progress: Progress | None,
                t0: float) -> DrapePlan:
-    """``step_method`` "auto": a linearized plan; when it is not ok, a second linearized
-    plan whose steps start from a smaller trust region (``RETRY_LINEAR_RADIUS``); when
-    that is not ok either, a plan by SLSQP from the start; all within one wall-clock
-    budget (``max_wall_time`` from ``t0``).
+    """``step_method`` "auto": a linearized plan; when it is not ok, further linearized
+    plans whose steps start from smaller trust regions (``RETRY_LINEAR_RADII``); when
+    none is ok, a plan by SLSQP from the start; all within one wall-clock budget
+    (``max_wall_time`` from ``t0``).
 
     The optimized drape is path-sensitive (``benchmarks/bench_robustness.py``): a change
     at round-off level takes another path, and plans that fail do so on a few starts,
     not on the same ones for two variants. The linearized plan is ok on most starts
     (Example 1: 17 of 20 from starts 0-19 nm apart), about a fifth of SLSQP's cost, so a
-    second linearized variant mostly succeeds where the first did not, at that cost;
-    SLSQP's plan (the reference method) is the last resort, and returned when nothing is
-    ok. The plan returned lists the ones tried before it in ``earlier_attempts`` and
-    counts the evaluations and wall time of all."""
+    second linearized variant mostly succeeds where the first did not, at that cost
+    (Example 2, session 16: the two starts of 0-7 nm whose first two linearized plans
+    failed, for two versions of the code, were ok by a third, at radius 0.0625, in 74 and
+    100 s, where SLSQP's plan failed after 800-1,100 s); SLSQP's plan (the reference
+    method) is the last resort, and returned when nothing is ok. The plan returned lists
+    the ones tried before it in ``earlier_attempts`` and counts the evaluations and wall
+    time of all."""
     def with_method(method: str) -> Problem:
         return replace(problem, settings=replace(problem.settings, step_method=method))
 
@@ -1442,8 +1445,8 @@ def _plan_auto(problem: Problem, targets: TargetSet, progress: Progress | None,
             out["trust_radius"] = radius
         return out
 
-    tries = [("linearized", LINEAR_RADIUS), ("linearized", RETRY_LINEAR_RADIUS),
-             ("slsqp", None)]
+    tries = [("linearized", LINEAR_RADIUS),
+             *(("linearized", radius) for radius in RETRY_LINEAR_RADII), ("slsqp", None)]
     tried: list[tuple[DrapePlan, dict]] = []  # every plan run, in order
     for method, radius in tries:
         if tried:  # the last one is not ok

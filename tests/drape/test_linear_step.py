@@ -158,9 +158,9 @@ def test_auto_is_the_default_and_keeps_a_linearized_plan_that_is_ok():
 
 
 def test_auto_plans_again_by_slsqp_when_the_linearized_plans_are_not_ok(monkeypatch):
-    # both linearized plans are made to fail at their start (an infeasible plan that
-    # never started, as a refused input gives); the SLSQP plan that follows is the one
-    # returned, the two before it recorded, the evaluations of all counted
+    # every linearized plan is made to fail at its start (an infeasible plan that never
+    # started, as a refused input gives); the SLSQP plan that follows is the one
+    # returned, the three before it recorded, the evaluations of all counted
     run = inc._Drape.run
     methods = []
 
@@ -173,34 +173,35 @@ def test_auto_plans_again_by_slsqp_when_the_linearized_plans_are_not_ok(monkeypa
     monkeypatch.setattr(inc._Drape, "run", fail_linearized)
     seen = []
     plan = inc.plan_drape(kit_problem("2d"), progress=seen.append)
-    assert [m for m, _ in methods] == ["linearized", "linearized", "slsqp"]
-    assert [r for _, r in methods[:2]] == [inc.LINEAR_RADIUS, inc.RETRY_LINEAR_RADIUS]
+    assert [m for m, _ in methods] == ["linearized", "linearized", "linearized", "slsqp"]
+    assert [r for _, r in methods[:3]] == [inc.LINEAR_RADIUS, *inc.RETRY_LINEAR_RADII]
+    assert inc.LINEAR_RADIUS > inc.RETRY_LINEAR_RADII[0] > inc.RETRY_LINEAR_RADII[1]
     # the progress stream says so before each further plan's iterations
     notice = [i for i, info in enumerate(seen) if "attempt" in info]
-    assert [seen[i]["attempt"] for i in notice] == ["linearized", "slsqp"]
-    assert seen[notice[0]]["trust_radius"] == inc.RETRY_LINEAR_RADIUS
-    assert "trust_radius" not in seen[notice[1]]
+    assert [seen[i]["attempt"] for i in notice] == ["linearized", "linearized", "slsqp"]
+    assert [seen[i]["trust_radius"] for i in notice[:2]] == list(inc.RETRY_LINEAR_RADII)
+    assert "trust_radius" not in seen[notice[2]]
     assert all("forced to fail" in seen[i]["reason"] for i in notice)
     assert any("iteration" in info for info in seen[notice[-1] + 1:])
     assert plan.ok, plan.reason
     assert plan.settings.step_method == "slsqp"
-    first, second = plan.earlier_attempts
-    assert first["step_method"] == second["step_method"] == "linearized"
-    assert (first["trust_radius"], second["trust_radius"]) == (inc.LINEAR_RADIUS,
-                                                               inc.RETRY_LINEAR_RADIUS)
-    assert first["status"] == second["status"] == "infeasible"
+    first, second, third = plan.earlier_attempts
+    assert {a["step_method"] for a in plan.earlier_attempts} == {"linearized"}
+    assert [a["trust_radius"] for a in plan.earlier_attempts] == [inc.LINEAR_RADIUS,
+                                                                  *inc.RETRY_LINEAR_RADII]
+    assert {a["status"] for a in plan.earlier_attempts} == {"infeasible"}
     assert "forced to fail" in first["reason"]
     alone = run(inc._Drape(kit_problem("2d", step_method="slsqp"), plan_targets(), None),
                 inc.time.perf_counter())
     assert first["cable_evaluations"] >= 1
-    assert plan.evaluations == (first["cable_evaluations"] + second["cable_evaluations"]
+    assert plan.evaluations == (sum(a["cable_evaluations"] for a in plan.earlier_attempts)
                                 + alone.evaluations)
     assert plan.quality.iterations == alone.quality.iterations
-    assert plan.wall_time >= first["wall_time_s"] + second["wall_time_s"]
+    assert plan.wall_time >= sum(a["wall_time_s"] for a in plan.earlier_attempts)
     # plan.json records the attempts without their wall time (that goes to "timing")
     doc = plan_document(kit_problem("2d"), plan, None, {})
     assert doc["diagnostics"]["earlier_attempts"] == [
-        {k: v for k, v in a.items() if k != "wall_time_s"} for a in (first, second)]
+        {k: v for k, v in a.items() if k != "wall_time_s"} for a in (first, second, third)]
 
 
 def test_auto_keeps_the_second_linearized_plan_when_it_is_ok(monkeypatch):
@@ -224,14 +225,14 @@ def test_auto_keeps_the_second_linearized_plan_when_it_is_ok(monkeypatch):
     monkeypatch.setattr(inc._Drape, "run", fail_first)
     monkeypatch.setattr(inc._Drape, "_linear_step", spy)
     plan = inc.plan_drape(kit_problem("2d"))
-    assert radii == [inc.LINEAR_RADIUS, inc.RETRY_LINEAR_RADIUS]
-    assert used and set(used) == {inc.RETRY_LINEAR_RADIUS}
+    assert radii == [inc.LINEAR_RADIUS, inc.RETRY_LINEAR_RADII[0]]
+    assert used and set(used) == {inc.RETRY_LINEAR_RADII[0]}
     assert plan.ok, plan.reason
     assert plan.settings.step_method == "linearized"
     (first,) = plan.earlier_attempts
     assert first["trust_radius"] == inc.LINEAR_RADIUS and first["status"] == "infeasible"
     alone = run(inc._Drape(kit_problem("2d", step_method="linearized"), plan_targets(), None,
-                           linear_radius=inc.RETRY_LINEAR_RADIUS), inc.time.perf_counter())
+                           linear_radius=inc.RETRY_LINEAR_RADII[0]), inc.time.perf_counter())
     assert plan.evaluations == first["cable_evaluations"] + alone.evaluations
     assert plan.quality.iterations == alone.quality.iterations
     # the radius reaches the steps: the default one takes another path (2D: 25
