@@ -250,7 +250,7 @@ class OptimizationModel(Strict):
         None, description="how an iteration finds its step: SLSQP on the ply model, a "
         "trust region on the model linearized from its gradient's batch (fewer "
         "evaluations, less robust on 3x2 grids) or auto (the default: linearized, again "
-        "from a smaller trust region when that plan is not ok, then SLSQP)")
+        "from smaller trust regions (twice) while that plan is not ok, then SLSQP)")
     elastic_steps: bool | None = Field(
         None, description="an infeasible iteration breaks no constraint its start met "
         "(default true)")

@@ -142,9 +142,9 @@ class DrapeSettings:
     #: forward differences), "linearized" (a trust region on the ply model linearized
     #: from that gradient's batch, ``_Drape._linear_step``: a third to a tenth of the
     #: evaluations, but less robust on 3x2 grids) or "auto" (a linearized plan; when it
-    #: is not ok a second one from a smaller first trust radius, then a plan by SLSQP
-    #: from the start, all within the same wall-clock budget: ``plan_drape``); beyond
-    #: the paper
+    #: is not ok a second and a third one from smaller first trust radii, then a plan by
+    #: SLSQP from the start, all within the same wall-clock budget: ``plan_drape``);
+    #: beyond the paper
     step_method: str = "auto"
     #: step of the linear strategy [m]: the paper's Fig. 9 shows first contact at
     #: iteration 12 of a 44 mm descent, i.e. about 1 mm per iteration
