@@ -248,29 +248,34 @@ class ConstraintSet:
         der[:] = up
 
     @cached_property
-    def _near(self) -> np.ndarray:
-        """(n_free,) bool: the free grippers within L_tol of their targets the ball keeps."""
-        return ~self.active & self.settings.stay_near_target
-
-    @cached_property
     def _ball_rows(self) -> np.ndarray:
-        """Positions in ``free`` of the grippers the ball keeps."""
-        return np.flatnonzero(self._near)
+        """Positions in ``free`` of the grippers the ball keeps (within L_tol of their
+        targets at the start)."""
+        return np.flatnonzero(~self.active & self.settings.stay_near_target)
 
     @cached_property
-    def _rows(self) -> tuple[tuple[str, object, slice], ...]:
-        """Per family, in the order of ``scale`` and ``evaluate``'s rows: its name, method
-        and rows."""
+    def _rows(self) -> tuple[tuple[str, object, slice, np.ndarray], ...]:
+        """Per family, in the order of ``evaluate``'s rows: its name, method, rows and the
+        gripper of each row (its position in ``free``; for a segment its free end). The
+        one description of the row layout that ``scale`` and ``_pattern`` read."""
         nf = len(self.free)
-        n_seg = sum(1 if seg.relaxed else 3 for seg in self.segments)
-        sizes = (("a", self._height, nf), ("b", self._cone, len(self._cone_rows)),
-                 ("cd", self._segments, n_seg), ("ball", self._ball, len(self._ball_rows)),
-                 ("landing", self._landing, len(self._guarded)), ("floor", self._floor, nf))
+        seg_a = np.zeros(0, dtype=int)
+        if self.segments:
+            a, *_, row_seg, _ = self._segment_table
+            seg_a = a[row_seg]
+        families = (("a", self._height, np.arange(nf)), ("b", self._cone, self._cone_rows),
+                    ("cd", self._segments, seg_a), ("ball", self._ball, self._ball_rows),
+                    ("landing", self._landing, self._guarded),
+                    ("floor", self._floor, np.arange(nf)))
         out, start = [], 0
-        for name, family, k in sizes:
-            out.append((name, family, slice(start, start + k)))
-            start += k
+        for name, family, own in families:
+            out.append((name, family, slice(start, start + len(own)), own))
+            start += len(own)
         return tuple(out)
+
+    def _family_rows(self, name: str) -> slice:
+        """The rows of family ``name`` (``_rows``)."""
+        return next(rows for n, _, rows, _ in self._rows if n == name)
 
     @cached_property
     def scale(self) -> FloatArray:
@@ -278,31 +283,23 @@ class ConstraintSet:
         move limit (the inclination family, in m^2, is divided by dG times the segment
         length)."""
         dg = self.settings.move_limit
-        parts = [np.full(len(self.free), dg), np.full(int(np.sum(self.active)), dg)]
-        for seg in self.segments:
-            parts.append(np.array([dg] if seg.relaxed else [dg, dg, dg * seg.length]))
-        parts.append(np.full(int(np.sum(self._near)), dg))
-        parts.append(np.full(len(self._guarded), dg))
-        parts.append(np.full(len(self.free), dg))
-        return np.concatenate(parts)
+        scale = np.full(self._rows[-1][2].stop, dg)
+        if self.segments:
+            *_, length, _, _, row_seg, row_kind = self._segment_table
+            incl = row_kind == 2
+            scale[self._family_rows("cd")][incl] = dg * length[row_seg[incl]]
+        return scale
 
     @cached_property
     def _pattern(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Where ``evaluate`` puts the derivatives of the families: the rows ``(m, 1)``
         and columns ``(m, n_axes)`` of every row's own gripper, and the rows and columns
         of the segments' other ends that are free grippers (with the opposite sign)."""
-        nf = len(self.free)
-        # the segment rows' two ends: their free gripper, the other one (-1 when fixed)
-        seg_a = seg_b = np.zeros(0, dtype=int)
-        if self.segments:
-            a, b_col, *_, row_seg, _ = self._segment_table
-            seg_a, seg_b = a[row_seg], b_col[row_seg]
-        own = [np.arange(nf), self._cone_rows, seg_a, self._ball_rows, self._guarded,
-               np.arange(nf)]
-        block = np.concatenate(own).astype(int)
+        block = np.concatenate([own for *_, own in self._rows]).astype(int)
         other = np.full(len(block), -1)
-        start = len(own[0]) + len(own[1])
-        other[start:start + len(seg_b)] = seg_b
+        if self.segments:
+            _, b_col, *_, row_seg, _ = self._segment_table
+            other[self._family_rows("cd")] = b_col[row_seg]
         na = len(self.axes)
         cols = np.arange(na)[None, :]
         rows = np.arange(len(block))
@@ -315,7 +312,7 @@ class ConstraintSet:
         m = self._rows[-1][2].stop
         val = np.empty(m)
         der = np.empty((m, 3))
-        for _, family, rows in self._rows:
+        for _, family, rows, _ in self._rows:
             family(x, val[rows], der[rows])
         return val, der
 
@@ -338,4 +335,4 @@ class ConstraintSet:
     def named_values(self, x: FloatArray) -> dict[str, FloatArray]:
         """Values of each family, for diagnostics and independent checks."""
         val = self._values(x)[0]
-        return {name: val[rows] for name, _, rows in self._rows}
+        return {name: val[rows] for name, _, rows, _ in self._rows}
