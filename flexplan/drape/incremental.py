@@ -248,13 +248,13 @@ class _Objective:
         each, 25 of its 95 s)."""
         f0 = self.value(x)
         if self._g is None:
-            n = len(x)
-            h = np.full(n, FD_STEP)
-            Ps = np.array([self.cs.positions(xp) for xp in self._x[None, :] + FD_STEP * np.eye(n)])
+            steps = FD_STEP * np.eye(len(x))
+            h = np.full(len(x), FD_STEP)
+            Ps = np.array([self.cs.positions(self._x + e) for e in steps])
             evs = self.d.model.evaluate_batch(Ps, self.state)
             back = [j for j, ev in enumerate(evs) if not ev.converged]
             if back and self.ev is not None and self.ev.converged:
-                Pb = np.array([self.cs.positions(self._x - FD_STEP * np.eye(n)[j]) for j in back])
+                Pb = np.array([self.cs.positions(self._x - steps[j]) for j in back])
                 # a second batch must not replace the first one's predictor of trial points
                 for j, P, ev in zip(back, Pb, self.d.model.evaluate_batch(
                         Pb, self.state, predict=False), strict=True):
