@@ -51,11 +51,24 @@ class ConstraintSet:
     segments: tuple[EdgeSegment, ...]
     settings: DrapeSettings
 
+    @cached_property
+    def flat(self) -> np.ndarray:
+        """Where the design vector's entries sit in the flattened ``(N, 3)`` positions:
+        ``P.reshape(-1)[flat]`` is the design vector of ``P`` (``np.ix_(free, axes)``, once
+        for the iteration: SLSQP's subproblems ask for positions tens of thousands of
+        times)."""
+        return (3 * np.asarray(self.free, dtype=np.intp)[:, None]
+                + np.asarray(self.axes, dtype=np.intp)[None, :]).ravel()
+
     def positions(self, x: FloatArray) -> FloatArray:
         """All gripper positions ``(N, 3)`` [m] for design vector ``x``."""
         P = self.base.copy()
-        P[np.ix_(self.free, self.axes)] = np.asarray(x).reshape(len(self.free), len(self.axes))
+        P.reshape(-1)[self.flat] = np.asarray(x).ravel()
         return P
+
+    def design(self, P: FloatArray) -> FloatArray:
+        """The design vector of positions ``P`` ``(N, 3)`` [m] (a new array)."""
+        return np.asarray(P, dtype=float).reshape(-1)[self.flat]
 
     def _free_geometry(self, x: FloatArray
                        ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -81,7 +94,7 @@ class ConstraintSet:
 
     def x0(self) -> FloatArray:
         """Design vector of the iteration's start."""
-        return self.base[np.ix_(self.free, self.axes)].ravel()
+        return self.design(self.base)
 
     @cached_property
     def _free_targets(self) -> FloatArray:

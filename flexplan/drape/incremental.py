@@ -531,7 +531,7 @@ class _Drape:
         need = np.minimum(raw, cap)
         h = weight * _hinge_slope(need - gap, SMOOTH_LENGTH) / m
         slope = np.where((d > s.L_tol) & (raw < cap), s.c_dist_mold, 0.0)
-        unit = diff[np.arange(len(gap)), near] / np.where(d > 0.0, d, np.inf)[:, None]
+        unit = diff[:, np.arange(len(gap)), near].T / np.where(d > 0.0, d, np.inf)[:, None]
         g["gap"][keep] -= h.reshape(-1, m)
         g["points"][keep] += ((h * slope)[:, None] * unit).reshape(-1, m, 3)
 
@@ -624,7 +624,7 @@ class _Drape:
                           ) -> tuple[np.ndarray, FloatArray, FloatArray, FloatArray, FloatArray]:
         """What ``clearance_shortfall`` and its derivative read, per sample of the spans not
         replaced (``keep``, by span): the gaps [m], the offsets from every contact front
-        ``(samples, fronts, 3)`` [m] (the seed point before the first contact), the
+        ``(3, samples, fronts)`` [m] (the seed point before the first contact), the
         saturation height of the sample's span [m] and the squared distances to the fronts
         ``(samples, fronts)`` [m^2]. Kept for the last evaluation (not to be changed)."""
         fronts = self._fronts if self._fronts is not None else self.seed_point[None]
@@ -633,9 +633,13 @@ class _Drape:
             return kept[2]
         keep, every, cap = self._clearance_rows(ev)
         pts = ev.points.reshape(-1, 3) if every else ev.points[keep].reshape(-1, 3)
-        diff = pts[:, None, :] - fronts[None, :, :]
+        # coordinate first and contiguous: numpy broadcasts and sums over a last axis of 3
+        # slowly (Example 2: these offsets were a tenth of a plan); the same sums, in order
+        diff = (np.ascontiguousarray(pts.T)[:, :, None]
+                - np.ascontiguousarray(fronts.T)[:, None, :])
+        sq = diff * diff
         out = (keep, ev.gap.ravel() if every else ev.gap[keep].ravel(), diff, cap,
-               (diff**2).sum(axis=2))
+               sq[0] + sq[1] + sq[2])
         self._clearance_kept = (ev, fronts, out)
         return out
 
@@ -1042,7 +1046,7 @@ class _Drape:
         # the optimized ones: what the optimizer made feasible stays so (constraint (c) is
         # convex in the positions of a pair)
         out = self._limit_penetration(state, before, cs.positions(x))
-        x = out[np.ix_(cs.free, cs.axes)].ravel()
+        x = cs.design(out)
         return out, res, obj.value(x), cs.violation(x), viol0
 
     def _linear_step(self, cs: ConstraintSet, obj: _Objective, x0: FloatArray
@@ -1100,7 +1104,7 @@ class _Drape:
 
             def glin(v: FloatArray, model: _Linear = model) -> FloatArray:
                 gP, g = self.objective_gradient(*point(v), obj.phase)
-                return dg * (model.pullback(g) + gP[np.ix_(cs.free, cs.axes)].ravel())
+                return dg * (model.pullback(g) + cs.design(gP))
 
             lo, hi = np.maximum(-1.0, u - radius), np.minimum(1.0, u + radius)
             r = minimize(flin, u, jac=glin, method="SLSQP", bounds=list(zip(lo, hi, strict=True)),
@@ -1153,7 +1157,7 @@ class _Drape:
         if cs is None or not self.settings.elastic_steps or len(cs.free) == 0:
             return P
         x0 = cs.x0()
-        x = P[np.ix_(cs.free, cs.axes)].ravel()
+        x = cs.design(P)
         radius = float(np.max(np.abs(x - x0), initial=0.0))
         if radius <= 0.0:
             return P
