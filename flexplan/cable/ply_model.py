@@ -407,9 +407,8 @@ class PlyModel:
         ply of B disjoint copies (``_replica``) whose joint Newton is a stack of B small
         systems, so the cost of a batch is near that of one evaluation (batches of more
         than ``BATCH_SPANS`` spans in equal chunks of copies, for memory). Every copy starts
-        from this model's warm start for ``state`` (a damped joint Newton,
-        ``_solve_copies``); a copy whose joint Newton fails takes the nested solve on its
-        own. The warm start is left as it was; the batch's
+        from this model's warm start for ``state``; a copy whose joint Newton fails takes
+        the nested solve on its own. The warm start is left as it was; the batch's
         finite-difference copies become the state's predictor of the next trial points
         (``_Predictor``), unless ``predict`` is False (a second, smaller batch around the
         same point), which also solves a single configuration as a batch of one, so as to
@@ -455,18 +454,7 @@ class PlyModel:
                       ) -> tuple[list[PlyEvaluation], tuple]:
         """One chunk of ``evaluate_batch``: the evaluations of the configurations ``Pb``
         (B, N, 3) [m], solved as one replica, and what ``_Predictor.from_batch`` takes of
-        them (positions, H, tilts, joint Newton finished, taut).
-
-        The copies' joint Newton is ``damped``: each copy lies a finite-difference step
-        from the point whose solution is the warm start, and a long Newton step there
-        means an ill-conditioned balance (a gripper between nearly taut spans, whose tilt
-        barely moves the ply), not a far equilibrium. Ending such a copy and taking the
-        nested solve from the warm start jumped instead: in Example 1's plan 128 copies
-        went to the nested solve (62 ms each, 8 of 52 s; Example 2: 2,054 copies, 122 of
-        545 s), and of the 29 whose ply differed from the damped joint Newton's by more
-        than 1 nm, the damped one lay 1-10 um from the base's ply (a step of 1 um) in 24,
-        the nested one 25-620 um away (a jump in the finite difference, and in
-        ``_Linear``); 4 the other way round, 1 not converged by the nested solve."""
+        them (positions, H, tilts, joint Newton finished, taut)."""
         N = self.grid.count
         B = len(Pb)
         rep = self._replica(B)
@@ -485,7 +473,7 @@ class PlyModel:
         held = (free1[held_mask[free1]][None, :] + shift).ravel().tolist()
         res = rep._solve_joint(lay, span, rise, fabric, direction, free_end,
                                np.tile(warm_H, B), np.tile(warm_tilt, (B, 1)), unknown, held,
-                               blocks=B, damped=True)
+                               blocks=B)
         tilt, H, taut = res.tilt, res.H, res.taut
         limited = np.zeros(B * N, dtype=bool)
         limited[held] = True
@@ -716,7 +704,7 @@ class PlyModel:
         return J[np.ix_(idx, range(dim), idx, range(dim))].reshape(len(idx) * dim, -1)
 
     def _solve_joint(self, lay, span, rise, fabric, direction, free_end, H, tilt, unknown,
-                     held=(), blocks=1, damped=False) -> _JointResult:
+                     held=(), blocks=1) -> _JointResult:
         """Newton on H of every slack span and the tilts of the free grippers together
         (length constraints and moment balance), from a warm start. A copy that does not
         converge within ``JOINT_NEWTON`` steps, or whose step goes farther than
@@ -737,11 +725,7 @@ class PlyModel:
         bring any of them back inside the limit, else the copy is not finished.
         ``blocks`` > 1: spans and grippers are that many disjoint copies of one ply
         (``_replica``, numbered copy by copy), each its own system; the systems are
-        solved as one stack and every copy converges (or fails) on its own.
-
-        ``damped``: a step beyond ``MAX_LOG_STEP`` / ``MAX_TILT_STEP`` is shortened onto
-        them instead of ending the copy (``evaluate_batch``'s finite-difference copies, a
-        step from the point whose solution is the warm start: see ``_solve_copies``)."""
+        solved as one stack and every copy converges (or fails) on its own."""
         n_s = len(span)
         B = blocks
         n1, N1 = n_s // B, self.grid.count // B
@@ -868,19 +852,9 @@ class PlyModel:
             far_t = (np.maximum.reduce(np.abs(step[:, n1:]), axis=1, initial=0.0)
                      > MAX_TILT_STEP)
             far = far_H | far_t
-            if damped:  # shortened onto the limits (the longest change of each kind)
-                if far.any():
-                    big_H = np.maximum.reduce(np.abs(dw_warm), axis=1, initial=0.0)
-                    big_t = np.maximum.reduce(np.abs(step[:, n1:]), axis=1, initial=0.0)
-                    f = np.minimum(MAX_LOG_STEP / np.maximum(big_H, 1e-300),
-                                   MAX_TILT_STEP / np.maximum(big_t, 1e-300))
-                    step = step * np.where(far, np.minimum(f, 1.0), 1.0)[:, None]
-                    dw = np.where(slack_b[act], step[:, :n1], 0.0)
-                    exits["step shortened"] += int(np.add.reduce(far & alive[act]))
-            else:
-                exits["H step too long"] += int(np.add.reduce(far_H & alive[act]))
-                exits["tilt step too long"] += int(np.add.reduce(far_t & ~far_H & alive[act]))
-                alive[act[far]] = False
+            exits["H step too long"] += int(np.add.reduce(far_H & alive[act]))
+            exits["tilt step too long"] += int(np.add.reduce(far_t & ~far_H & alive[act]))
+            alive[act[far]] = False
             H_new = np.where(slack_b[act], pole_b[act] + (H_b[act] - pole_b[act]) * np.exp(dw),
                              H_b[act])
             moving = act[alive[act]]

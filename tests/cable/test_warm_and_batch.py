@@ -3,13 +3,10 @@
 The joint (H, tilt) Newton from a warm start must find the answer of the nested solve
 from scratch, also with taut spans and with grippers held at the tilt limit, and
 ``evaluate_batch`` must give each copy what ``evaluate`` gives it (the optimizer's
-finite-difference gradients use it), except where ``evaluate``'s joint Newton gives up on a
-long step and its nested solve jumps to another equilibrium: the batch's damped joint
-Newton stays with the base point's."""
+finite-difference gradients use it)."""
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -21,7 +18,6 @@ from flexplan.cable.contact import ContactState
 from flexplan.cable.ply_model import PlyModel
 from flexplan.config import load_problem
 from flexplan.drape.incremental import plan_drape
-from flexplan.simulate import state_from_json
 from tests.cable.test_ply_model import MAT_2D, flat, moment_residual, ply
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -34,10 +30,7 @@ def same(a, b, *, atol: float = 1e-9) -> None:
     np.testing.assert_array_equal(a.taut, b.taut)
     np.testing.assert_array_equal(a.tilt_limited, b.tilt_limited)
     slack = ~a.taut
-    # a nearly taut span's H is fixed by its length only to the length tolerance over
-    # 2 (length - chord), relative: a 27 N span of Example 2's copies 1e-4 m from a
-    # waypoint differs by 2.6e-7 between the batch's joint Newton and the nested solve
-    np.testing.assert_allclose(a.H[slack], b.H[slack], rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(a.H[slack], b.H[slack], rtol=1e-7, atol=1e-9)
     np.testing.assert_allclose(a.points, b.points, atol=atol, rtol=0)
     np.testing.assert_allclose(a.tilt, b.tilt, atol=1e-8, rtol=0)
     np.testing.assert_allclose(a.crossover_gap, b.crossover_gap, atol=atol, rtol=0)
@@ -349,28 +342,3 @@ def test_a_batch_in_chunks_equals_the_batch_in_one(monkeypatch):
             same(a, b)
     assert ply_model.REPLICA_CACHE == 4
     assert list(chunked_model._replicas) == [2, 5, 6, 9]
-
-
-def test_a_finite_difference_copy_past_the_step_limits_stays_with_its_base():
-    """Two copies of Example 1's gradient batches (``data/fd_copies_ex1.json``: the
-    contact state, the warm start that is the base point's solution, the base and a copy
-    one ``FD_STEP`` from it). The copy's first joint Newton step is longer than
-    ``MAX_TILT_STEP`` / ``MAX_LOG_STEP``; shortened onto them (``damped``) the joint
-    Newton converges to a ply within a few micrometres of the base's, where ending the
-    copy for the nested solve from the warm start gave one 1.7-2.6 mm away: a jump in the
-    finite difference."""
-    doc = json.loads((Path(__file__).parent / "data/fd_copies_ex1.json").read_text())
-    problem = load_problem(ROOT / "molds/krogh2019-3d.yaml", ROOT / "plies/krogh2019-ex1.yaml")
-    for case in doc["cases"]:
-        model = PlyModel(problem.ply, problem.surface)
-        state = state_from_json(model, case["state"], "fd_copies_ex1.json")
-        warm = case["warm"]
-        model._warm[(state, "tilt")] = np.array(warm["tilt"])
-        model._warm[(state, "H")] = np.array(warm["H_N"])
-        model._warm[(state, "limited")] = np.array(warm["limited"])
-        copy = model.evaluate_batch(np.array([case["copy_m"]]), state, predict=False)[0]
-        assert model.joint_exits["step shortened"] > 0
-        assert model.batch_fast == 1, "the joint Newton itself solved the copy"
-        base = model.evaluate(np.array(case["positions_m"]), state)
-        assert base.converged and copy.converged
-        assert float(np.max(np.abs(copy.points - base.points))) < 1e-5
