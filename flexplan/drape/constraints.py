@@ -62,9 +62,13 @@ class ConstraintSet:
 
     def positions(self, x: FloatArray) -> FloatArray:
         """All gripper positions ``(N, 3)`` [m] for design vector ``x``."""
-        P = self.base.copy()
-        P.reshape(-1)[self.flat] = np.asarray(x).ravel()
-        return P
+        return self.placed(self.base, x)
+
+    def placed(self, P: FloatArray, x: FloatArray) -> FloatArray:
+        """A copy of positions ``P`` ``(N, 3)`` [m] with design vector ``x`` in place."""
+        out = np.array(P, dtype=float, order="C")  # reshape(-1) is then a view
+        out.reshape(-1)[self.flat] = np.asarray(x).ravel()
+        return out
 
     def design(self, P: FloatArray) -> FloatArray:
         """The design vector of positions ``P`` ``(N, 3)`` [m] (a new array)."""

@@ -634,7 +634,7 @@ class _Drape:
         keep, every, cap = self._clearance_rows(ev)
         pts = ev.points.reshape(-1, 3) if every else ev.points[keep].reshape(-1, 3)
         # coordinate first and contiguous: numpy broadcasts and sums over a last axis of 3
-        # slowly (Example 2: these offsets were a tenth of a plan); the same sums, in order
+        # slowly (Example 2: these offsets were 7% of a plan); the same sums, in order
         diff = (np.ascontiguousarray(pts.T)[:, :, None]
                 - np.ascontiguousarray(fronts.T)[:, None, :])
         sq = diff * diff
@@ -1164,9 +1164,7 @@ class _Drape:
         near = _nearest_elastic(cs, x0, x, radius)
         if near is None:
             return P
-        out = P.copy()
-        out[np.ix_(cs.free, cs.axes)] = near.reshape(len(cs.free), len(cs.axes))
-        return out
+        return cs.placed(P, near)
 
     def _settle_step(self, P0: FloatArray, P1: FloatArray, state: ContactState
                      ) -> tuple[FloatArray, CommitResult, PlyEvaluation]:
