@@ -35,16 +35,16 @@ def record(args: argparse.Namespace) -> None:
     problem = load_problem(ROOT / f"molds/{args.mold}.yaml", ROOT / f"plies/{args.ply}.yaml")
     problem = replace(problem, settings=replace(problem.settings,
                                                 max_iterations=args.iterations))
-    calls: list[tuple[str, np.ndarray, object]] = []
+    calls: list[tuple[str, np.ndarray, object, bool]] = []
     single, batch = PlyModel.evaluate, PlyModel.evaluate_batch
 
     def rec_single(self, positions, state=None):
-        calls.append(("single", np.array(positions, dtype=float), state))
+        calls.append(("single", np.array(positions, dtype=float), state, False))
         return single(self, positions, state)
 
-    def rec_batch(self, positions, state=None):
-        calls.append(("batch", np.array(positions, dtype=float), state))
-        return batch(self, positions, state)
+    def rec_batch(self, positions, state=None, predict=True):
+        calls.append(("batch", np.array(positions, dtype=float), state, predict))
+        return batch(self, positions, state, predict)
 
     PlyModel.evaluate, PlyModel.evaluate_batch = rec_single, rec_batch  # type: ignore
     try:
@@ -55,7 +55,7 @@ def record(args: argparse.Namespace) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     with out.open("wb") as f:
         pickle.dump({"mold": args.mold, "ply": args.ply, "calls": calls}, f)
-    n = sum(1 if k == "single" else len(p) for k, p, _ in calls)
+    n = sum(1 if c[0] == "single" else len(c[1]) for c in calls)
     print(f"{args.mold} / {args.ply}: {plan.status}, {len(plan.waypoints) - 1} iterations; "
           f"{len(calls)} calls, {n} evaluations -> {out}")
 
@@ -64,21 +64,22 @@ def replay(args: argparse.Namespace) -> None:
     with Path(args.file).open("rb") as f:
         rec = pickle.load(f)
     problem = load_problem(ROOT / f"molds/{rec['mold']}.yaml", ROOT / f"plies/{rec['ply']}.yaml")
-    calls = rec["calls"][: args.calls]
-    n = sum(1 if k == "single" else len(p) for k, p, _ in calls)
-    n_single = sum(1 for k, _, _ in calls if k == "single")
+    # (kind, positions, state, predict); recordings before the predictor: no predict
+    calls = [c if len(c) == 4 else (*c, True) for c in rec["calls"][: args.calls]]
+    n = sum(1 if c[0] == "single" else len(c[1]) for c in calls)
+    n_single = sum(1 for c in calls if c[0] == "single")
     for run in range(args.runs):
         model = PlyModel(problem.ply, problem.surface)
         t_single = t_batch = 0.0
         unconverged = 0
-        for kind, P, state in calls:
+        for kind, P, state, predict in calls:
             t0 = time.perf_counter()
             if kind == "single":
                 ev = model.evaluate(P, state)
                 t_single += time.perf_counter() - t0
                 unconverged += not ev.converged
             else:
-                model.evaluate_batch(P, state)
+                model.evaluate_batch(P, state, predict)
                 t_batch += time.perf_counter() - t0
         total = t_single + t_batch
         print(f"run {run + 1}: {n} evaluations in {total:.1f} s ({n / total:.0f}/s); "
@@ -111,10 +112,10 @@ def paths(problem, calls) -> None:
     spent: dict[str, float] = {}
     t_batch = 0.0
     try:
-        for kind, P, state in calls:
+        for kind, P, state, predict in calls:
             t0 = time.perf_counter()
             if kind == "batch":
-                model.evaluate_batch(P, state)
+                model.evaluate_batch(P, state, predict)
                 t_batch += time.perf_counter() - t0
                 continue
             fast, inherited = model.fast_solves, model.inherited_solves
