@@ -80,6 +80,10 @@ _SERIES_TERMS = 9
 _SERIES_COEF = np.array(
     [[1.0 / math.factorial(2 * i + j) for i in range(_SERIES_TERMS)] for j in (3, 4)]
 )
+#: Their derivatives in w: sum_i i w^(i-1) / (2i+j)!, first omitted term below 9/21!.
+_SERIES_DCOEF = np.array(
+    [[i / math.factorial(2 * i + j) for i in range(1, _SERIES_TERMS)] for j in (3, 4)]
+)
 
 #: Gauss-Legendre points per quadrature panel of ``CableShape.length``.
 _GAUSS_POINTS = 10
@@ -397,16 +401,17 @@ class CableShape:
         length = self.span * (s @ grid.w)
         return length, _LengthBlock(np.arange(self.n), grid, zp, s, tuple(parts))
 
-    def _length_jvp(self, pert: CableShape, h: FloatArray, copies: int) -> FloatArray:
-        """Derivatives ``(copies, n)`` of the length along the complex steps ``pert``:
-        ``copies`` stacked copies of these cables (copy c of cable i at c n + i) with
-        imaginary steps of size ``h`` ``(copies n,)``. Exact derivatives of the computed
-        length: d length = L sum w (z'/s) dz' at this shape's own nodes, where dz' is
-        linear in the perturbations of the slope coefficients (``_slope_coef``) with
-        basis values kept from the length itself (the series basis: dz' evaluated)."""
-        n = self.n
-        dcoef = (pert._slope_coef.imag / h).reshape(5, copies, n)
-        out = np.empty((copies, n))
+    def _length_jvp(self, dcoef: FloatArray,
+                    series_dzp: Callable[[NDArray[np.intp], _Grid], FloatArray],
+                    copies: int) -> FloatArray:
+        """Derivatives ``(copies, n)`` of the length along ``copies`` perturbations of
+        these cables, given as the derivatives ``dcoef`` ``(5, copies, n)`` of the slope
+        coefficients (``_slope_coef``) and, for series cables, ``series_dzp(cables,
+        grid)``: dz' at the grid's nodes, ``(copies, len(cables), nodes)``. Exact
+        derivatives of the computed length: d length = L sum w (z'/s) dz' at this shape's
+        own nodes, where dz' is linear in the coefficients' perturbations with basis values
+        kept from the length itself."""
+        out = np.empty((copies, self.n))
         for blk in self._length_nodes[1]:
             grid = blk.grid
             rho = (blk.zp / blk.s) * grid.w
@@ -414,9 +419,7 @@ class CableShape:
                 r = rho[rows]
                 cab = blk.cables[rows]
                 if reg == SERIES:
-                    idx = (cab[None, :] + n * np.arange(copies)[:, None]).ravel()
-                    dzp = (_slope_series(pert, idx, grid).imag / h[idx, None])
-                    dlen = np.einsum("cij,ij->ci", dzp.reshape(copies, r.shape[0], -1), r)
+                    dlen = np.einsum("cij,ij->ci", series_dzp(cab, grid), r)
                 else:
                     gamma, delta = self._slope_coef[2:4, cab, None]
                     if reg == COMPRESSION:  # z' = al + be tau + ga cos(th) - de sin(th)
@@ -463,10 +466,13 @@ class CableShape:
         """Partial derivatives of length and end moments w.r.t. H, slope0 and slope1.
 
         Exact to round-off. For fixed H the shape is linear in the end slopes, so their
-        derivatives solve the same 2x2 end system with unit right-hand sides. All-tension
-        shapes get d/dH in closed form (derivatives of the basis and of the end system in
-        k), and the length derivatives from moments of the length quadrature's own nodes;
-        other shapes by complex steps (one batched solve of 3n complex cables).
+        derivatives solve the same 2x2 end system with unit right-hand sides; d/dH
+        differentiates each regime's basis and the end system (all-tension shapes:
+        ``_tension_sensitivities``, written for few numpy calls; other shapes:
+        ``_closed_form_derivs``, within ~2e-12 of the complex steps
+        ``_complex_step_derivs`` kept as its reference, one batched solve of 3n complex
+        cables at ~4x the cost), and the length derivatives follow from the quadrature's
+        own nodes.
         """
         sens = object.__new__(ShapeSensitivities)  # (frozen dataclass, 9 fields)
         sens.__dict__.update(zip(_SENSITIVITY_FIELDS, self.sensitivity_rows(), strict=True))
@@ -476,8 +482,11 @@ class CableShape:
         """``sensitivities`` as one ``(9, n)`` array, a row per ``ShapeSensitivities``
         field in its order (length, moment0, moment1, each by H, slope0, slope1); units
         as there. For callers that scatter them all at once."""
-        d = (self._tension_derivs if self._fit is not None else self._complex_step_derivs)
-        return d.copy()
+        if self._fit is not None:
+            return self._tension_derivs.copy()
+        if np.iscomplexobj(self.A):
+            return self._complex_step_derivs.copy()
+        return self._closed_form_derivs.copy()
 
     @_cached
     def _tension_derivs(self) -> FloatArray:
@@ -509,10 +518,100 @@ class CableShape:
             tile(self.slope1) + 1j * np.concatenate([zero, zero, h_s]),
             tile(self.free0), tile(self.free1),
         )
-        dlen = self._length_jvp(shape, hh, 3)
+        def series_dzp(cab: NDArray[np.intp], grid: _Grid) -> FloatArray:
+            idx = (cab[None, :] + n * np.arange(3)[:, None]).ravel()
+            return (_slope_series(shape, idx, grid).imag / hh[idx, None]).reshape(
+                3, len(cab), -1)
+
+        dlen = self._length_jvp((shape._slope_coef.imag / hh).reshape(5, 3, n), series_dzp, 3)
         dmom = (shape.end_moments().imag / hh[:, None]).reshape(3, n, 2)
         # rows: length, moment0, moment1 by H, slope0, slope1 (ShapeSensitivities order)
         return np.concatenate([dlen, dmom[:, :, 0], dmom[:, :, 1]])
+
+
+    @_cached
+    def _closed_form_derivs(self) -> FloatArray:
+        """``sensitivity_rows`` of a real shape of the general path in closed form: d/dH of
+        the end values of each regime's basis (``_DENDS``) through the 2x2 end system,
+        M (dC, dD) = d(rhs) - dM (C, D); d/dslope solves it with a unit right-hand side.
+        The end moments are EI (C E'' -+ D O'' + r'') at x = 0, L; the length derivatives
+        come from the derivatives of the slope coefficients (``_length_jvp``)."""
+        n = self.n
+        span, H, EI, q = self.span, self.H, self.EI, self.q
+        a = 0.5 * span
+        lam = H / EI
+        k = self.k
+        groups = self.groups
+        series = self.regime == SERIES
+        if len(groups) == 1:
+            reg = groups[0][0]
+            h_safe = np.ones(n) if reg == SERIES else H
+            ends = _ENDS[reg](a, lam, k, q, EI, h_safe)
+            dends = _DENDS[reg](a, lam, k, q, EI, h_safe)
+        else:  # every regime's formulas on all cables, then select (as ``_solve``)
+            h_safe = np.where(series, 1.0, H)
+            stack = dstack = None
+            for reg, _ in groups:
+                lam_r = np.where(series, lam, 0.0) if reg == SERIES else lam
+                vals = np.array(_ENDS[reg](a, lam_r, k, q, EI, h_safe))
+                dvals = np.array(_DENDS[reg](a, lam_r, k, q, EI, h_safe))
+                pick = self.regime == reg
+                stack = vals if stack is None else np.where(pick, vals, stack)
+                dstack = dvals if dstack is None else np.where(pick, dvals, dstack)
+            ends, dends = tuple(stack), tuple(dstack)
+        _, E1, E2, Oa, Oh1, O2, _, r1, r2 = ends
+        _, dE1, dE2, dOa, dOh1, dO2, _, dr1, dr2 = dends
+        f0, f1 = self.free0, self.free1
+        chord_slope = self.rise / span
+        m00, m01 = np.where(f0, E2, -E1), np.where(f0, -O2, Oh1)
+        m10, m11 = np.where(f1, E2, E1), np.where(f1, O2, Oh1)
+        inv = 1.0 / (m00 * m11 - m01 * m10)
+        b0 = np.where(f0, -r2, self.slope0 + r1 - chord_slope)
+        b1 = np.where(f1, -r2, self.slope1 - r1 - chord_slope)
+        C = (b0 * m11 - m01 * b1) * inv
+        D = (m00 * b1 - m10 * b0) * inv
+        rhs0 = np.where(f0, -dr2, dr1) - (np.where(f0, dE2, -dE1) * C
+                                          + np.where(f0, -dO2, dOh1) * D)
+        rhs1 = np.where(f1, -dr2, -dr1) - (np.where(f1, dE2, dE1) * C
+                                           + np.where(f1, dO2, dOh1) * D)
+        q0, q1 = np.where(f0, 0.0, inv), np.where(f1, 0.0, inv)
+        # (3, n): by H, slope0, slope1
+        dC = np.array([(rhs0 * m11 - m01 * rhs1) * inv, m11 * q0, -m01 * q1])
+        dD = np.array([(m00 * rhs1 - m10 * rhs0) * inv, -m10 * q0, m00 * q1])
+        zero = np.zeros(n)
+        even = dC * E2 + np.array([C * dE2 + dr2, zero, zero])
+        odd = dD * O2 + np.array([D * dO2, zero, zero])
+        dM0, dM1 = EI * (even - odd), EI * (even + odd)
+        # the slope coefficients: B = (rise / 2 - O(a) D) / a, c1 / c2 from (C, D) per regime
+        dB = -(dD * Oa + np.array([D * dOa, zero, zero])) / a
+        dc1, dc2 = np.empty((3, n)), np.empty((3, n))
+        for reg, idx in groups:
+            dc1[:, idx], dc2[:, idx] = _COEF[reg](a[idx], dC[:, idx], dD[:, idx])
+        non_series = ~series
+        dk = np.where(non_series, k / (2.0 * h_safe), 0.0)  # k^2 = |H| / EI
+        dP = np.where(non_series, -self.P / h_safe, 0.0)  # P = q / 2H
+        dPL = np.array([dP * span, zero, zero])
+        dcoef = np.array([dB - dPL, 2.0 * dPL,
+                          dc2 * k + np.array([dk * self.c2, zero, zero]),
+                          dc1 * k + np.array([dk * self.c1, zero, zero]),
+                          np.array([dk * span, zero, zero])])
+
+        def series_dzp(cab: NDArray[np.intp], grid: _Grid) -> FloatArray:
+            ac = a[cab, None]
+            u = span[cab, None] * grid.tau - ac
+            lam_c = lam[cab, None]
+            phis = _phis(lam_c, u)
+            _, psi1, psi2, psi3, _ = _psis(lam_c, u, phis)
+            c1, c2 = self.c1[cab, None], self.c2[cab, None]
+            out = (dB[:, cab, None] + dc1[:, cab, None] * phis[1]
+                   + dc2[:, cab, None] * phis[2])
+            pc = (q[cab] / EI[cab])[:, None]
+            out[0] += (c1 * psi1 + c2 * psi2 - pc * psi3) / EI[cab, None]
+            return out
+
+        dlen = self._length_jvp(dcoef, series_dzp, 3)
+        # rows: length, moment0, moment1 by H, slope0, slope1 (ShapeSensitivities order)
+        return np.concatenate([dlen, dM0, dM1])
 
 
 _SENSITIVITY_FIELDS = tuple(ShapeSensitivities.__dataclass_fields__)
@@ -567,6 +666,29 @@ def _series34(w: NDArray) -> tuple[NDArray, NDArray]:
     return s[0], s[1]
 
 
+def _dseries34(w: NDArray) -> tuple[NDArray, NDArray]:
+    """The derivatives in w of ``_series34``, by Horner."""
+    coef = _SERIES_DCOEF.reshape(_SERIES_DCOEF.shape + (1,) * w.ndim)
+    s = coef[:, -1] * np.ones_like(w)
+    for i in range(_SERIES_TERMS - 3, -1, -1):
+        s = s * w + coef[:, i]
+    return s[0], s[1]
+
+
+def _psis(lam: NDArray, u: NDArray, phis: tuple[NDArray, ...]) -> tuple[NDArray, ...]:
+    """d phi_j / d lambda for j = 0..4 at ``u`` (phi_j = u^j / j! + lambda phi_(j+2), so
+    psi_j = phi_(j+2) + lambda psi_(j+2); psi_3, psi_4 from the series' derivatives)."""
+    u2 = u * u
+    d3, d4 = _dseries34(lam * u2)
+    u4 = u2 * u2
+    psi3 = u4 * u * d3
+    psi4 = u4 * u2 * d4
+    psi2 = phis[4] + lam * psi4
+    psi1 = phis[3] + lam * psi3
+    psi0 = phis[2] + lam * psi2
+    return psi0, psi1, psi2, psi3, psi4
+
+
 def _phis(lam: NDArray, u: NDArray) -> tuple[NDArray, ...]:
     """phi0..phi4 (module docstring) at ``u`` for ``lam`` (both broadcastable)."""
     u2 = u * u
@@ -614,6 +736,46 @@ def _ends_tension(a: NDArray, lam: NDArray, k: NDArray, q: NDArray, EI: NDArray,
     return (ep, k * em, k2 * ep,
             em, k * ep - em / a, k2 * em,
             pp * a * a, 2.0 * pp * a, 2.0 * pp)
+
+
+# d/dH of the end values above, the same order (real cables; H != 0 outside the series)
+
+
+def _dends_series(a: NDArray, lam: NDArray, k: NDArray, q: NDArray, EI: NDArray,
+                  H: NDArray) -> tuple[NDArray, ...]:
+    p = q / EI
+    phis = _phis(lam, a)
+    psi0, psi1, psi2, psi3, psi4 = _psis(lam, a, phis)
+    ia2 = 1.0 / (EI * a * a)  # d lambda / dH = 1 / EI
+    ia3 = ia2 / a
+    return (psi2 * ia2, psi1 * ia2, psi0 * ia2,
+            psi3 * ia3, (psi2 - psi3 / a) * ia3, psi1 * ia3,
+            -p * psi4 / EI, -p * psi3 / EI, -p * psi2 / EI)
+
+
+def _dends_compression(a: NDArray, lam: NDArray, k: NDArray, q: NDArray, EI: NDArray,
+                       H: NDArray) -> tuple[NDArray, ...]:
+    dp = -q / (2.0 * H * H)  # d (q / 2H) / dH
+    c, sn = np.cos(k * a), np.sin(k * a)
+    k2 = k * k
+    dk = k / (2.0 * H)  # k^2 = -H / EI
+    ka = k * a
+    return (-a * sn * dk, -(sn + ka * c) * dk, (ka * k * sn - 2.0 * k * c) * dk,
+            a * c * dk, -ka * sn * dk, -(2.0 * k * sn + k2 * a * c) * dk,
+            dp * a * a, 2.0 * dp * a, 2.0 * dp)
+
+
+def _dends_tension(a: NDArray, lam: NDArray, k: NDArray, q: NDArray, EI: NDArray,
+                   H: NDArray) -> tuple[NDArray, ...]:
+    dp = -q / (2.0 * H * H)
+    e = np.exp(-2.0 * k * a)
+    ep, em = 0.5 * (1.0 + e), 0.5 * (1.0 - e)
+    dk = k / (2.0 * H)  # k^2 = H / EI
+    ka = k * a
+    ae = a * e
+    return (-ae * dk, (em + ka * e) * dk, (2.0 * k * ep - ka * k * e) * dk,
+            ae * dk, (ep - ka * e - e) * dk, (2.0 * k * em + ka * k * e) * dk,
+            dp * a * a, 2.0 * dp * a, 2.0 * dp)
 
 
 def _coef_series(a: NDArray, C: NDArray, D: NDArray) -> tuple[NDArray, NDArray]:
@@ -1326,6 +1488,9 @@ def _tension_sensitivities(fit: _TensionFit, dh: _TensionDH, curv: FloatArray) -
 
 _ENDS: dict[int, Callable[..., tuple[NDArray, ...]]] = {
     SERIES: _ends_series, COMPRESSION: _ends_compression, TENSION: _ends_tension,
+}
+_DENDS: dict[int, Callable[..., tuple[NDArray, ...]]] = {
+    SERIES: _dends_series, COMPRESSION: _dends_compression, TENSION: _dends_tension,
 }
 _COEF: dict[int, Callable[..., tuple[NDArray, NDArray]]] = {
     SERIES: _coef_series, COMPRESSION: _coef_compression, TENSION: _coef_tension,

@@ -679,3 +679,33 @@ def test_taut_cables_keep_a_slack_batch_in_tension():
     assert np.all(np.isfinite(rows))
     scale = np.abs(ref).max(axis=1, keepdims=True)
     assert np.all(np.abs(rows - ref) <= 1e-10 * scale)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_closed_form_sensitivities_match_complex_steps(seed):
+    """The general path's closed-form derivatives (``_closed_form_derivs``: d/dH of each
+    regime's basis through the end system) against complex steps of the closed form
+    itself (``_complex_step_derivs``, an independent differentiation), on random mixed
+    batches: series, compression and tension cables, pinned and clamped ends, and a
+    compressed batch of its own. Normwise per row: lengths and moments by H and by either
+    slope."""
+    rng = np.random.default_rng(seed)
+    n = 37
+    span = rng.uniform(0.03, 0.15, n)
+    kinds = rng.integers(0, 3, n) if seed < 5 else np.ones(n, int)
+    lam_a2 = np.select([kinds == 0, kinds == 1],  # H / EI (L/2)^2 per regime
+                       [rng.uniform(-0.9, 0.9, n), -rng.uniform(1.2, 8.0, n)],
+                       rng.uniform(1.2, 400.0, n))
+    H = lam_a2 * EI / (0.5 * span) ** 2
+    sh = solve_shape(span, rng.uniform(-0.2, 0.2, n) * span, rng.uniform(0.2, 3.0, n) * MG,
+                     EI, H, rng.uniform(-0.8, 0.8, n), rng.uniform(-0.8, 0.8, n),
+                     rng.random(n) < 0.3, rng.random(n) < 0.3)
+    assert sh._fit is None  # the general path
+    got = sh.sensitivity_rows()
+    ref = sh._complex_step_derivs
+    ok = np.all(np.isfinite(ref), axis=0)  # not on a critical load
+    assert ok.sum() > n // 2
+    scale = np.max(np.abs(ref[:, ok]), axis=1)
+    rows = scale > 0  # a moment at pinned ends only: identically zero
+    err = np.max(np.abs(got[:, ok] - ref[:, ok]), axis=1)
+    assert np.all(err[rows] <= 1e-10 * scale[rows]), err / np.where(rows, scale, 1.0)
