@@ -62,6 +62,11 @@ MAX_TILT_STEP = 0.25
 #: before, and that plan had reached 1,042 MB after 27 iterations).
 LAYOUT_CACHE = 8
 REPLICA_LAYOUT_CACHE = 2
+#: Joint Newton patterns a model keeps beyond its layouts' own, by the layout's structure
+#: (``_joint_pattern``; a replica keeps fewer, as above): consecutive contact states often
+#: differ only in where their fronts lie, not in which span ends hold a gripper.
+PATTERN_CACHE = 48
+REPLICA_PATTERN_CACHE = 4
 #: Batch replicas (one per number of copies) a model keeps, the oldest dropped first: the
 #: chunk sizes of ``evaluate_batch`` change as contact splits spans and grippers are
 #: placed, and each replica holds its own layouts.
@@ -221,6 +226,8 @@ class PlyModel:
         self.is_2d = surface.dim == 2
         self._layouts: dict[ContactState, Layout] = {}
         self._layout_cache = LAYOUT_CACHE
+        self._patterns: dict[tuple, _JointPattern] = {}
+        self._pattern_cache = PATTERN_CACHE
         self._warm: dict[tuple[ContactState, str], FloatArray] = {}
         self.evaluations = 0
         self._t = np.linspace(0.0, 1.0, samples)
@@ -526,8 +533,9 @@ class PlyModel:
                       for b in range(copies) for c in self.cables]
         rep.__dict__.pop("diagonal_pairs", None)
         rep._layouts, rep._warm, rep._warm_halves, rep._replicas = {}, {}, {}, {}
-        rep._lengths = {}
+        rep._lengths, rep._patterns = {}, {}
         rep._layout_cache = REPLICA_LAYOUT_CACHE
+        rep._pattern_cache = REPLICA_PATTERN_CACHE
         if len(self._replicas) >= REPLICA_CACHE:
             del self._replicas[next(iter(self._replicas))]  # the oldest
         self._replicas[copies] = rep
@@ -944,6 +952,22 @@ class PlyModel:
             return pat
         if len(cache) > 64:
             cache.clear()
+        # the same structure in another state's layout: the same pattern (it reads no more
+        # of a layout than these arrays)
+        shared = self._patterns
+        skey = (lay.grip.tobytes(), lay.is_fixed.tobytes(), lay.edge.tobytes(), *key)
+        pat = shared.get(skey)
+        if pat is None:
+            pat = self._build_joint_pattern(lay, unknown, held, taut, blocks)
+            if len(shared) >= self._pattern_cache:
+                del shared[next(iter(shared))]  # the oldest
+            shared[skey] = pat
+        cache[key] = pat
+        return pat
+
+    def _build_joint_pattern(self, lay: Layout, unknown, held, taut: np.ndarray, blocks: int
+                             ) -> _JointPattern:
+        """``_joint_pattern``'s arrays, built."""
         B = blocks
         n_s = len(lay.cable)
         n1, N1 = n_s // B, self.grid.count // B
@@ -1015,7 +1039,7 @@ class PlyModel:
                 one_col = ends[sp[pick], en[pick]]
                 one_grip = lay.grip[sp[pick], en[pick]]
 
-        pat = _JointPattern(
+        return _JointPattern(
             m=m, nc=nc, rows=rows, diag=rows * m + local, all_grips=all_grips,
             free_grips=np.asarray(unknown, dtype=int), held_local=held_local,
             j_index=cat(jac[0]) * m + cat(jac[1]), j_sens=cat(jac[2]),
@@ -1023,8 +1047,6 @@ class PlyModel:
             r_index=cat(res[0]), r_moment=cat(res[1]), r_sign=cat(res[2], float),
             r_dir=cat(res[3]), one_row=one_row, one_col=one_col, one_span=one_span,
             one_grip=one_grip)
-        cache[key] = pat
-        return pat
 
     def _one_span_rows(self, rows: np.ndarray, cols: np.ndarray, e: FloatArray,
                        grips: np.ndarray, *, R: FloatArray | None = None,

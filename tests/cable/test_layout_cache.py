@@ -8,6 +8,8 @@ diagonal post-processing must be ``np.interp``.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from flexplan.cable.ply_model import LAYOUT_CACHE, PlyModel, _points_at
@@ -47,6 +49,7 @@ def test_cached_patterns_do_not_change_an_evaluation():
     model._warm, model._warm_halves = dict(start[0]), dict(start[1])
     lay.cache.clear()
     model._lengths.clear()
+    model._patterns.clear()
     fresh = model.evaluate(P1, state)
     assert warm.converged and fresh.converged
     assert warm.replaced.any(), "the set-up must re-hang a diagonal"
@@ -76,3 +79,35 @@ def test_a_model_keeps_the_layouts_of_its_last_states():
                                       getattr(fresh.layout(s), name), err_msg=name)
     fresh._warm = {k: v for k, v in model._warm.items() if k[0] == s}
     same(model.evaluate(P, s), fresh.evaluate(P, s))
+
+
+def test_layouts_of_one_structure_share_their_patterns():
+    """Consecutive contact states of Example 2's straight-line drape whose layouts have
+    the same span ends (only where the fronts lie differs) get one joint Newton pattern:
+    the second state's evaluation builds none, and equals, bit for bit, the same
+    evaluation with the shared patterns emptied (each layout then builds its own)."""
+    problem, states = linear_states("krogh2019-3d", "krogh2019-ex2", 1)
+    model = PlyModel(problem.ply, problem.surface)
+
+    def structure(s):
+        lay = model.layout(s)
+        return lay.grip.tobytes(), lay.is_fixed.tobytes(), lay.edge.tobytes()
+
+    pairs = [(a, b) for a, b in itertools.pairwise(states)
+             if a[1] != b[1] and a[1].intervals and structure(a[1]) == structure(b[1])]
+    assert pairs, "the drape must have two states with layouts of one structure"
+    (P0, s0), (P1, s1) = pairs[0]
+    model.evaluate(P0, s0)
+    model.evaluate(P1, s0)  # s1's first evaluation starts from the state just solved
+    built = len(model._patterns)
+    shared = model.evaluate(P1, s1)
+    lay1 = model.layout(s1)
+    assert any(isinstance(k, tuple) and k[0] == "joint" for k in lay1.cache)
+    assert len(model._patterns) == built, "the second layout must reuse the first's pattern"
+    again = PlyModel(problem.ply, problem.surface)
+    again.evaluate(P0, s0)
+    again.evaluate(P1, s0)
+    again._patterns.clear()
+    own = again.evaluate(P1, s1)
+    for name in ("H", "points", "tilt", "end_slopes", "gap"):
+        np.testing.assert_array_equal(getattr(shared, name), getattr(own, name), err_msg=name)
