@@ -659,18 +659,19 @@ class LengthSolution:
 
 def _series34(w: NDArray) -> tuple[NDArray, NDArray]:
     """sum_i w^i / (2i+3)! and sum_i w^i / (2i+4)! by Horner, elementwise on ``w``."""
-    coef = _SERIES_COEF.reshape(_SERIES_COEF.shape + (1,) * w.ndim)
-    s = coef[:, -1] * np.ones_like(w)
-    for i in range(_SERIES_TERMS - 2, -1, -1):
-        s = s * w + coef[:, i]
-    return s[0], s[1]
+    return _horner_pair(_SERIES_COEF, w)
 
 
 def _dseries34(w: NDArray) -> tuple[NDArray, NDArray]:
     """The derivatives in w of ``_series34``, by Horner."""
-    coef = _SERIES_DCOEF.reshape(_SERIES_DCOEF.shape + (1,) * w.ndim)
+    return _horner_pair(_SERIES_DCOEF, w)
+
+
+def _horner_pair(table: FloatArray, w: NDArray) -> tuple[NDArray, NDArray]:
+    """The two polynomials of coefficient rows ``table`` (2, terms) at ``w``."""
+    coef = table.reshape(table.shape + (1,) * w.ndim)
     s = coef[:, -1] * np.ones_like(w)
-    for i in range(_SERIES_TERMS - 3, -1, -1):
+    for i in range(table.shape[1] - 2, -1, -1):
         s = s * w + coef[:, i]
     return s[0], s[1]
 
