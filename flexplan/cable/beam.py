@@ -471,8 +471,8 @@ class CableShape:
         ``_tension_sensitivities``, written for few numpy calls; other shapes:
         ``_closed_form_derivs``, within ~2e-12 of the complex steps
         ``_complex_step_derivs`` kept as its reference, one batched solve of 3n complex
-        cables at ~4x the cost), and the length derivatives follow from the quadrature's
-        own nodes.
+        cables that costs 1.05-1.4x as much), and the length derivatives follow from the
+        quadrature's own nodes.
         """
         sens = object.__new__(ShapeSensitivities)  # (frozen dataclass, 9 fields)
         sens.__dict__.update(zip(_SENSITIVITY_FIELDS, self.sensitivity_rows(), strict=True))
