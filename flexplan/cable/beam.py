@@ -543,33 +543,14 @@ class CableShape:
         k = self.k
         groups = self.groups
         series = self.regime == SERIES
-        if len(groups) == 1:
-            reg = groups[0][0]
-            h_safe = np.ones(n) if reg == SERIES else H
-            ends = _ENDS[reg](a, lam, k, q, EI, h_safe)
-            dends = _DENDS[reg](a, lam, k, q, EI, h_safe)
-        else:  # every regime's formulas on all cables, then select (as ``_solve``)
-            h_safe = np.where(series, 1.0, H)
-            stack = dstack = None
-            for reg, _ in groups:
-                lam_r = np.where(series, lam, 0.0) if reg == SERIES else lam
-                vals = np.array(_ENDS[reg](a, lam_r, k, q, EI, h_safe))
-                dvals = np.array(_DENDS[reg](a, lam_r, k, q, EI, h_safe))
-                pick = self.regime == reg
-                stack = vals if stack is None else np.where(pick, vals, stack)
-                dstack = dvals if dstack is None else np.where(pick, dvals, dstack)
-            ends, dends = tuple(stack), tuple(dstack)
-        _, E1, E2, Oa, Oh1, O2, _, r1, r2 = ends
-        _, dE1, dE2, dOa, dOh1, dO2, _, dr1, dr2 = dends
+        h_safe = np.where(series, 1.0, H)
+        ends = _by_regime(_ENDS, self.regime, groups, a, lam, k, q, EI, H)
+        E2, Oa, O2 = ends[2], ends[3], ends[5]
+        _, dE1, dE2, dOa, dOh1, dO2, _, dr1, dr2 = _by_regime(_DENDS, self.regime, groups, a,
+                                                             lam, k, q, EI, H)
         f0, f1 = self.free0, self.free1
-        chord_slope = self.rise / span
-        m00, m01 = np.where(f0, E2, -E1), np.where(f0, -O2, Oh1)
-        m10, m11 = np.where(f1, E2, E1), np.where(f1, O2, Oh1)
-        inv = 1.0 / (m00 * m11 - m01 * m10)
-        b0 = np.where(f0, -r2, self.slope0 + r1 - chord_slope)
-        b1 = np.where(f1, -r2, self.slope1 - r1 - chord_slope)
-        C = (b0 * m11 - m01 * b1) * inv
-        D = (m00 * b1 - m10 * b0) * inv
+        m00, m01, m10, m11, inv, C, D = _end_system(ends, groups, self.rise / span,
+                                                    self.slope0, self.slope1, f0, f1)
         rhs0 = np.where(f0, -dr2, dr1) - (np.where(f0, dE2, -dE1) * C
                                           + np.where(f0, -dO2, dOh1) * D)
         rhs1 = np.where(f1, -dr2, -dr1) - (np.where(f1, dE2, dE1) * C
@@ -1517,6 +1498,50 @@ def _regimes(x: FloatArray) -> tuple[IntArray, tuple[tuple[int, Index], ...]]:
     return regime, tuple(groups)
 
 
+def _by_regime(table: dict[int, Callable[..., tuple[NDArray, ...]]], regime: IntArray,
+               groups: tuple[tuple[int, Index], ...], a: NDArray, lam: NDArray, k: NDArray,
+               q: NDArray, EI: NDArray, H: NDArray) -> tuple[NDArray, ...]:
+    """Each cable's values of ``table`` (``_ENDS`` or ``_DENDS``) for its regime: with
+    several regimes every regime's formulas on all cables, then selected (cheaper than
+    gathers); series formulas see lambda = 0 elsewhere (the series of a stiff cable could
+    overflow) and the others H = 1 at series cables (q / 2H is not used there)."""
+    if len(groups) == 1:
+        return table[groups[0][0]](a, lam, k, q, EI, H)
+    series = regime == SERIES
+    h_safe = np.where(series, 1.0, H)
+    stack = None
+    for reg, _ in groups:
+        lam_r = np.where(series, lam, 0.0) if reg == SERIES else lam
+        vals = np.array(table[reg](a, lam_r, k, q, EI, h_safe))
+        stack = vals if stack is None else np.where(regime == reg, vals, stack)
+    return tuple(stack)
+
+
+def _end_system(ends: tuple[NDArray, ...], groups: tuple[tuple[int, Index], ...],
+                chord_slope: NDArray, slope0: NDArray, slope1: NDArray, free0: BoolArray,
+                free1: BoolArray) -> tuple[NDArray, ...]:
+    """The 2x2 end system of the closed form (prescribed slope or zero moment at each
+    end) from the end values ``ends``: m00, m01, m10, m11, the inverse of its
+    determinant (NaN on a critical load) and the solution C, D."""
+    _, E1, E2, _, Oh1, O2, _, r1, r2 = ends
+    m00 = np.where(free0, E2, -E1)
+    m01 = np.where(free0, -O2, Oh1)
+    b0 = np.where(free0, -r2, slope0 + r1 - chord_slope)
+    m10 = np.where(free1, E2, E1)
+    m11 = np.where(free1, O2, Oh1)
+    b1 = np.where(free1, -r2, slope1 - r1 - chord_slope)
+    det = m00 * m11 - m01 * m10
+    if any(reg == COMPRESSION for reg, _ in groups):  # the only regime with critical loads
+        scale = np.maximum(np.abs(m00), np.abs(m01)) * np.maximum(np.abs(m10), np.abs(m11))
+        singular = ~(np.abs(det.real) > CRITICAL_LOAD_RTOL * scale)
+        if singular.any():
+            det = np.where(singular, np.nan, det)
+    inv = 1.0 / det
+    C = (b0 * m11 - m01 * b1) * inv
+    D = (m00 * b1 - m10 * b0) * inv
+    return m00, m01, m10, m11, inv, C, D
+
+
 def _solve(span, rise, q, EI, H, slope0, slope1, free0, free1) -> CableShape:
     """``solve_shape`` on validated ``(n,)`` arrays (H and slopes may be complex)."""
     if H.dtype == np.float64 and slope0.dtype == np.float64 and slope1.dtype == np.float64:
@@ -1536,37 +1561,13 @@ def _solve(span, rise, q, EI, H, slope0, slope1, free0, free1) -> CableShape:
     else:  # analytic in lambda on each side (complex steps), sqrt|lambda| for real lambda
         k = np.sqrt(np.where(lam_re < 0.0, -lam, lam))
 
+    ends = _by_regime(_ENDS, regime, groups, a, lam, k, q, EI, H)
     if len(groups) == 1:
-        ends = _ENDS[groups[0][0]](a, lam, k, q, EI, H)
         P = ends[8] * 0.5 if groups[0][0] != SERIES else np.zeros(n)
-    else:  # every regime's formulas on all cables, then select: cheaper than gathers
-        series = regime == SERIES
-        h_safe = np.where(series, 1.0, H)  # q / 2H is not used for series cables
-        stack = None
-        for reg, _ in groups:  # (the series of a stiff cable could overflow: lambda -> 0)
-            lam_r = np.where(series, lam, 0.0) if reg == SERIES else lam
-            vals = np.array(_ENDS[reg](a, lam_r, k, q, EI, h_safe))
-            stack = vals if stack is None else np.where(regime == reg, vals, stack)
-        ends = tuple(stack)
-        P = np.where(series, 0.0, 0.5 * ends[8])
-    Ea, E1, E2, Oa, Oh1, O2, ra, r1, r2 = ends
-
-    chord_slope = rise / span
-    m00 = np.where(free0, E2, -E1)
-    m01 = np.where(free0, -O2, Oh1)
-    b0 = np.where(free0, -r2, slope0 + r1 - chord_slope)
-    m10 = np.where(free1, E2, E1)
-    m11 = np.where(free1, O2, Oh1)
-    b1 = np.where(free1, -r2, slope1 - r1 - chord_slope)
-    det = m00 * m11 - m01 * m10
-    if any(reg == COMPRESSION for reg, _ in groups):  # the only regime with critical loads
-        scale = np.maximum(np.abs(m00), np.abs(m01)) * np.maximum(np.abs(m10), np.abs(m11))
-        singular = ~(np.abs(det.real) > CRITICAL_LOAD_RTOL * scale)
-        if singular.any():
-            det = np.where(singular, np.nan, det)
-    inv = 1.0 / det
-    C = (b0 * m11 - m01 * b1) * inv
-    D = (m00 * b1 - m10 * b0) * inv
+    else:
+        P = np.where(regime == SERIES, 0.0, 0.5 * ends[8])
+    Ea, _, _, Oa, _, _, ra, _, _ = ends
+    *_, C, D = _end_system(ends, groups, rise / span, slope0, slope1, free0, free1)
     A = 0.5 * rise - ra - Ea * C
     B = (0.5 * rise - Oa * D) / a
 
