@@ -13,14 +13,16 @@ planning below the drape duration.
     .venv/bin/python benchmarks/bench_plan.py [--runs 3] [--cases 2d ex1 ...]
         [--max-wall-time 300] [--step-method slsqp|linearized|auto]
 
-``--max-wall-time`` sets the optimizer's wall-clock budget [s] (a settings file in a
-temporary folder); an infeasible case ends at that budget at the latest, and its line
-says so. The machine is noisy: compare figures of one run of this script only.
+The package is byte-compiled first (``precompile``). ``--max-wall-time`` sets the
+optimizer's wall-clock budget [s] (a settings file in a temporary folder); an infeasible
+case ends at that budget at the latest, and its line says so. The machine is noisy:
+compare figures of one run of this script only.
 """
 
 from __future__ import annotations
 
 import argparse
+import compileall
 import json
 import os
 import resource
@@ -46,6 +48,16 @@ CASES: dict[str, tuple[str, str, float | None]] = {
     "gentle-6x4": ("gentle", "gentle-6x4", 60.0),
 }
 MEMORY_GOAL_MB = 300.0
+
+
+def precompile() -> None:
+    """Byte-compile the flexplan package that the processes import, as ``pip install`` of
+    a wheel does (the Docker image): with PYTHONDONTWRITEBYTECODE set, as on this machine,
+    an editable install compiles every module again in every process (0.2-0.4 s of each
+    process here), which is not the planner's cost."""
+    import flexplan
+
+    compileall.compile_dir(Path(flexplan.__file__).parent, quiet=1)
 
 
 def run_once(mold: str, ply: str, settings: Path, out: Path) -> tuple[float, float, dict]:
@@ -75,6 +87,7 @@ def main() -> None:
     ap.add_argument("--step-method", choices=["slsqp", "linearized", "auto"], default=None,
                     help="the optimizer's step_method (default: the kit's)")
     args = ap.parse_args()
+    precompile()
     print(f"{'case':<11} {'status':<10} {'wall s':>8} {'spread':>7} {'goal':>5} "
           f"{'peak MB':>8} {'iter':>5} {'evals':>7} {'evals/s':>8} {'plan/drape':>10}")
     with tempfile.TemporaryDirectory() as tmp:
