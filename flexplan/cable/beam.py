@@ -45,6 +45,7 @@ from __future__ import annotations
 import functools
 import logging
 import math
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -1742,11 +1743,73 @@ def singular_loads(
 # ---------------------------------------------------------------- length equation
 
 
+try:  # the compiled arc length (``_cbeam.c``), built at install where a C compiler is
+    from flexplan.cable import _cbeam
+except ImportError:  # an install without one: the numpy path, the same to ~1e-13
+    _cbeam = None
+#: ``_length_and_derivative`` by the compiled kernel (when built). False with the
+#: environment variable ``FLEXPLAN_NO_COMPILED`` set (benchmarks compare both in one run).
+USE_COMPILED = _cbeam is not None and not os.environ.get("FLEXPLAN_NO_COMPILED")
+
+
+def compiled_pays(span: FloatArray, EI: FloatArray | float, H: FloatArray) -> bool:
+    """Whether the compiled kernel should answer for these ``(n,)`` cables: when it is
+    built and switched on (``USE_COMPILED``) and some cable is not in tension. An
+    all-tension batch takes numpy's closed-form tension path, one vectorised pass with
+    derivatives in closed form, which beats the kernel's per-cable general closed form
+    and complex steps: on the 14- and 252-cable joint Newton batches of ``bench_ply.py``'s
+    state 226 against 252 us and 449 against 2,717 us a call. With a span in compression
+    or near H = 0, numpy's general path (complex steps over the whole batch) is the slow
+    one."""
+    if not USE_COMPILED:
+        return False
+    a = 0.5 * span
+    return not np.minimum.reduce(H / EI * (a * a)) > _SERIES_KA**2  # NaN: the kernel
+
+
 def _length_and_derivative(
     span, rise, q, EI, H, s0, s1, f0, f1
 ) -> tuple[FloatArray, FloatArray]:
-    """Arc length [m] and d length / dH [m/N]: in closed form for all-tension batches,
-    else by one complex-step solve."""
+    """Arc length [m] and d length / dH [m/N] of ``(n,)`` cables: by the compiled kernel
+    where it pays (``compiled_pays``: the general closed form and a complex step per
+    cable, each on its own quadrature grid), else in numpy
+    (``_length_and_derivative_numpy``)."""
+    if not compiled_pays(span, EI, H):
+        return _length_and_derivative_numpy(span, rise, q, EI, H, s0, s1, f0, f1)
+    n = span.shape[0]
+    length, dlength = np.empty(n), np.empty(n)
+    _cbeam.length_and_derivative(*_kernel_args(n, span, rise, q, EI, H, s0, s1, f0, f1),
+                                 length, dlength)
+    return length, dlength
+
+
+def joint_values(span: FloatArray, rise: FloatArray, q: FloatArray, EI: FloatArray,
+                 H: FloatArray, slope0: FloatArray, slope1: FloatArray, free0: BoolArray,
+                 free1: BoolArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """What a Newton step of the ply model reads of ``(n,)`` cables, by the compiled kernel
+    (``USE_COMPILED`` must be true): arc length ``(n,)`` [m], end moments ``(n, 2)`` [N m]
+    and ``sensitivity_rows`` ``(9, n)``, without building a ``CableShape``. The same values
+    as ``solve_shape(...)``'s ``length()``, ``end_moments()`` and ``sensitivity_rows()`` to
+    round-off (each cable on its own quadrature grid; derivatives by complex steps)."""
+    n = span.shape[0]
+    length, moments, sens = np.empty(n), np.empty((n, 2)), np.empty((9, n))
+    _cbeam.joint_values(*_kernel_args(n, span, rise, q, EI, H, slope0, slope1, free0, free1),
+                        True, length, moments, sens)
+    return length, moments, sens
+
+
+def _kernel_args(n: int, *cables) -> list[NDArray]:
+    """The kernel's inputs: seven float64 and two bool ``(n,)`` contiguous arrays, scalars
+    (a ply's one EI, say) broadcast."""
+    return [np.ascontiguousarray(np.broadcast_to(v, (n,)), dtype=np.bool_ if k >= 7
+                                 else np.float64) for k, v in enumerate(cables)]
+
+
+def _length_and_derivative_numpy(
+    span, rise, q, EI, H, s0, s1, f0, f1
+) -> tuple[FloatArray, FloatArray]:
+    """``_length_and_derivative`` in numpy: in closed form for all-tension batches, else
+    by one complex-step solve."""
     lam = H / EI
     a = 0.5 * span
     a2 = a * a

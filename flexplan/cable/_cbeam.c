@@ -1,0 +1,453 @@
+/* The cable model's compiled kernel: per cable of Eq. (1), its arc length, end moments
+ * and their derivatives, without a CableShape.
+ *
+ * The same closed form as the general path of ``beam.py`` (its module docstring): per
+ * cable the regime by lambda a^2 (series, compression, tension), the end values of the
+ * regime's basis, the 2x2 end system by Cramer's rule (NaN on a critical load), and the
+ * composite 10-point Gauss-Legendre length quadrature of ``CableShape.length`` on the
+ * cable's own grid (uniform panels from the curvature bound, end panels halved down to a
+ * tension boundary layer). Derivatives by complex steps, as numpy's general path takes
+ * them: every quantity is a complex number, H + i h with h = 1e-20 (|H| + EI/L^2), or a
+ * slope + i 1e-20.
+ *
+ * ``length_and_derivative``: length and d length / dH (the Newton of ``solve_length``).
+ * ``joint_values``: length, end moments and the nine ``ShapeSensitivities`` rows (a step
+ * of the ply model's joint Newton). ``beam.compiled_pays`` decides when Python calls
+ * them: batches with a cable not in tension (all-tension batches are faster in numpy's
+ * closed-form tension path).
+ *
+ * Only the grid differs from numpy's: numpy lets cables of a batch share the batch's
+ * grid (the largest need, ``_SHARED_PANELS``), here each cable has its own. Both are
+ * within the rule's accuracy (relative ~1e-13, ``tests/cable/test_cbeam.py``).
+ *
+ * Units as in beam.py: span, rise [m], q [N/m], EI [N m^2], H [N], slopes [-].
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <complex.h>
+#include <math.h>
+
+#define SERIES 0
+#define COMPRESSION 1
+#define TENSION 2
+#define SERIES_KA2 1.0          /* beam._SERIES_KA ** 2 */
+#define SERIES_TERMS 9          /* beam._SERIES_TERMS */
+#define GAUSS_POINTS 10         /* beam._GAUSS_POINTS */
+#define PANEL_CURVATURE 1.5     /* beam._PANEL_CURVATURE */
+#define MIN_PANELS 2            /* beam._MIN_PANELS */
+#define LAYER_WIDTH 0.5         /* beam._LAYER_WIDTH */
+#define MAX_PANELS 1024.0       /* beam._MAX_PANELS */
+#define COMPLEX_STEP 1e-20      /* beam._COMPLEX_STEP */
+#define CRITICAL_LOAD_RTOL 1e-12 /* constants.CRITICAL_LOAD_RTOL */
+
+typedef double complex cplx;
+
+static double S3[SERIES_TERMS], S4[SERIES_TERMS]; /* 1 / (2i+3)!, 1 / (2i+4)! */
+static double GX[GAUSS_POINTS], GW[GAUSS_POINTS]; /* Gauss-Legendre on [0, 1] */
+
+static void init_tables(void)
+{
+    for (int i = 0; i < SERIES_TERMS; ++i) {
+        double f3 = 1.0, f4;
+        for (int j = 2; j <= 2 * i + 3; ++j)
+            f3 *= j; /* exact: every i! up to 21! is a double */
+        f4 = f3 * (2 * i + 4);
+        S3[i] = 1.0 / f3;
+        S4[i] = 1.0 / f4;
+    }
+    /* Legendre roots by Newton from the Chebyshev guesses (Golub-Welsch would do too) */
+    const int n = GAUSS_POINTS;
+    for (int i = 0; i < (n + 1) / 2; ++i) {
+        double x = cos(M_PI * (i + 0.75) / (n + 0.5)), dp = 1.0;
+        for (int it = 0; it < 100; ++it) {
+            double p0 = 1.0, p1 = x;
+            for (int k = 2; k <= n; ++k) {
+                double p2 = ((2 * k - 1) * x * p1 - (k - 1) * p0) / k;
+                p0 = p1;
+                p1 = p2;
+            }
+            dp = n * (x * p1 - p0) / (x * x - 1.0);
+            double dx = p1 / dp;
+            x -= dx;
+            if (fabs(dx) < 1e-16)
+                break;
+        }
+        double p0 = 1.0, p1 = x;
+        for (int k = 2; k <= n; ++k) {
+            double p2 = ((2 * k - 1) * x * p1 - (k - 1) * p0) / k;
+            p0 = p1;
+            p1 = p2;
+        }
+        dp = n * (x * p1 - p0) / (x * x - 1.0);
+        double w = 2.0 / ((1.0 - x * x) * dp * dp);
+        GX[i] = 0.5 * (1.0 - x); /* ascending on [0, 1] */
+        GX[n - 1 - i] = 0.5 * (1.0 + x);
+        GW[i] = GW[n - 1 - i] = 0.5 * w;
+    }
+}
+
+/* phi0..phi4 at u for lambda (beam._phis) */
+static void phis(cplx lam, double u, cplx ph[5])
+{
+    double u2 = u * u;
+    cplx w = lam * u2, s3 = S3[SERIES_TERMS - 1], s4 = S4[SERIES_TERMS - 1];
+    for (int i = SERIES_TERMS - 2; i >= 0; --i) {
+        s3 = s3 * w + S3[i];
+        s4 = s4 * w + S4[i];
+    }
+    ph[3] = u2 * u * s3;
+    ph[4] = u2 * u2 * s4;
+    ph[2] = 0.5 * u2 + lam * ph[4];
+    ph[1] = u + lam * ph[3];
+    ph[0] = 1.0 + lam * ph[2];
+}
+
+typedef struct {
+    int regime;
+    double span, a, p; /* p = q / EI */
+    cplx lam, k, B, c1, c2, P;
+} shape_t;
+
+/* beam._solve for one cable; returns 0 on a critical load (NaN shape) */
+static int solve_shape(double span, double rise, double q, double EI, cplx H, cplx s0,
+                       cplx s1, int f0, int f1, shape_t *sh)
+{
+    double a = 0.5 * span;
+    cplx lam = H / EI;
+    double x = creal(lam) * a * a;
+    int reg = x > SERIES_KA2 ? TENSION : (x < -SERIES_KA2 ? COMPRESSION : SERIES);
+    cplx k = csqrt(creal(lam) < 0.0 ? -lam : lam);
+    cplx E, E1, E2, O, Oh1, O2, r, r1, r2;
+    if (reg == SERIES) {
+        double p = q / EI, ia2 = 1.0 / (a * a), ia3 = ia2 / a;
+        cplx ph[5];
+        phis(lam, a, ph);
+        E = ph[2] * ia2, E1 = ph[1] * ia2, E2 = ph[0] * ia2;
+        O = ph[3] * ia3, Oh1 = (ph[2] - ph[3] / a) * ia3, O2 = ph[1] * ia3;
+        r = -p * ph[4], r1 = -p * ph[3], r2 = -p * ph[2];
+    } else {
+        cplx pp = q / (2.0 * H), k2 = k * k;
+        if (reg == COMPRESSION) {
+            cplx c = ccos(k * a), sn = csin(k * a);
+            E = c, E1 = -k * sn, E2 = -k2 * c;
+            O = sn, Oh1 = k * c - sn / a, O2 = -k2 * sn;
+        } else {
+            cplx e = cexp(-2.0 * k * a), ep = 0.5 * (1.0 + e), em = 0.5 * (1.0 - e);
+            E = ep, E1 = k * em, E2 = k2 * ep;
+            O = em, Oh1 = k * ep - em / a, O2 = k2 * em;
+        }
+        r = pp * a * a, r1 = 2.0 * pp * a, r2 = 2.0 * pp;
+    }
+    double chord_slope = rise / span;
+    cplx m00 = f0 ? E2 : -E1, m01 = f0 ? -O2 : Oh1;
+    cplx b0 = f0 ? -r2 : s0 + r1 - chord_slope;
+    cplx m10 = f1 ? E2 : E1, m11 = f1 ? O2 : Oh1;
+    cplx b1 = f1 ? -r2 : s1 - r1 - chord_slope;
+    cplx det = m00 * m11 - m01 * m10;
+    if (reg == COMPRESSION) { /* the only regime with critical loads (beam._end_system) */
+        double scale = fmax(cabs(m00), cabs(m01)) * fmax(cabs(m10), cabs(m11));
+        if (!(fabs(creal(det)) > CRITICAL_LOAD_RTOL * scale))
+            return 0;
+    }
+    cplx inv = 1.0 / det;
+    cplx C = (b0 * m11 - m01 * b1) * inv, D = (m00 * b1 - m10 * b0) * inv;
+    sh->regime = reg;
+    sh->span = span;
+    sh->a = a;
+    sh->p = q / EI;
+    sh->lam = lam;
+    sh->k = k;
+    sh->B = (0.5 * rise - O * D) / a;
+    if (reg == SERIES) {
+        sh->c1 = C / (a * a), sh->c2 = D / (a * a * a), sh->P = 0.0;
+    } else {
+        if (reg == COMPRESSION)
+            sh->c1 = C, sh->c2 = D;
+        else
+            sh->c1 = 0.5 * (C - D), sh->c2 = 0.5 * (C + D);
+        sh->P = 0.5 * r2;
+    }
+    return 1;
+}
+
+/* uniform panels (the curvature bound, capped) and the end halvings (beam._panel_needs,
+ * _length_on_grid, _end_halvings) */
+static void panels(const shape_t *sh, int *m_out, int *j_out)
+{
+    double need, layer = 0.0;
+    if (sh->regime == SERIES) {
+        double a = sh->a;
+        double curv = 1.55 * cabs(sh->c1) + 1.18 * a * cabs(sh->c2) + 0.55 * fabs(sh->p) * a * a;
+        need = 2.0 * a * curv;
+    } else if (sh->regime == COMPRESSION) {
+        double kr = creal(sh->k);
+        need = (kr * kr * (cabs(sh->c1) + cabs(sh->c2)) + 2.0 * cabs(sh->P)) * sh->span;
+    } else {
+        double kr = creal(sh->k);
+        double jump = kr * fmax(cabs(sh->c1), cabs(sh->c2));
+        double c_l = log(1.0 / fmax(jump, 1e-300));
+        c_l = LAYER_WIDTH + (c_l < 0.0 ? 0.0 : (c_l > 30.0 ? 30.0 : c_l));
+        need = 2.0 * cabs(sh->P) * sh->span;
+        layer = jump > 0.0 ? kr * sh->span / c_l : 0.0;
+    }
+    double m = need * (1.0 / PANEL_CURVATURE);
+    m = m >= 0.0 ? fmin(m, MAX_PANELS) : 0.0; /* NaN -> 0 */
+    int mi = (int)ceil(m);
+    if (mi < MIN_PANELS)
+        mi = MIN_PANELS;
+    double worst = layer / mi;
+    *m_out = mi;
+    *j_out = (worst > 1.0 && worst < 1e18) ? (int)ceil(log2(worst)) : 0;
+}
+
+/* z'(L tau) of the closed form */
+static cplx slope_at(const shape_t *sh, double tau)
+{
+    double L = sh->span;
+    if (sh->regime == SERIES) {
+        cplx ph[5];
+        phis(sh->lam, L * tau - sh->a, ph);
+        return sh->B + sh->c1 * ph[1] + sh->c2 * ph[2] - sh->p * ph[3];
+    }
+    cplx al = sh->B - sh->P * L, be = 2.0 * sh->P * L, kl = sh->k * L;
+    cplx ga = sh->k * sh->c2, de = sh->k * sh->c1;
+    if (sh->regime == COMPRESSION) {
+        cplx th = kl * (tau - 0.5);
+        return al + be * tau + ga * ccos(th) - de * csin(th);
+    }
+    return al + be * tau + ga * cexp(kl * (tau - 1.0)) - de * cexp(-kl * tau);
+}
+
+/* z'' at x = 0 and x = L (beam._eval12_*, order 2) */
+static void curvature_at_ends(const shape_t *sh, cplx *z0, cplx *zL)
+{
+    double a = sh->a;
+    if (sh->regime == SERIES) {
+        cplx ph[5];
+        phis(sh->lam, -a, ph);
+        *z0 = sh->c1 * ph[0] + sh->c2 * ph[1] - sh->p * ph[2];
+        phis(sh->lam, a, ph);
+        *zL = sh->c1 * ph[0] + sh->c2 * ph[1] - sh->p * ph[2];
+        return;
+    }
+    cplx k2 = sh->k * sh->k;
+    if (sh->regime == COMPRESSION) {
+        cplx c = ccos(sh->k * a), sn = csin(sh->k * a); /* cos(-ka) = c, sin(-ka) = -sn */
+        *z0 = 2.0 * sh->P + k2 * (-sh->c1 * c + sh->c2 * sn);
+        *zL = 2.0 * sh->P + k2 * (-sh->c1 * c - sh->c2 * sn);
+        return;
+    }
+    cplx e = cexp(-sh->k * sh->span);
+    *z0 = 2.0 * sh->P + k2 * (sh->c2 * e + sh->c1);
+    *zL = 2.0 * sh->P + k2 * (sh->c2 + sh->c1 * e);
+}
+
+/* the arc lengths of ``ns`` shapes on the grid of the first (the shapes of one cable
+ * under complex steps: their real parts, which set the grid, are the same) */
+static void lengths_of(const shape_t *sh, int ns, cplx *out)
+{
+    int m, j;
+    panels(sh, &m, &j);
+    double h = 1.0 / m;
+    cplx sum[3] = {0.0, 0.0, 0.0};
+    /* breaks: 0, h/2^j, ..., h/2, h, 2h, ..., (m-1)h, 1 - h/2, ..., 1 - h/2^j, 1 */
+    int nb = m + 2 * j + 1;
+    double lo = 0.0;
+    for (int b = 1; b < nb; ++b) {
+        double hi;
+        if (b <= j)
+            hi = h * ldexp(1.0, b - j - 1);
+        else if (b < j + m)
+            hi = h * (b - j);
+        else if (b < nb - 1)
+            hi = 1.0 - h * ldexp(1.0, -(b - j - m + 1));
+        else
+            hi = 1.0;
+        double width = hi - lo;
+        for (int g = 0; g < GAUSS_POINTS; ++g) {
+            double tau = lo + width * GX[g], w = width * GW[g];
+            for (int d = 0; d < ns; ++d) {
+                cplx zp = slope_at(&sh[d], tau);
+                sum[d] += w * csqrt(1.0 + zp * zp);
+            }
+        }
+        lo = hi;
+    }
+    for (int d = 0; d < ns; ++d)
+        out[d] = sh->span * sum[d];
+}
+
+static cplx length_of(const shape_t *sh)
+{
+    cplx out;
+    lengths_of(sh, 1, &out);
+    return out;
+}
+
+static void length_and_derivative(double span, double rise, double q, double EI, double H,
+                                  double s0, double s1, int f0, int f1, double *L, double *dL)
+{
+    shape_t sh;
+    double h = COMPLEX_STEP * (fabs(H) + EI / (span * span));
+    if (!solve_shape(span, rise, q, EI, H + I * h, s0, s1, f0, f1, &sh)) {
+        *L = *dL = NAN;
+        return;
+    }
+    cplx len = length_of(&sh);
+    *L = creal(len);
+    *dL = cimag(len) / h;
+}
+
+/* length [m], end moments EI z'' [N m] and, with ``sens``, their derivatives by H, slope0
+ * and slope1 in ``ShapeSensitivities`` order (rows: length, moment0, moment1; each by H,
+ * slope0, slope1), each by a complex step of its own */
+static void joint_values(double span, double rise, double q, double EI, double H, double s0,
+                         double s1, int f0, int f1, int sens, double *L, double M[2],
+                         double *S, Py_ssize_t stride)
+{
+    shape_t sh[3];
+    double hH = COMPLEX_STEP * (fabs(H) + EI / (span * span)), hs = COMPLEX_STEP;
+    int ns = sens ? 3 : 1, ok = 1;
+    ok &= solve_shape(span, rise, q, EI, H + I * hH, s0, s1, f0, f1, &sh[0]);
+    if (sens) {
+        ok &= solve_shape(span, rise, q, EI, H, s0 + I * hs, s1, f0, f1, &sh[1]);
+        ok &= solve_shape(span, rise, q, EI, H, s0, s1 + I * hs, f0, f1, &sh[2]);
+    }
+    if (!ok) {
+        *L = M[0] = M[1] = NAN;
+        for (int r = 0; sens && r < 9; ++r)
+            S[r * stride] = NAN;
+        return;
+    }
+    cplx len[3], z0[3], zL[3];
+    lengths_of(sh, ns, len);
+    for (int d = 0; d < ns; ++d)
+        curvature_at_ends(&sh[d], &z0[d], &zL[d]);
+    *L = creal(len[0]);
+    M[0] = EI * creal(z0[0]);
+    M[1] = EI * creal(zL[0]);
+    if (!sens)
+        return;
+    double step[3] = {hH, hs, hs};
+    for (int d = 0; d < 3; ++d) {
+        S[d * stride] = cimag(len[d]) / step[d];
+        S[(3 + d) * stride] = EI * cimag(z0[d]) / step[d];
+        S[(6 + d) * stride] = EI * cimag(zL[d]) / step[d];
+    }
+}
+
+static int get(PyObject *obj, Py_buffer *view, int writable, Py_ssize_t item,
+               Py_ssize_t n, const char *name)
+{
+    if (PyObject_GetBuffer(obj, view, (writable ? PyBUF_WRITABLE : PyBUF_SIMPLE)
+                                          | PyBUF_C_CONTIGUOUS) < 0)
+        return 0;
+    if (view->len != n * item) {
+        PyErr_Format(PyExc_ValueError, "%s: %zd bytes, expected %zd", name, view->len,
+                     n * item);
+        PyBuffer_Release(view);
+        return 0;
+    }
+    return 1;
+}
+
+static PyObject *py_length_and_derivative(PyObject *self, PyObject *args)
+{
+    static const char *names[11] = {"span", "rise", "q", "EI", "H", "slope0", "slope1",
+                                    "free0", "free1", "length", "dlength"};
+    PyObject *obj[11];
+    Py_buffer view[11];
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOOO", &obj[0], &obj[1], &obj[2], &obj[3], &obj[4],
+                          &obj[5], &obj[6], &obj[7], &obj[8], &obj[9], &obj[10]))
+        return NULL;
+    Py_buffer first;
+    if (PyObject_GetBuffer(obj[0], &first, PyBUF_SIMPLE | PyBUF_C_CONTIGUOUS) < 0)
+        return NULL;
+    Py_ssize_t n = first.len / (Py_ssize_t)sizeof(double);
+    PyBuffer_Release(&first);
+    int got = 0;
+    for (; got < 11; ++got) {
+        int is_bool = got == 7 || got == 8;
+        if (!get(obj[got], &view[got], got >= 9, is_bool ? 1 : (Py_ssize_t)sizeof(double), n,
+                 names[got]))
+            break;
+    }
+    if (got == 11) {
+        const double *span = view[0].buf, *rise = view[1].buf, *q = view[2].buf;
+        const double *EI = view[3].buf, *H = view[4].buf, *s0 = view[5].buf, *s1 = view[6].buf;
+        const unsigned char *f0 = view[7].buf, *f1 = view[8].buf;
+        double *L = view[9].buf, *dL = view[10].buf;
+        Py_BEGIN_ALLOW_THREADS
+        for (Py_ssize_t i = 0; i < n; ++i)
+            length_and_derivative(span[i], rise[i], q[i], EI[i], H[i], s0[i], s1[i], f0[i],
+                                  f1[i], &L[i], &dL[i]);
+        Py_END_ALLOW_THREADS
+    }
+    for (int i = 0; i < got; ++i)
+        PyBuffer_Release(&view[i]);
+    if (got < 11)
+        return NULL;
+    Py_RETURN_NONE;
+}
+
+static PyObject *py_joint_values(PyObject *self, PyObject *args)
+{
+    static const char *names[12] = {"span", "rise", "q", "EI", "H", "slope0", "slope1",
+                                    "free0", "free1", "length", "moments", "sensitivities"};
+    PyObject *obj[12];
+    Py_buffer view[12];
+    int sens;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOpOOO", &obj[0], &obj[1], &obj[2], &obj[3], &obj[4],
+                          &obj[5], &obj[6], &obj[7], &obj[8], &sens, &obj[9], &obj[10],
+                          &obj[11]))
+        return NULL;
+    Py_buffer first;
+    if (PyObject_GetBuffer(obj[0], &first, PyBUF_SIMPLE | PyBUF_C_CONTIGUOUS) < 0)
+        return NULL;
+    Py_ssize_t n = first.len / (Py_ssize_t)sizeof(double);
+    PyBuffer_Release(&first);
+    int got = 0;
+    for (; got < 12; ++got) {
+        Py_ssize_t item = (got == 7 || got == 8) ? 1 : (Py_ssize_t)sizeof(double);
+        Py_ssize_t count = got == 10 ? 2 * n : (got == 11 ? 9 * n : n);
+        if (!get(obj[got], &view[got], got >= 9, item, count, names[got]))
+            break;
+    }
+    if (got == 12) {
+        const double *span = view[0].buf, *rise = view[1].buf, *q = view[2].buf;
+        const double *EI = view[3].buf, *H = view[4].buf, *s0 = view[5].buf, *s1 = view[6].buf;
+        const unsigned char *f0 = view[7].buf, *f1 = view[8].buf;
+        double *L = view[9].buf, *M = view[10].buf, *S = view[11].buf;
+        Py_BEGIN_ALLOW_THREADS
+        for (Py_ssize_t i = 0; i < n; ++i)
+            joint_values(span[i], rise[i], q[i], EI[i], H[i], s0[i], s1[i], f0[i], f1[i], sens,
+                         &L[i], &M[2 * i], &S[i], n);
+        Py_END_ALLOW_THREADS
+    }
+    for (int i = 0; i < got; ++i)
+        PyBuffer_Release(&view[i]);
+    if (got < 12)
+        return NULL;
+    Py_RETURN_NONE;
+}
+
+static PyMethodDef methods[] = {
+    {"joint_values", py_joint_values, METH_VARARGS,
+     "joint_values(span, rise, q, EI, H, slope0, slope1, free0, free1, sens, length, "
+     "moments, sensitivities)\n\nArc length [m] (n,), end moments [N m] (n, 2) and, when "
+     "sens, their derivatives (9, n) by H, slope0, slope1 (ShapeSensitivities order) of n "
+     "cables into the last three float64 arrays (sensitivities untouched without sens)."},
+    {"length_and_derivative", py_length_and_derivative, METH_VARARGS,
+     "length_and_derivative(span, rise, q, EI, H, slope0, slope1, free0, free1, length, "
+     "dlength)\n\nArc length [m] and d length / dH [m/N] of n cables into the last two "
+     "(n,) float64 arrays; the others are C-contiguous (n,) float64, free0/free1 bool."},
+    {NULL, NULL, 0, NULL}};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_cbeam",
+                                    "Compiled kernel of the cable model (beam.py): lengths, end moments, derivatives.", -1, methods};
+
+PyMODINIT_FUNC PyInit__cbeam(void)
+{
+    init_tables();
+    return PyModule_Create(&module);
+}

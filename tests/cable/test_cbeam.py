@@ -1,0 +1,192 @@
+"""The compiled arc length (``flexplan/cable/_cbeam.c``) against the numpy closed form.
+
+Both compute the length of Eq. (1)'s closed form by the composite Gauss-Legendre rule of
+``CableShape.length`` and d length / dH by a complex step; the kernel gives every cable
+its own grid, as numpy does for a batch of one cable. So cable by cable they must agree
+to round-off, in every regime and with either end condition.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flexplan.cable import beam
+
+cbeam = pytest.importorskip("flexplan.cable._cbeam", reason="built without a C compiler")
+
+
+def _random_cables(n: int, seed: int) -> tuple[np.ndarray, ...]:
+    """Ply-like cables in the three regimes, by lambda a^2: series (|.| <= 1), compression
+    up to near the pinned-pinned critical load (pi^2 / 4 = 2.47; clamped ends reach 9.87),
+    tension up to 1e4; slopes up to 31 deg, pinned and clamped ends."""
+    rng = np.random.default_rng(seed)
+    span = rng.uniform(0.03, 0.2, n)
+    rise = rng.uniform(-0.3, 0.3, n) * span
+    q = rng.uniform(3.0, 25.0, n)
+    EI = 10.0 ** rng.uniform(-5.5, -3.5, n)
+    third = n // 3
+    x = np.concatenate([rng.uniform(-1.0, 1.0, third),
+                        -(10.0 ** rng.uniform(0.0, np.log10(9.0), third)),
+                        10.0 ** rng.uniform(0.0, 4.0, n - 2 * third)])
+    H = x * EI / (0.5 * span) ** 2
+    s0, s1 = rng.uniform(-0.6, 0.6, n), rng.uniform(-0.6, 0.6, n)
+    f0, f1 = rng.random(n) < 0.4, rng.random(n) < 0.4
+    return span, rise, q, EI, H, s0, s1, f0, f1
+
+
+def _compiled(*cables: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    n = cables[0].shape[0]
+    length, dlength = np.empty(n), np.empty(n)
+    cbeam.length_and_derivative(*cables, length, dlength)
+    return length, dlength
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_compiled_length_matches_numpy_cable_by_cable(seed):
+    cables = _random_cables(600, seed)
+    length, dlength = _compiled(*cables)
+    for i in range(len(length)):
+        one = [v[i:i + 1] for v in cables]
+        ref, dref = beam._length_and_derivative_numpy(*one)
+        assert np.isfinite(ref[0])
+        assert abs(length[i] - ref[0]) <= 1e-13 * ref[0], i
+        # numpy's all-tension path differentiates in closed form, the kernel by a complex
+        # step: the same derivative of two slightly different quadratures
+        assert abs(dlength[i] - dref[0]) <= 1e-9 * abs(dref[0]), i
+
+
+def test_compiled_derivative_matches_finite_differences():
+    span, rise, q, EI, H, s0, s1, f0, f1 = _random_cables(300, 5)
+    length, dlength = _compiled(span, rise, q, EI, H, s0, s1, f0, f1)
+    step = 1e-5 * (np.abs(H) + EI / span**2)
+    up = _compiled(span, rise, q, EI, H + step, s0, s1, f0, f1)[0]
+    down = _compiled(span, rise, q, EI, H - step, s0, s1, f0, f1)[0]
+    fd = (up - down) / (2.0 * step)
+    # truncation ~ step^2 (measured 4e-6 next to a pole, the cable 45 spans long), and the
+    # quadrature's grid may change between H +- step: its error (below 1e-10 of the length
+    # on these cables) over the step
+    noise = 1e-10 * length / step
+    assert np.all(np.abs(fd - dlength) <= 2e-5 * np.abs(dlength) + noise)
+
+
+def test_cables_are_independent_of_their_batch():
+    cables = _random_cables(90, 11)
+    whole = _compiled(*cables)
+    order = np.random.default_rng(3).permutation(90)
+    shuffled = _compiled(*(np.ascontiguousarray(v[order]) for v in cables))
+    np.testing.assert_array_equal(shuffled[0], whole[0][order])
+    np.testing.assert_array_equal(shuffled[1], whole[1][order])
+
+
+def test_critical_load_gives_nan_as_numpy():
+    """Pinned-pinned at the first Euler load, H = -pi^2 EI / L^2: the end system is singular."""
+    span, EI = np.array([0.1]), np.array([9e-5])
+    args = (span, np.zeros(1), np.array([12.26]), EI, -np.pi**2 * EI / span**2, np.zeros(1),
+            np.zeros(1), np.ones(1, bool), np.ones(1, bool))
+    length, dlength = _compiled(*args)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ref, _ = beam._length_and_derivative_numpy(*args)
+    assert np.isnan(ref[0]) and np.isnan(length[0]) and np.isnan(dlength[0])
+
+
+def test_dispatch_uses_the_kernel_and_the_switch_turns_it_off(monkeypatch):
+    cables = _random_cables(30, 8)
+    monkeypatch.setattr(beam, "USE_COMPILED", True)
+    on = beam._length_and_derivative(*cables)
+    np.testing.assert_array_equal(on[0], _compiled(*cables)[0])
+    monkeypatch.setattr(beam, "USE_COMPILED", False)
+    off = beam._length_and_derivative(*cables)
+    np.testing.assert_array_equal(off[0], beam._length_and_derivative_numpy(*cables)[0])
+    # strided views (a column of the slopes) are accepted, as the numpy path accepts them
+    monkeypatch.setattr(beam, "USE_COMPILED", True)
+    slopes = np.column_stack([cables[5], cables[6]])
+    strided = beam._length_and_derivative(*cables[:5], slopes[:, 0], slopes[:, 1], *cables[7:])
+    np.testing.assert_array_equal(strided[0], on[0])
+
+
+def test_wrong_lengths_are_refused():
+    cables = list(_random_cables(6, 2))
+    cables[3] = cables[3][:5]
+    with pytest.raises(ValueError, match="EI"):
+        _compiled(*cables)
+
+
+def _joint(*cables: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    n = cables[0].shape[0]
+    length, moments, sens = np.empty(n), np.empty((n, 2)), np.empty((9, n))
+    cbeam.joint_values(*cables, True, length, moments, sens)
+    return length, moments, sens
+
+
+@pytest.mark.parametrize("seed", [0, 4])
+def test_joint_values_match_the_numpy_shape_cable_by_cable(seed):
+    """Length, end moments and the nine sensitivity rows, against ``solve_shape`` on each
+    cable alone (the same grid). A pinned end's moment is zero to round-off in both, so
+    the moments and their rows are compared to a scale of the cable's own, q L^2."""
+    cables = _random_cables(300, seed)
+    length, moments, sens = _joint(*cables)
+    span, q, EI = cables[0], cables[2], cables[3]
+    for i in range(len(length)):
+        one = [v[i:i + 1] for v in cables]
+        shape = beam.solve_shape(*one)
+        assert abs(length[i] - shape.length()[0]) <= 1e-13 * length[i], i
+        m_scale = q[i] * span[i] ** 2
+        np.testing.assert_allclose(moments[i], shape.end_moments()[0], rtol=1e-9,
+                                   atol=1e-12 * m_scale, err_msg=str(i))
+        ref = shape.sensitivity_rows()[:, 0]
+        # rows by H, slope0, slope1 of length, moment0, moment1: scales of each
+        h_scale = EI[i] / span[i] ** 2
+        scale = np.array([span[i] / h_scale, span[i], span[i],
+                          m_scale / h_scale, m_scale, m_scale,
+                          m_scale / h_scale, m_scale, m_scale])
+        assert np.all(np.abs(sens[:, i] - ref) <= 1e-7 * np.abs(ref) + 1e-10 * scale), i
+
+
+def test_joint_sensitivities_match_finite_differences():
+    """Each of the nine rows against central differences of the kernel's own values, on
+    cables away from the critical loads (there the end system is ill-conditioned and
+    differences lose their digits; the comparison with numpy above covers them)."""
+    cables = _random_cables(200, 9)
+    x = cables[4] * (0.5 * cables[0]) ** 2 / cables[3]
+    span, rise, q, EI, H, s0, s1, f0, f1 = (v[x > -2.0] for v in cables)
+    _, _, sens = _joint(span, rise, q, EI, H, s0, s1, f0, f1)
+    h_H = 1e-5 * (np.abs(H) + EI / span**2)
+    h_s = np.full_like(H, 1e-6)
+    for k, (dH, d0, d1, h) in enumerate([(h_H, 0, 0, h_H), (0, h_s, 0, h_s),
+                                         (0, 0, h_s, h_s)]):
+        up = _joint(span, rise, q, EI, H + dH, s0 + d0, s1 + d1, f0, f1)
+        down = _joint(span, rise, q, EI, H - dH, s0 - d0, s1 - d1, f0, f1)
+        fd_len = (up[0] - down[0]) / (2.0 * h)
+        fd_m = (up[1] - down[1]) / (2.0 * h[:, None])
+        noise_len = 1e-10 * up[0] / h  # the quadrature grid may change between the steps
+        assert np.all(np.abs(fd_len - sens[k]) <= 2e-5 * np.abs(sens[k]) + noise_len), k
+        for end in range(2):
+            row = sens[3 + 3 * end + k]
+            m_noise = 1e-12 * q * span**2 / h
+            assert np.all(np.abs(fd_m[:, end] - row) <= 2e-5 * np.abs(row) + m_noise), k
+
+
+def test_pinned_end_moments_are_zero_and_clamped_slopes_are_kept():
+    """A pinned (free) end carries no moment whatever the slopes; a clamped end's moment
+    responds to its slope."""
+    span, rise, q, EI, H, s0, s1, _, _ = _random_cables(60, 13)
+    pinned = np.ones(60, bool)
+    _, moments, sens = _joint(span, rise, q, EI, H, s0, s1, pinned, pinned)
+    assert np.all(np.abs(sens[3:]) <= 1e-9 * (q * span**2 * (1.0 + span**2 / EI)))
+    assert np.all(np.abs(moments) <= 1e-12 * (q * span**2)[:, None])
+    clamped = np.zeros(60, bool)
+    _, _, sens_c = _joint(span, rise, q, EI, H, s0, s1, clamped, clamped)
+    assert np.all(np.abs(sens_c[4]) > 0.0)  # d moment0 / d slope0
+
+
+def test_the_kernel_answers_where_some_cable_is_not_in_tension(monkeypatch):
+    span, EI = np.full(3, 0.1), np.full(3, 1e-4)
+    tension = np.full(3, 5.0) * EI / (0.5 * span) ** 2  # lambda a^2 = 5
+    monkeypatch.setattr(beam, "USE_COMPILED", True)
+    assert not beam.compiled_pays(span, EI, tension)
+    one_compressed = tension * np.array([1.0, -0.1, 1.0])
+    assert beam.compiled_pays(span, EI, one_compressed)
+    assert beam.compiled_pays(span, EI, tension * np.array([1.0, np.nan, 1.0]))
+    monkeypatch.setattr(beam, "USE_COMPILED", False)
+    assert not beam.compiled_pays(span, EI, one_compressed)
