@@ -33,7 +33,8 @@ from functools import cached_property
 
 import numpy as np
 
-from flexplan.cable.beam import singular_loads, solve_length, solve_shape
+from flexplan.cable import beam
+from flexplan.cable.beam import joint_values, singular_loads, solve_length, solve_shape
 from flexplan.cable.contact import ContactState
 from flexplan.constants import LENGTH_RTOL, TAUT_H
 from flexplan.geometry.cells import cell_cos_angle, diagonal_lengths
@@ -780,13 +781,21 @@ class PlyModel:
         J_full = R_full = None
         for _ in range(JOINT_NEWTON):
             slopes = self._slopes(lay, tilt, direction)
-            shape = solve_shape(span, rise, q, mat.EI, H, slopes[:, 0], slopes[:, 1], fe0, fe1)
-            fresh = True
-            length = shape.length()
+            if beam.compiled_pays(span, mat.EI, H):
+                # the compiled kernel: the step's values without a CableShape (the shape of
+                # the answer is then built once, below)
+                length, moments, sens_c = joint_values(span, rise, q, mat.EI, H, slopes[:, 0],
+                                                       slopes[:, 1], fe0, fe1)
+                shape, fresh = None, False
+            else:
+                shape = solve_shape(span, rise, q, mat.EI, H, slopes[:, 0], slopes[:, 1], fe0,
+                                    fe1)
+                fresh, sens_c = True, None
+                length, moments = shape.length(), shape.end_moments()
             r_len = np.where(taut, 0.0, length - fabric)
             over_chord = length - chord
             r_log = np.where(taut, 0.0, np.log(np.where(taut, 1.0, over_chord)) - log_excess)
-            M = np.where(taut[:, None], 0.0, shape.end_moments())
+            M = np.where(taut[:, None], 0.0, moments)
             bad = _per_copy(~(np.isfinite(r_log) & np.all(np.isfinite(M), axis=1)), B)
             exits["not finite"] += int(np.add.reduce(bad & alive))
             alive &= ~bad
@@ -803,7 +812,7 @@ class PlyModel:
                 done |= conv
                 break  # nothing left to step: the Jacobian is not needed
             # to the log variables: d/dw = (H - H_pole) d/dH, length rows / (length - chord)
-            sens = shape.sensitivity_rows()
+            sens = shape.sensitivity_rows() if sens_c is None else sens_c
             h_pole = np.where(taut, 1.0, H - pole)
             inv_oc = np.where(taut, 1.0, 1.0 / np.where(taut, 1.0, over_chord))
             sens[0] *= h_pole * inv_oc
