@@ -431,12 +431,112 @@ static PyObject *py_joint_values(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+/* beam._newton_loop for one cable: the safeguarded Newton on w = log(H - pole) inside
+ * (w_lo, w_hi), on log((length - chord) / excess); the same arithmetic, step by step.
+ * Updates w, w_lo, w_hi and ok in place, writes H and the iterations. Returns 1 when
+ * ``give_up_low`` and a step of a cable not yet longer than its fabric leaves the bracket
+ * at its lower end (the caller then fails every cable), else 0. */
+static int newton_loop(double span, double rise, double q, double EI, double fabric,
+                       double s0, double s1, int f0, int f1, double chord, double excess,
+                       double pole, double *w, double *w_lo, double *w_hi, unsigned char *ok,
+                       double *H, long long *its, int max_iter, int give_up_low, double rtol)
+{
+    const double w_lo0 = *w_lo;
+    int done = !*ok;
+    *H = pole + exp(*w);
+    *its = 0;
+    for (int it = 0; it < max_iter && !done; ++it) {
+        double wa = *w, ha = pole + exp(wa), la, dla;
+        length_and_derivative(span, rise, q, EI, ha, s0, s1, f0, f1, &la, &dla);
+        *its += 1;
+        *H = ha;
+        double f = la - fabric;
+        int conv = fabs(f) <= rtol * fabric;
+        double lo = f > 0.0 ? wa : *w_lo, hi = f < 0.0 ? wa : *w_hi;
+        *w_lo = lo;
+        *w_hi = hi;
+        double r = log((la - chord) / excess), dr = dla * exp(wa) / (la - chord);
+        double step = -r / dr;
+        if (!isnan(step)) /* np.minimum / np.maximum: NaN stays NaN */
+            step = step < -10.0 ? -10.0 : (step > 10.0 ? 10.0 : step);
+        double w_new = wa + step;
+        if (give_up_low && lo <= w_lo0 && !(w_new > lo))
+            return 1;
+        if (!isfinite(w_new) || w_new <= lo || w_new >= hi)
+            w_new = isfinite(hi) ? 0.5 * (lo + hi) : (wa > lo ? wa : lo) + 2.0;
+        int stalled = (hi - lo) <= 1e-15 * (fabs(wa) > 1.0 ? fabs(wa) : 1.0);
+        *w = w_new;
+        if (conv || stalled || !isfinite(f)) {
+            *ok = (unsigned char)conv;
+            done = 1;
+        }
+    }
+    *ok = (unsigned char)(*ok && done && isfinite(*H));
+    return 0;
+}
+
+static PyObject *py_newton_loop(PyObject *self, PyObject *args)
+{
+    enum { NB = 18 };
+    static const char *names[NB] = {"span", "rise", "q", "EI", "fabric", "slope0", "slope1",
+                                    "free0", "free1", "chord", "excess", "pole", "w", "w_lo",
+                                    "w_hi", "ok", "H", "its"};
+    PyObject *obj[NB];
+    Py_buffer view[NB];
+    int max_iter, give_up_low;
+    double rtol;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOOOOOOOipd", &obj[0], &obj[1], &obj[2], &obj[3],
+                          &obj[4], &obj[5], &obj[6], &obj[7], &obj[8], &obj[9], &obj[10],
+                          &obj[11], &obj[12], &obj[13], &obj[14], &obj[15], &obj[16],
+                          &obj[17], &max_iter, &give_up_low, &rtol))
+        return NULL;
+    Py_buffer first;
+    if (PyObject_GetBuffer(obj[0], &first, PyBUF_SIMPLE | PyBUF_C_CONTIGUOUS) < 0)
+        return NULL;
+    Py_ssize_t n = first.len / (Py_ssize_t)sizeof(double);
+    PyBuffer_Release(&first);
+    int got = 0;
+    for (; got < NB; ++got) {
+        Py_ssize_t item = (got == 7 || got == 8 || got == 15) ? 1 : 8;
+        if (!get(obj[got], &view[got], got >= 12, item, n, names[got]))
+            break;
+    }
+    int gave_up = 0;
+    if (got == NB) {
+        const double *d[12];
+        for (int k = 0; k < 12; ++k)
+            d[k] = view[k].buf;
+        const unsigned char *f0 = view[7].buf, *f1 = view[8].buf;
+        double *w = view[12].buf, *w_lo = view[13].buf, *w_hi = view[14].buf;
+        unsigned char *ok = view[15].buf;
+        double *H = view[16].buf;
+        long long *its = view[17].buf;
+        Py_BEGIN_ALLOW_THREADS
+        for (Py_ssize_t i = 0; i < n && !gave_up; ++i)
+            gave_up = newton_loop(d[0][i], d[1][i], d[2][i], d[3][i], d[4][i], d[5][i],
+                                  d[6][i], f0[i], f1[i], d[9][i], d[10][i], d[11][i], &w[i],
+                                  &w_lo[i], &w_hi[i], &ok[i], &H[i], &its[i], max_iter,
+                                  give_up_low, rtol);
+        Py_END_ALLOW_THREADS
+    }
+    for (int i = 0; i < got; ++i)
+        PyBuffer_Release(&view[i]);
+    if (got < NB)
+        return NULL;
+    return PyBool_FromLong(gave_up);
+}
+
 static PyMethodDef methods[] = {
     {"joint_values", py_joint_values, METH_VARARGS,
      "joint_values(span, rise, q, EI, H, slope0, slope1, free0, free1, sens, length, "
      "moments, sensitivities)\n\nArc length [m] (n,), end moments [N m] (n, 2) and, when "
      "sens, their derivatives (9, n) by H, slope0, slope1 (ShapeSensitivities order) of n "
      "cables into the last three float64 arrays (sensitivities untouched without sens)."},
+    {"newton_loop", py_newton_loop, METH_VARARGS,
+     "newton_loop(span, rise, q, EI, fabric, slope0, slope1, free0, free1, chord, excess, "
+     "pole, w, w_lo, w_hi, ok, H, its, max_iter, give_up_low, rtol) -> gave_up\n\n"
+     "beam._newton_loop per cable: w, w_lo, w_hi (float64) and ok (bool) updated in place, "
+     "H [N] and its (int64) written; True when give_up_low stopped it."},
     {"length_and_derivative", py_length_and_derivative, METH_VARARGS,
      "length_and_derivative(span, rise, q, EI, H, slope0, slope1, free0, free1, length, "
      "dlength)\n\nArc length [m] and d length / dH [m/N] of n cables into the last two "

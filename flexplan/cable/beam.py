@@ -1600,8 +1600,6 @@ def _as_cables(*args: ArrayLike) -> list[NDArray]:
     return [v if v.shape == shape else np.broadcast_to(v, shape) for v in arrs]
 
 
-_F64, _BOOL = np.dtype(np.float64), np.dtype(np.bool_)
-
 
 def _ready_cables(span: object, floats: tuple[object, ...], bools: tuple[object, ...],
                   EI: object, positive: tuple[object, ...] = ()) -> FloatArray | None:
@@ -1798,11 +1796,21 @@ def joint_values(span: FloatArray, rise: FloatArray, q: FloatArray, EI: FloatArr
     return length, moments, sens
 
 
+_F64, _BOOL = np.dtype(np.float64), np.dtype(np.bool_)
+
+
 def _kernel_args(n: int, *cables) -> list[NDArray]:
-    """The kernel's inputs: seven float64 and two bool ``(n,)`` contiguous arrays, scalars
-    (a ply's one EI, say) broadcast."""
-    return [np.ascontiguousarray(np.broadcast_to(v, (n,)), dtype=np.bool_ if k >= 7
-                                 else np.float64) for k, v in enumerate(cables)]
+    """The kernel's inputs as contiguous ``(n,)`` arrays, float64 for the first seven and
+    bool after them (the cable arguments' order); scalars (a ply's one EI) broadcast."""
+    out = []
+    for k, v in enumerate(cables):
+        dt = _BOOL if k >= 7 else _F64
+        if not (type(v) is np.ndarray and v.dtype == dt and v.shape == (n,)
+                and v.flags.c_contiguous):  # (the common case costs no numpy call)
+            v = np.ascontiguousarray(np.broadcast_to(v, (n,)), dtype=dt)
+        out.append(v)
+    return out
+
 
 
 def _length_and_derivative_numpy(
@@ -2125,6 +2133,15 @@ def _newton_loop(span, rise, q, EI, fabric, s0, s1, f0, f1, chord, excess, pole,
     the pole: the sign of a root on the other branch (``_branch1_untested``), else of a
     search the caller repeats anyway."""
     n = span.shape[0]
+    if USE_COMPILED:  # the same loop per cable in C (``_cbeam.newton_loop``)
+        H, its = np.empty(n), np.empty(n, np.int64)
+        args = _kernel_args(n, span, rise, q, EI, fabric, s0, s1, f0, f1)
+        tail = _kernel_args(n, chord, excess, pole)
+        gave_up = _cbeam.newton_loop(*args, *tail, w, w_lo, w_hi, ok, H, its, max_iter,
+                                     give_up_low, LENGTH_SOLVE_RTOL)
+        if gave_up:
+            ok[:] = False
+        return H, ok, its
     w_lo0 = w_lo.copy() if give_up_low else w_lo
     cab = (span, rise, q, EI)
     H = pole + np.exp(w)

@@ -190,3 +190,31 @@ def test_the_kernel_answers_where_some_cable_is_not_in_tension(monkeypatch):
     assert beam.compiled_pays(span, EI, tension * np.array([1.0, np.nan, 1.0]))
     monkeypatch.setattr(beam, "USE_COMPILED", False)
     assert not beam.compiled_pays(span, EI, one_compressed)
+
+
+@pytest.mark.parametrize("warm", [False, True])
+def test_length_solve_by_the_compiled_loop_matches_numpy(monkeypatch, warm):
+    """``solve_length`` (branch test, safeguarded Newton, warm starts) with the kernel's
+    Newton loop against the numpy loop: the same converged cables and H to round-off
+    amplified by the length's slope in H (the loop stops at |length - fabric| <= 1e-12
+    of the fabric)."""
+    span, rise, q, EI, H, s0, s1, f0, f1 = _random_cables(240, 21)
+    monkeypatch.setattr(beam, "USE_COMPILED", False)
+    fabric = beam.solve_shape(span, rise, q, EI, H, s0, s1, f0, f1).length()
+    keep = np.isfinite(fabric)
+    args = [v[keep] for v in (span, rise, q, EI)] + [fabric[keep]] + \
+        [v[keep] for v in (s0, s1, f0, f1)]
+    guess = (H[keep] * 1.3) if warm else None
+    ref = beam.solve_length(*args, H_guess=guess)
+    monkeypatch.setattr(beam, "USE_COMPILED", True)
+    got = beam.solve_length(*args, H_guess=guess)
+    assert ref.ok.mean() > 0.9
+    np.testing.assert_array_equal(got.ok, ref.ok)
+    both = ref.ok
+    # the compiled answer meets the length constraint (by the kernel's length, per-cable
+    # grids) as the numpy one does
+    length = _compiled(*args[:4], got.H, *args[5:])[0]
+    assert np.all(np.abs(length[both] - args[4][both]) <= 1.01e-12 * args[4][both])
+    # and lies on the same branch, next to the numpy H
+    dH = np.abs(got.H[both] - ref.H[both])
+    assert np.all(dH <= 1e-6 * (np.abs(ref.H[both]) + EI[keep][both] / span[keep][both] ** 2))
