@@ -25,7 +25,6 @@ import argparse
 import compileall
 import json
 import os
-import resource
 import statistics
 import subprocess
 import sys
@@ -61,19 +60,23 @@ def precompile() -> None:
 
 
 def run_once(mold: str, ply: str, settings: Path, out: Path) -> tuple[float, float, dict]:
-    """One planning process: wall time [s], peak RSS [MB], plan.json (or {})."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    """One planning process: wall time [s], its peak RSS [MB], plan.json (or {})."""
+    log = out.with_suffix(".log")
     t0 = time.perf_counter()
-    proc = subprocess.run(
-        [str(FLEXPLAN), "plan", str(ROOT / f"molds/{mold}.yaml"), "--ply",
-         str(ROOT / f"plies/{ply}.yaml"), "-o", str(out), "--settings", str(settings),
-         "--json", "--quiet"], capture_output=True, text=True, check=False)
+    with log.open("w") as sink:
+        proc = subprocess.Popen(
+            [str(FLEXPLAN), "plan", str(ROOT / f"molds/{mold}.yaml"), "--ply",
+             str(ROOT / f"plies/{ply}.yaml"), "-o", str(out), "--settings", str(settings),
+             "--json", "--quiet"], stdout=subprocess.DEVNULL, stderr=sink)
+        # wait4: this child's own resource usage (RUSAGE_CHILDREN would give the largest
+        # child so far), ru_maxrss in KiB on Linux
+        _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - t0
-    # ru_maxrss of the children is the largest so far [KiB on Linux]; runs go from the
-    # smallest case up, so a later, smaller child is hidden: report the upper bound
-    peak = max(before, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024.0
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    peak = usage.ru_maxrss / 1024.0
     if proc.returncode not in (0, 3):
-        raise SystemExit(f"flexplan plan failed (exit {proc.returncode}): {proc.stderr}")
+        raise SystemExit(f"flexplan plan failed (exit {proc.returncode}): "
+                         f"{log.read_text()[-2000:]}")
     plan_file = out / "plan.json"
     plan = json.loads(plan_file.read_text()) if plan_file.exists() else {}
     return wall, peak, plan
