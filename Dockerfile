@@ -13,11 +13,17 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
 RUN useradd --create-home --uid 1000 --user-group --shell /usr/sbin/nologin flexplan
 
 # The package, installed from this repository as the README says (not editable, so the
-# sources can go once it is in site-packages).
+# sources can go once it is in site-packages). A C compiler is there for the build only:
+# the cable model's compiled kernel (flexplan/cable/_cbeam.c: recorded plan evaluations
+# 1.4-2x faster than the numpy path; README, Performance) is optional to pip, so the
+# import check makes a build without it fail instead of shipping a slower image.
 WORKDIR /src
 COPY pyproject.toml README.md ./
 COPY flexplan ./flexplan
-RUN pip install --no-cache-dir . && cd / && rm -rf /src
+RUN apt-get update && apt-get install -y --no-install-recommends gcc libc6-dev \
+    && pip install --no-cache-dir . \
+    && cd / && python -c "import flexplan.cable._cbeam" && rm -rf /src \
+    && apt-get purge -y --auto-remove gcc libc6-dev && rm -rf /var/lib/apt/lists/*
 
 # The shipped kits and examples, for trying the image without a mount:
 #   docker run --rm flexplan check /opt/flexplan/molds/krogh2019-2d.yaml \

@@ -13,6 +13,7 @@ import shlex
 import shutil
 import subprocess
 import sys
+import sysconfig
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -158,12 +159,13 @@ def dockerignore_patterns() -> list[str]:
 
 
 def context_files(src: str) -> list[str]:
-    """Files under a COPY source (relative to the repository), caches left out."""
+    """Files under a COPY source (relative to the repository), caches and the compiled
+    kernel an editable install builds in place (``*.so``) left out."""
     path = ROOT / src
     if path.is_file():
         return [src]
     return sorted(str(p.relative_to(ROOT)) for p in path.rglob("*") if p.is_file()
-                  and "__pycache__" not in p.parts and not p.name.endswith(".pyc"))
+                  and "__pycache__" not in p.parts and not p.name.endswith((".pyc", ".so")))
 
 
 @pytest.fixture(scope="module")
@@ -269,7 +271,8 @@ def test_copied_files_exist_and_reach_the_build_context(dockerfile, pyproject) -
 def test_dockerignore_keeps_caches_and_git_out() -> None:
     patterns = dockerignore_patterns()
     for rel in (".git/config", "flexplan/__pycache__/cli.cpython-311.pyc", "tests/test_docker.py",
-                "flexplan.egg-info/PKG-INFO"):
+                "flexplan.egg-info/PKG-INFO",
+                "flexplan/cable/_cbeam.cpython-311-x86_64-linux-gnu.so"):
         assert dockerignored(rel, patterns), rel
     for rel in ("flexplan/cli.py", "pyproject.toml", "molds/krogh2019-2d.yaml"):
         assert not dockerignored(rel, patterns), rel
@@ -325,6 +328,12 @@ def test_install_steps_work_in_a_fresh_virtual_environment(tmp_path: Path, docke
                             "import flexplan; print(flexplan.__file__)"], capture_output=True,
                            text=True, cwd=tmp_path, check=True)
     assert str(venv) in where.stdout
+    # the cable model's kernel is built where a C compiler is (the image installs one)
+    if shutil.which((sysconfig.get_config_var("CC") or "cc").split()[0]):
+        kernel = subprocess.run([str(venv / "bin" / "python"), "-c",
+                                 "import flexplan.cable._cbeam as k; print(k.__file__)"],
+                                capture_output=True, text=True, cwd=tmp_path)
+        assert kernel.returncode == 0 and str(venv) in kernel.stdout, kernel.stderr
 
 
 # --------------------------------------------------------------------------- Kubernetes
