@@ -45,6 +45,23 @@ typedef double complex cplx;
 static double S3[SERIES_TERMS], S4[SERIES_TERMS]; /* 1 / (2i+3)!, 1 / (2i+4)! */
 static double GX[GAUSS_POINTS], GW[GAUSS_POINTS]; /* Gauss-Legendre on [0, 1] */
 
+/* P_n(x) by the three-term recurrence, and P_n'(x) */
+static double legendre(int n, double x)
+{
+    double p0 = 1.0, p1 = x;
+    for (int k = 2; k <= n; ++k) {
+        double p2 = ((2 * k - 1) * x * p1 - (k - 1) * p0) / k;
+        p0 = p1;
+        p1 = p2;
+    }
+    return p1;
+}
+
+static double legendre_slope(int n, double x)
+{
+    return n * (x * legendre(n, x) - legendre(n - 1, x)) / (x * x - 1.0);
+}
+
 static void init_tables(void)
 {
     for (int i = 0; i < SERIES_TERMS; ++i) {
@@ -58,27 +75,14 @@ static void init_tables(void)
     /* Legendre roots by Newton from the Chebyshev guesses (Golub-Welsch would do too) */
     const int n = GAUSS_POINTS;
     for (int i = 0; i < (n + 1) / 2; ++i) {
-        double x = cos(M_PI * (i + 0.75) / (n + 0.5)), dp = 1.0;
+        double x = cos(M_PI * (i + 0.75) / (n + 0.5)), dp = legendre_slope(n, x);
         for (int it = 0; it < 100; ++it) {
-            double p0 = 1.0, p1 = x;
-            for (int k = 2; k <= n; ++k) {
-                double p2 = ((2 * k - 1) * x * p1 - (k - 1) * p0) / k;
-                p0 = p1;
-                p1 = p2;
-            }
-            dp = n * (x * p1 - p0) / (x * x - 1.0);
-            double dx = p1 / dp;
+            double dx = legendre(n, x) / dp;
             x -= dx;
+            dp = legendre_slope(n, x);
             if (fabs(dx) < 1e-16)
                 break;
         }
-        double p0 = 1.0, p1 = x;
-        for (int k = 2; k <= n; ++k) {
-            double p2 = ((2 * k - 1) * x * p1 - (k - 1) * p0) / k;
-            p0 = p1;
-            p1 = p2;
-        }
-        dp = n * (x * p1 - p0) / (x * x - 1.0);
         double w = 2.0 / ((1.0 - x * x) * dp * dp);
         GX[i] = 0.5 * (1.0 - x); /* ascending on [0, 1] */
         GX[n - 1 - i] = 0.5 * (1.0 + x);
@@ -117,26 +121,27 @@ static int solve_shape(double span, double rise, double q, double EI, cplx H, cp
     double x = creal(lam) * a * a;
     int reg = x > SERIES_KA2 ? TENSION : (x < -SERIES_KA2 ? COMPRESSION : SERIES);
     cplx k = csqrt(creal(lam) < 0.0 ? -lam : lam);
-    cplx E, E1, E2, O, Oh1, O2, r, r1, r2;
+    /* the end values the end system reads (beam._ENDS; E(a) and r(a) are not needed) */
+    cplx E1, E2, O, Oh1, O2, r1, r2;
     if (reg == SERIES) {
         double p = q / EI, ia2 = 1.0 / (a * a), ia3 = ia2 / a;
         cplx ph[5];
         phis(lam, a, ph);
-        E = ph[2] * ia2, E1 = ph[1] * ia2, E2 = ph[0] * ia2;
+        E1 = ph[1] * ia2, E2 = ph[0] * ia2;
         O = ph[3] * ia3, Oh1 = (ph[2] - ph[3] / a) * ia3, O2 = ph[1] * ia3;
-        r = -p * ph[4], r1 = -p * ph[3], r2 = -p * ph[2];
+        r1 = -p * ph[3], r2 = -p * ph[2];
     } else {
         cplx pp = q / (2.0 * H), k2 = k * k;
         if (reg == COMPRESSION) {
             cplx c = ccos(k * a), sn = csin(k * a);
-            E = c, E1 = -k * sn, E2 = -k2 * c;
+            E1 = -k * sn, E2 = -k2 * c;
             O = sn, Oh1 = k * c - sn / a, O2 = -k2 * sn;
         } else {
             cplx e = cexp(-2.0 * k * a), ep = 0.5 * (1.0 + e), em = 0.5 * (1.0 - e);
-            E = ep, E1 = k * em, E2 = k2 * ep;
+            E1 = k * em, E2 = k2 * ep;
             O = em, Oh1 = k * ep - em / a, O2 = k2 * em;
         }
-        r = pp * a * a, r1 = 2.0 * pp * a, r2 = 2.0 * pp;
+        r1 = 2.0 * pp * a, r2 = 2.0 * pp;
     }
     double chord_slope = rise / span;
     cplx m00 = f0 ? E2 : -E1, m01 = f0 ? -O2 : Oh1;
@@ -351,6 +356,50 @@ static int get(PyObject *obj, Py_buffer *view, int writable, Py_ssize_t item,
     return 1;
 }
 
+/* The buffers of a call's array arguments. ``spec`` per argument: 'f' float64 (n,), 'b'
+ * bool (n,), 'i' int64 (n,), 'F' float64 (n, 2), 'S' float64 (9, n); ``out_from``: the
+ * arguments from there on are written. n is the length of
+ * the first (float64) argument. Returns how many buffers were acquired: all of them on
+ * success (the caller releases as many, ``release``), fewer with a Python error set. */
+static int get_all(PyObject *const *obj, Py_buffer *view, int nb, const char *const *names,
+                   const char *spec, int out_from, Py_ssize_t *n_out)
+{
+    Py_buffer first;
+    if (PyObject_GetBuffer(obj[0], &first, PyBUF_SIMPLE | PyBUF_C_CONTIGUOUS) < 0)
+        return 0;
+    Py_ssize_t n = first.len / (Py_ssize_t)sizeof(double);
+    PyBuffer_Release(&first);
+    *n_out = n;
+    int got = 0;
+    for (; got < nb; ++got) {
+        char c = spec[got];
+        Py_ssize_t item = c == 'b' ? 1 : 8;
+        Py_ssize_t count = c == 'F' ? 2 * n : (c == 'S' ? 9 * n : n);
+        if (!get(obj[got], &view[got], got >= out_from, item, count, names[got]))
+            break;
+    }
+    return got;
+}
+
+static void release(Py_buffer *view, int got)
+{
+    for (int i = 0; i < got; ++i)
+        PyBuffer_Release(&view[i]);
+}
+
+/* The nine cable arguments (span .. free1) of a call, from their buffers */
+typedef struct {
+    const double *span, *rise, *q, *EI, *H, *s0, *s1;
+    const unsigned char *f0, *f1;
+} cables_t;
+
+static cables_t cables_of(const Py_buffer *view)
+{
+    cables_t c = {view[0].buf, view[1].buf, view[2].buf, view[3].buf, view[4].buf,
+                  view[5].buf, view[6].buf, view[7].buf, view[8].buf};
+    return c;
+}
+
 static PyObject *py_length_and_derivative(PyObject *self, PyObject *args)
 {
     static const char *names[11] = {"span", "rise", "q", "EI", "H", "slope0", "slope1",
@@ -360,31 +409,18 @@ static PyObject *py_length_and_derivative(PyObject *self, PyObject *args)
     if (!PyArg_ParseTuple(args, "OOOOOOOOOOO", &obj[0], &obj[1], &obj[2], &obj[3], &obj[4],
                           &obj[5], &obj[6], &obj[7], &obj[8], &obj[9], &obj[10]))
         return NULL;
-    Py_buffer first;
-    if (PyObject_GetBuffer(obj[0], &first, PyBUF_SIMPLE | PyBUF_C_CONTIGUOUS) < 0)
-        return NULL;
-    Py_ssize_t n = first.len / (Py_ssize_t)sizeof(double);
-    PyBuffer_Release(&first);
-    int got = 0;
-    for (; got < 11; ++got) {
-        int is_bool = got == 7 || got == 8;
-        if (!get(obj[got], &view[got], got >= 9, is_bool ? 1 : (Py_ssize_t)sizeof(double), n,
-                 names[got]))
-            break;
-    }
+    Py_ssize_t n;
+    int got = get_all(obj, view, 11, names, "fffffffbbff", 9, &n);
     if (got == 11) {
-        const double *span = view[0].buf, *rise = view[1].buf, *q = view[2].buf;
-        const double *EI = view[3].buf, *H = view[4].buf, *s0 = view[5].buf, *s1 = view[6].buf;
-        const unsigned char *f0 = view[7].buf, *f1 = view[8].buf;
+        cables_t c = cables_of(view);
         double *L = view[9].buf, *dL = view[10].buf;
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t i = 0; i < n; ++i)
-            length_and_derivative(span[i], rise[i], q[i], EI[i], H[i], s0[i], s1[i], f0[i],
-                                  f1[i], &L[i], &dL[i]);
+            length_and_derivative(c.span[i], c.rise[i], c.q[i], c.EI[i], c.H[i], c.s0[i],
+                                  c.s1[i], c.f0[i], c.f1[i], &L[i], &dL[i]);
         Py_END_ALLOW_THREADS
     }
-    for (int i = 0; i < got; ++i)
-        PyBuffer_Release(&view[i]);
+    release(view, got);
     if (got < 11)
         return NULL;
     Py_RETURN_NONE;
@@ -401,31 +437,18 @@ static PyObject *py_joint_values(PyObject *self, PyObject *args)
                           &obj[5], &obj[6], &obj[7], &obj[8], &sens, &obj[9], &obj[10],
                           &obj[11]))
         return NULL;
-    Py_buffer first;
-    if (PyObject_GetBuffer(obj[0], &first, PyBUF_SIMPLE | PyBUF_C_CONTIGUOUS) < 0)
-        return NULL;
-    Py_ssize_t n = first.len / (Py_ssize_t)sizeof(double);
-    PyBuffer_Release(&first);
-    int got = 0;
-    for (; got < 12; ++got) {
-        Py_ssize_t item = (got == 7 || got == 8) ? 1 : (Py_ssize_t)sizeof(double);
-        Py_ssize_t count = got == 10 ? 2 * n : (got == 11 ? 9 * n : n);
-        if (!get(obj[got], &view[got], got >= 9, item, count, names[got]))
-            break;
-    }
+    Py_ssize_t n;
+    int got = get_all(obj, view, 12, names, "fffffffbbfFS", 9, &n);
     if (got == 12) {
-        const double *span = view[0].buf, *rise = view[1].buf, *q = view[2].buf;
-        const double *EI = view[3].buf, *H = view[4].buf, *s0 = view[5].buf, *s1 = view[6].buf;
-        const unsigned char *f0 = view[7].buf, *f1 = view[8].buf;
+        cables_t c = cables_of(view);
         double *L = view[9].buf, *M = view[10].buf, *S = view[11].buf;
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t i = 0; i < n; ++i)
-            joint_values(span[i], rise[i], q[i], EI[i], H[i], s0[i], s1[i], f0[i], f1[i], sens,
-                         &L[i], &M[2 * i], &S[i], n);
+            joint_values(c.span[i], c.rise[i], c.q[i], c.EI[i], c.H[i], c.s0[i], c.s1[i],
+                         c.f0[i], c.f1[i], sens, &L[i], &M[2 * i], &S[i], n);
         Py_END_ALLOW_THREADS
     }
-    for (int i = 0; i < got; ++i)
-        PyBuffer_Release(&view[i]);
+    release(view, got);
     if (got < 12)
         return NULL;
     Py_RETURN_NONE;
@@ -490,17 +513,8 @@ static PyObject *py_newton_loop(PyObject *self, PyObject *args)
                           &obj[11], &obj[12], &obj[13], &obj[14], &obj[15], &obj[16],
                           &obj[17], &max_iter, &give_up_low, &rtol))
         return NULL;
-    Py_buffer first;
-    if (PyObject_GetBuffer(obj[0], &first, PyBUF_SIMPLE | PyBUF_C_CONTIGUOUS) < 0)
-        return NULL;
-    Py_ssize_t n = first.len / (Py_ssize_t)sizeof(double);
-    PyBuffer_Release(&first);
-    int got = 0;
-    for (; got < NB; ++got) {
-        Py_ssize_t item = (got == 7 || got == 8 || got == 15) ? 1 : 8;
-        if (!get(obj[got], &view[got], got >= 12, item, n, names[got]))
-            break;
-    }
+    Py_ssize_t n;
+    int got = get_all(obj, view, NB, names, "fffffffbbffffffbfi", 12, &n);
     int gave_up = 0;
     if (got == NB) {
         const double *d[12];
@@ -519,8 +533,7 @@ static PyObject *py_newton_loop(PyObject *self, PyObject *args)
                                   give_up_low, rtol);
         Py_END_ALLOW_THREADS
     }
-    for (int i = 0; i < got; ++i)
-        PyBuffer_Release(&view[i]);
+    release(view, got);
     if (got < NB)
         return NULL;
     return PyBool_FromLong(gave_up);
@@ -543,8 +556,10 @@ static PyMethodDef methods[] = {
      "(n,) float64 arrays; the others are C-contiguous (n,) float64, free0/free1 bool."},
     {NULL, NULL, 0, NULL}};
 
-static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_cbeam",
-                                    "Compiled kernel of the cable model (beam.py): lengths, end moments, derivatives.", -1, methods};
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_cbeam",
+    "Compiled kernel of the cable model (beam.py): lengths, end moments, derivatives.", -1,
+    methods, NULL, NULL, NULL, NULL};
 
 PyMODINIT_FUNC PyInit__cbeam(void)
 {
