@@ -1741,13 +1741,16 @@ def singular_loads(
 # ---------------------------------------------------------------- length equation
 
 
-try:  # the compiled arc length (``_cbeam.c``), built at install where a C compiler is
+try:  # the compiled kernel (``_cbeam.c``), built at install where a C compiler is
     from flexplan.cable import _cbeam
 except ImportError:  # an install without one: the numpy path, the same to ~1e-13
     _cbeam = None
-#: ``_length_and_derivative`` by the compiled kernel (when built). False with the
-#: environment variable ``FLEXPLAN_NO_COMPILED`` set (benchmarks compare both in one run).
-USE_COMPILED = _cbeam is not None and not os.environ.get("FLEXPLAN_NO_COMPILED")
+#: Whether the compiled kernel answers where it pays (``compiled_pays``): opt-in, with
+#: the environment variable ``FLEXPLAN_COMPILED=1``, when it is built. Not yet the
+#: default: its round-off sends the optimizer down other paths, and on the gentle 3x2 kit
+#: the shipped start then ends infeasible (3 of 4 starts `ok` against 4 of 4 for numpy;
+#: README, Performance, session 19).
+USE_COMPILED = _cbeam is not None and os.environ.get("FLEXPLAN_COMPILED", "0") not in ("", "0")
 
 
 def compiled_pays(span: FloatArray, EI: FloatArray | float, H: FloatArray) -> bool:

@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 
 from flexplan.cable import beam
+from flexplan.cable.ply_model import PlyModel
+from tests.cable.test_warm_and_batch import linear_states
 
 cbeam = pytest.importorskip("flexplan.cable._cbeam", reason="built without a C compiler")
 
@@ -218,3 +220,33 @@ def test_length_solve_by_the_compiled_loop_matches_numpy(monkeypatch, warm):
     # and lies on the same branch, next to the numpy H
     dH = np.abs(got.H[both] - ref.H[both])
     assert np.all(dH <= 1e-6 * (np.abs(ref.H[both]) + EI[keep][both] / span[keep][both] ** 2))
+
+
+@pytest.mark.parametrize("kit", [("krogh2019-2d", "krogh2019-2d", 4),
+                                 ("krogh2019-3d", "krogh2019-ex2", 8)])
+def test_ply_evaluations_with_the_kernel_match_numpy(monkeypatch, kit):
+    """Along the paper's straight-line drapes (contact, placed grippers, buckled spans), the
+    ply model with the kernel (opt-in, ``FLEXPLAN_COMPILED=1``) gives numpy's equilibria:
+    each state evaluated cold by both, single and as a batch of perturbed copies."""
+    problem, states = linear_states(*kit)
+    rng = np.random.default_rng(3)
+    compressed = 0
+    for P, state in states:
+        Ps = P[None] + 1e-6 * rng.standard_normal((4, *P.shape))
+        if problem.surface.dim == 2:
+            Ps[:, :, 1] = 0.0
+        out = {}
+        for on in (False, True):
+            monkeypatch.setattr(beam, "USE_COMPILED", on)
+            model = PlyModel(problem.ply, problem.surface)
+            out[on] = (model.evaluate(P, state), model.evaluate_batch(Ps, state))
+        (ref, ref_b), (got, got_b) = out[False], out[True]
+        assert got.converged == ref.converged
+        if not ref.converged:
+            continue
+        compressed += int(np.any(ref.H < 0))
+        for a, b in [(got, ref), *zip(got_b, ref_b, strict=True)]:
+            np.testing.assert_allclose(a.tilt, b.tilt, atol=1e-7)
+            np.testing.assert_allclose(a.H, b.H, rtol=1e-6, atol=1e-9)
+            np.testing.assert_allclose(a.points, b.points, atol=1e-9)
+    assert compressed, "the drape should pass through spans in compression"
