@@ -1600,6 +1600,8 @@ def _as_cables(*args: ArrayLike) -> list[NDArray]:
     return [v if v.shape == shape else np.broadcast_to(v, shape) for v in arrs]
 
 
+_F64, _BOOL = np.dtype(np.float64), np.dtype(np.bool_)
+
 
 def _ready_cables(span: object, floats: tuple[object, ...], bools: tuple[object, ...],
                   EI: object, positive: tuple[object, ...] = ()) -> FloatArray | None:
@@ -1799,9 +1801,6 @@ def joint_values(span: FloatArray, rise: FloatArray, q: FloatArray, EI: FloatArr
     return length, moments, sens
 
 
-_F64, _BOOL = np.dtype(np.float64), np.dtype(np.bool_)
-
-
 def _kernel_args(n: int, *cables) -> list[NDArray]:
     """The kernel's inputs as contiguous ``(n,)`` arrays, float64 for the first seven and
     bool after them (the cable arguments' order); scalars (a ply's one EI) broadcast."""
@@ -1813,7 +1812,6 @@ def _kernel_args(n: int, *cables) -> list[NDArray]:
             v = np.ascontiguousarray(np.broadcast_to(v, (n,)), dtype=dt)
         out.append(v)
     return out
-
 
 
 def _length_and_derivative_numpy(
