@@ -303,36 +303,31 @@ static void length_and_derivative(double span, double rise, double q, double EI,
     *dL = cimag(len) / h;
 }
 
-/* length [m], end moments EI z'' [N m] and, with ``sens``, their derivatives by H, slope0
- * and slope1 in ``ShapeSensitivities`` order (rows: length, moment0, moment1; each by H,
- * slope0, slope1), each by a complex step of its own */
+/* length [m], end moments EI z'' [N m] and their derivatives by H, slope0 and slope1 in
+ * ``ShapeSensitivities`` order (rows: length, moment0, moment1; each by H, slope0,
+ * slope1), each by a complex step of its own */
 static void joint_values(double span, double rise, double q, double EI, double H, double s0,
-                         double s1, int f0, int f1, int sens, double *L, double M[2],
-                         double *S, Py_ssize_t stride)
+                         double s1, int f0, int f1, double *L, double M[2], double *S,
+                         Py_ssize_t stride)
 {
     shape_t sh[3];
     double hH = COMPLEX_STEP * (fabs(H) + EI / (span * span)), hs = COMPLEX_STEP;
-    int ns = sens ? 3 : 1, ok = 1;
-    ok &= solve_shape(span, rise, q, EI, H + I * hH, s0, s1, f0, f1, &sh[0]);
-    if (sens) {
-        ok &= solve_shape(span, rise, q, EI, H, s0 + I * hs, s1, f0, f1, &sh[1]);
-        ok &= solve_shape(span, rise, q, EI, H, s0, s1 + I * hs, f0, f1, &sh[2]);
-    }
+    int ok = solve_shape(span, rise, q, EI, H + I * hH, s0, s1, f0, f1, &sh[0]);
+    ok &= solve_shape(span, rise, q, EI, H, s0 + I * hs, s1, f0, f1, &sh[1]);
+    ok &= solve_shape(span, rise, q, EI, H, s0, s1 + I * hs, f0, f1, &sh[2]);
     if (!ok) {
         *L = M[0] = M[1] = NAN;
-        for (int r = 0; sens && r < 9; ++r)
+        for (int r = 0; r < 9; ++r)
             S[r * stride] = NAN;
         return;
     }
     cplx len[3], z0[3], zL[3];
-    lengths_of(sh, ns, len);
-    for (int d = 0; d < ns; ++d)
+    lengths_of(sh, 3, len);
+    for (int d = 0; d < 3; ++d)
         curvature_at_ends(&sh[d], &z0[d], &zL[d]);
     *L = creal(len[0]);
     M[0] = EI * creal(z0[0]);
     M[1] = EI * creal(zL[0]);
-    if (!sens)
-        return;
     double step[3] = {hH, hs, hs};
     for (int d = 0; d < 3; ++d) {
         S[d * stride] = cimag(len[d]) / step[d];
@@ -358,8 +353,8 @@ static int get(PyObject *obj, Py_buffer *view, int writable, Py_ssize_t item,
 
 /* The buffers of a call's array arguments. ``spec`` per argument: 'f' float64 (n,), 'b'
  * bool (n,), 'i' int64 (n,), 'F' float64 (n, 2), 'S' float64 (9, n); ``out_from``: the
- * arguments from there on are written. n is the length of
- * the first (float64) argument. Returns how many buffers were acquired: all of them on
+ * arguments from there on are written. n is the length of the first (float64) argument.
+ * Returns how many buffers were acquired: all of them on
  * success (the caller releases as many, ``release``), fewer with a Python error set. */
 static int get_all(PyObject *const *obj, Py_buffer *view, int nb, const char *const *names,
                    const char *spec, int out_from, Py_ssize_t *n_out)
@@ -432,10 +427,8 @@ static PyObject *py_joint_values(PyObject *self, PyObject *args)
                                     "free0", "free1", "length", "moments", "sensitivities"};
     PyObject *obj[12];
     Py_buffer view[12];
-    int sens;
-    if (!PyArg_ParseTuple(args, "OOOOOOOOOpOOO", &obj[0], &obj[1], &obj[2], &obj[3], &obj[4],
-                          &obj[5], &obj[6], &obj[7], &obj[8], &sens, &obj[9], &obj[10],
-                          &obj[11]))
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOO", &obj[0], &obj[1], &obj[2], &obj[3], &obj[4],
+                          &obj[5], &obj[6], &obj[7], &obj[8], &obj[9], &obj[10], &obj[11]))
         return NULL;
     Py_ssize_t n;
     int got = get_all(obj, view, 12, names, "fffffffbbfFS", 9, &n);
@@ -445,7 +438,7 @@ static PyObject *py_joint_values(PyObject *self, PyObject *args)
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t i = 0; i < n; ++i)
             joint_values(c.span[i], c.rise[i], c.q[i], c.EI[i], c.H[i], c.s0[i], c.s1[i],
-                         c.f0[i], c.f1[i], sens, &L[i], &M[2 * i], &S[i], n);
+                         c.f0[i], c.f1[i], &L[i], &M[2 * i], &S[i], n);
         Py_END_ALLOW_THREADS
     }
     release(view, got);
@@ -517,9 +510,9 @@ static PyObject *py_newton_loop(PyObject *self, PyObject *args)
     int got = get_all(obj, view, NB, names, "fffffffbbffffffbfi", 12, &n);
     int gave_up = 0;
     if (got == NB) {
-        const double *d[12];
+        const double *d[12]; /* the float64 inputs (free0 and free1 are bool: not here) */
         for (int k = 0; k < 12; ++k)
-            d[k] = view[k].buf;
+            d[k] = k == 7 || k == 8 ? NULL : view[k].buf;
         const unsigned char *f0 = view[7].buf, *f1 = view[8].buf;
         double *w = view[12].buf, *w_lo = view[13].buf, *w_hi = view[14].buf;
         unsigned char *ok = view[15].buf;
@@ -541,10 +534,10 @@ static PyObject *py_newton_loop(PyObject *self, PyObject *args)
 
 static PyMethodDef methods[] = {
     {"joint_values", py_joint_values, METH_VARARGS,
-     "joint_values(span, rise, q, EI, H, slope0, slope1, free0, free1, sens, length, "
-     "moments, sensitivities)\n\nArc length [m] (n,), end moments [N m] (n, 2) and, when "
-     "sens, their derivatives (9, n) by H, slope0, slope1 (ShapeSensitivities order) of n "
-     "cables into the last three float64 arrays (sensitivities untouched without sens)."},
+     "joint_values(span, rise, q, EI, H, slope0, slope1, free0, free1, length, moments, "
+     "sensitivities)\n\nArc length [m] (n,), end moments [N m] (n, 2) and their "
+     "derivatives (9, n) by H, slope0, slope1 (ShapeSensitivities order) of n cables into "
+     "the last three float64 arrays."},
     {"newton_loop", py_newton_loop, METH_VARARGS,
      "newton_loop(span, rise, q, EI, fabric, slope0, slope1, free0, free1, chord, excess, "
      "pole, w, w_lo, w_hi, ok, H, its, max_iter, give_up_low, rtol) -> gave_up\n\n"

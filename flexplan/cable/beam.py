@@ -1750,7 +1750,7 @@ except ImportError:  # an install without one: the numpy path, the same to ~1e-1
 #: Whether the compiled kernel answers where it pays (``compiled_pays``): opt-in, with
 #: the environment variable ``FLEXPLAN_COMPILED=1``, when it is built. Not yet the
 #: default: its round-off sends the optimizer down other paths, and on the gentle 3x2 kit
-#: the shipped start then ends infeasible (3 of 4 starts `ok` against 4 of 4 for numpy;
+#: the shipped start then ends infeasible (7 of 8 starts `ok` against 8 of 8 for numpy;
 #: README, Performance, session 19).
 USE_COMPILED = _cbeam is not None and os.environ.get("FLEXPLAN_COMPILED", "0") not in ("", "0")
 
@@ -1797,7 +1797,7 @@ def joint_values(span: FloatArray, rise: FloatArray, q: FloatArray, EI: FloatArr
     n = span.shape[0]
     length, moments, sens = np.empty(n), np.empty((n, 2)), np.empty((9, n))
     _cbeam.joint_values(*_kernel_args(n, span, rise, q, EI, H, slope0, slope1, free0, free1),
-                        True, length, moments, sens)
+                        length, moments, sens)
     return length, moments, sens
 
 

@@ -33,8 +33,13 @@ from functools import cached_property
 
 import numpy as np
 
-from flexplan.cable import beam
-from flexplan.cable.beam import joint_values, singular_loads, solve_length, solve_shape
+from flexplan.cable.beam import (
+    compiled_pays,
+    joint_values,
+    singular_loads,
+    solve_length,
+    solve_shape,
+)
 from flexplan.cable.contact import ContactState
 from flexplan.constants import LENGTH_RTOL, TAUT_H
 from flexplan.geometry.cells import cell_cos_angle, diagonal_lengths
@@ -781,7 +786,7 @@ class PlyModel:
         J_full = R_full = None
         for _ in range(JOINT_NEWTON):
             slopes = self._slopes(lay, tilt, direction)
-            if beam.compiled_pays(span, mat.EI, H):
+            if compiled_pays(span, mat.EI, H):
                 # the compiled kernel: the step's values without a CableShape (the shape of
                 # the answer is then built once, below)
                 length, moments, sens_c = joint_values(span, rise, q, mat.EI, H, slopes[:, 0],

@@ -117,7 +117,7 @@ def test_wrong_lengths_are_refused():
 def _joint(*cables: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     n = cables[0].shape[0]
     length, moments, sens = np.empty(n), np.empty((n, 2)), np.empty((9, n))
-    cbeam.joint_values(*cables, True, length, moments, sens)
+    cbeam.joint_values(*cables, length, moments, sens)
     return length, moments, sens
 
 
