@@ -53,19 +53,6 @@ MIN_SPAN_FABRIC = 1e-6
 #: Newton tolerance on the moment residual, relative to EI/length [-].
 MOMENT_RTOL = 1e-10
 MAX_TILT_NEWTON = 30
-#: The nested solve also ends, converged, after a full Newton step whose largest slope
-#: change [-] is below this, and so is what the steps to come would still add (estimated
-#: as the step times r / (1 - r), r the ratio of the last two full steps, at most 0.9);
-#: and when no shorter step lowers the residual after a step below ``JOINT_ACCEPT_STEP``
-#: (the joint Newton's acceptance). Near-taut spans (slack of tens of nm, H of 1e3-1e5 N,
-#: |dlength/dH| ~ 1e-12 m/N) put the moment residual's round-off floor (the error the
-#: length tolerance leaves in H, times dM/dH: 1e-10-1e-7 N m) far above the
-#: ``MOMENT_RTOL`` tolerance (6e-14 N m on the paper's ply); there Newton converged only
-#: linearly down to the floor and then found no smaller residual, and the evaluation was
-#: flagged as not converged after up to ``MAX_TILT_NEWTON`` steps (Example 2's recorded
-#: plan: 98 of 232 unconverged nested solves in its first 1,500 calls, each ~50 ms, had a
-#: last step below 1e-7).
-NESTED_ACCEPT_STEP = 1e-9
 #: Steps of the joint (H, tilt) Newton from a warm start before falling back.
 JOINT_NEWTON = 10
 #: A joint Newton step below this (relative in H, absolute in slope) ends the solve.
@@ -1203,7 +1190,6 @@ class PlyModel:
         # Jacobians only where a step is taken (none for rejected trials or at the end)
         R, J, sol = self._moment_system(lay, tilt, span, rise, fabric, direction, free_end,
                                         H_guess, unknown, jacobian=False)
-        last_step = np.inf  # the last full Newton step's largest slope change
         for _ in range(MAX_TILT_NEWTON):
             if np.max(np.abs(R), initial=0.0) < tol:
                 converged = True
@@ -1228,21 +1214,9 @@ class PlyModel:
                     tilt, R, J, sol, accepted = trial, Rt, None, st, True
                     break
             if not accepted:
-                # no shorter step lowers the residual: its round-off floor, if the step is
-                # as short as the joint Newton accepts (JOINT_ACCEPT_STEP)
-                converged = big < JOINT_ACCEPT_STEP
                 break
             norm = np.linalg.norm(tilt, axis=1)
             over = (norm > max_slope * (1 + 1e-12)) & ~limited
-            if alpha == 1.0 and not np.any(over):
-                # a full step: what the steps to come would still add (NESTED_ACCEPT_STEP)
-                ratio = min(big / last_step, 0.9)
-                if big < NESTED_ACCEPT_STEP and big * ratio < NESTED_ACCEPT_STEP * (1 - ratio):
-                    converged = True
-                    break
-                last_step = big
-            else:
-                last_step = np.inf
             if np.any(over):
                 # the bellow stop: hold at the tilt limit, drop that gripper's balance
                 tilt[over] *= (max_slope / norm[over])[:, None]

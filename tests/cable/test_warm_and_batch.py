@@ -171,34 +171,6 @@ def test_a_gripper_with_one_slack_edge_span_does_not_tilt_across_it():
     assert np.max(np.abs(res)) < 1e-8 * model.material.EI / 0.15
 
 
-@pytest.mark.parametrize("slack", [3e-9, 1e-8, 3e-8])
-@pytest.mark.parametrize("drop", [0.0, 0.01, 0.02])
-def test_a_near_taut_span_converges_at_its_round_off_floor(slack, drop):
-    """A strip whose second span has ``slack`` [m] of fabric over its chord (H ~ 1e3 N,
-    |dlength/dH| ~ 1e-12 m/N): the length tolerance leaves an error in H whose moments
-    (1e-10-1e-8 N m) lie far above the moment tolerance, so the nested solve stops at its
-    round-off floor (``NESTED_ACCEPT_STEP``) instead of running out of steps unconverged
-    (5 of these 9 set-ups did before). The cold answer is flagged converged, balanced by
-    an independent re-solve to well below the moments at play (EI k ~ 0.1 N m per unit of
-    slope), and agrees with the joint Newton's from a warm start."""
-    p = ply(3, 1, 0.1, MAT_2D)
-    chord = 0.1 - slack
-    P = np.array([[0.02, 0, 0.04], [0.1, 0, 0.05],
-                  [0.1 + math.sqrt(chord**2 - drop**2), 0, 0.05 - drop]])
-    model = PlyModel(p, flat(2, -1.0))
-    cold = model.evaluate(P)
-    assert not cold.taut.any() and cold.H[1] > 500.0, "span 2 must be slack and near taut"
-    assert cold.converged
-    free = ~cold.tilt_limited
-    assert np.max(np.abs(moment_residual(model, cold)[free])) < 1e-8
-    before = model.fast_solves
-    warm = model.evaluate(P)  # the joint Newton, from the cold answer
-    assert model.fast_solves == before + 1 and warm.converged
-    np.testing.assert_allclose(warm.tilt, cold.tilt, atol=1e-6, rtol=0)
-    # H itself is known to the length tolerance over |dlength/dH|: 1e-13 m / 4e-12 m/N
-    np.testing.assert_allclose(warm.H, cold.H, rtol=1e-4)
-
-
 def test_warm_start_from_a_taut_span_that_went_slack():
     """A span taut in the warm start (H = TAUT_H) and slack now: the joint Newton starts
     it from the parabola, solves (no fallback) and matches the cold solve."""
