@@ -94,7 +94,8 @@ def paths(problem, calls) -> None:
     """One more pass, timed by the solver that answered: single evaluations by the joint
     Newton (warm), from the last solved state (a new contact state), or the nested solve
     (converged or not); batch copies by the joint Newton or the nested fallback; and why
-    the joint Newton gave up (``PlyModel.joint_exits``)."""
+    the joint Newton gave up (``PlyModel.joint_exits``), and how the nested solves ended
+    (``PlyModel.nested_exits``)."""
     model = PlyModel(problem.ply, problem.surface)
     fallback = [0, 0.0]
     solve_tilts = PlyModel._solve_tilts
@@ -138,6 +139,8 @@ def paths(problem, calls) -> None:
           f"{model.batch_fast}, nested fallback {fallback[0]} in {fallback[1]:.2f} s")
     print("joint Newton gave up (singles and copies): " + (", ".join(
         f"{why} {k}" for why, k in model.joint_exits.most_common() if k) or "never"))
+    print("nested solves ended (singles and fallback copies): " + (", ".join(
+        f"{why} {k}" for why, k in model.nested_exits.most_common() if k) or "never"))
 
 
 def main() -> None:

@@ -53,6 +53,14 @@ MIN_SPAN_FABRIC = 1e-6
 #: Newton tolerance on the moment residual, relative to EI/length [-].
 MOMENT_RTOL = 1e-10
 MAX_TILT_NEWTON = 30
+#: How a nested solve ends (``PlyModel.nested_exits``): converged; no shorter step
+#: lowering the residual, or out of ``MAX_TILT_NEWTON`` steps, each with the last Newton
+#: step below ``JOINT_ACCEPT_STEP`` ("at the floor": near-taut edges, whose H the length
+#: tolerance leaves uncertain by ~1e-5 of itself, put the residual's round-off floor far
+#: above the moment tolerance, and Newton creeps or stops there) or not. Bookkeeping only
+#: (``benchmarks/bench_replay.py --paths``).
+NESTED_EXITS = ("converged", "no descent at the floor", "no descent",
+                "out of steps at the floor", "out of steps")
 #: Steps of the joint (H, tilt) Newton from a warm start before falling back.
 JOINT_NEWTON = 10
 #: A joint Newton step below this (relative in H, absolute in slope) ends the solve.
@@ -248,6 +256,8 @@ class PlyModel:
         #: why joint Newton copies were left to the nested solve, counted by reason
         #: (shared with the batch replicas)
         self.joint_exits: Counter[str] = Counter()
+        #: how nested solves ended, counted by reason (``NESTED_EXITS``; shared likewise)
+        self.nested_exits: Counter[str] = Counter()
         self.batch_copies = 0
         self.batch_fast = 0
         self._warm_halves: dict[tuple, FloatArray] = {}
@@ -1190,9 +1200,11 @@ class PlyModel:
         # Jacobians only where a step is taken (none for rejected trials or at the end)
         R, J, sol = self._moment_system(lay, tilt, span, rise, fabric, direction, free_end,
                                         H_guess, unknown, jacobian=False)
+        why, big = "", np.inf
         for _ in range(MAX_TILT_NEWTON):
             if np.max(np.abs(R), initial=0.0) < tol:
                 converged = True
+                why = NESTED_EXITS[0]
                 break
             if J is None:
                 J = self._moment_jacobian(lay, sol, direction, unknown)
@@ -1214,6 +1226,7 @@ class PlyModel:
                     tilt, R, J, sol, accepted = trial, Rt, None, st, True
                     break
             if not accepted:
+                why = NESTED_EXITS[1] if big < JOINT_ACCEPT_STEP else NESTED_EXITS[2]
                 break
             norm = np.linalg.norm(tilt, axis=1)
             over = (norm > max_slope * (1 + 1e-12)) & ~limited
@@ -1225,6 +1238,9 @@ class PlyModel:
                 R, J, sol = self._moment_system(lay, tilt, span, rise, fabric, direction,
                                                 free_end, sol.H, unknown, jacobian=False)
         self.last_converged = converged
+        if not why:
+            why = NESTED_EXITS[3] if big < JOINT_ACCEPT_STEP else NESTED_EXITS[4]
+        self.nested_exits[why] += 1
         if converged and remember:
             self._remember(lay, state, tilt, sol.H, limited, positions)
         return tilt, limited, sol

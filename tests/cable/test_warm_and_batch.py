@@ -171,6 +171,36 @@ def test_a_gripper_with_one_slack_edge_span_does_not_tilt_across_it():
     assert np.max(np.abs(res)) < 1e-8 * model.material.EI / 0.15
 
 
+@pytest.mark.parametrize("drop", [0.0, 0.01, 0.02])
+def test_a_near_taut_span_stops_the_nested_solve_at_its_round_off_floor(drop):
+    """A strip whose second span has 3 nm of fabric over its chord (H ~ 4 kN, |dlength/dH|
+    ~ 4e-12 m/N): the length tolerance (1e-13 m) leaves H uncertain by ~0.03 N, so the
+    moment residual cannot fall below ~1e-10 N m, far above its tolerance (1e-14 N m here).
+    The nested solve creeps down to that floor and stops there, flagged not converged (the
+    optimizer's penalty on such evaluations keeps plans off near-taut edges: accepting
+    them as converged made plans no better, see benchmarks/HISTORY.md, session 20), and
+    counts it as ended at the floor; the answer is balanced to that floor by an
+    independent re-solve. A clearly slack strip converges."""
+    p = ply(3, 1, 0.1, MAT_2D)
+
+    def strip(slack):
+        chord = 0.1 - slack
+        return np.array([[0.02, 0, 0.04], [0.1, 0, 0.05],
+                         [0.1 + math.sqrt(chord**2 - drop**2), 0, 0.05 - drop]])
+
+    model = PlyModel(p, flat(2, -1.0))
+    ev = model.evaluate(strip(3e-9))
+    assert not ev.taut.any() and ev.H[1] > 3000.0, "span 2 must be slack and near taut"
+    assert not ev.converged
+    assert set(model.nested_exits) <= {"no descent at the floor", "out of steps at the floor"}
+    assert sum(model.nested_exits.values()) == 1
+    free = ~ev.tilt_limited
+    assert np.max(np.abs(moment_residual(model, ev)[free])) < 1e-9
+    slack = PlyModel(p, flat(2, -1.0))
+    assert slack.evaluate(strip(1e-3)).converged
+    assert dict(slack.nested_exits) == {"converged": 1}
+
+
 def test_warm_start_from_a_taut_span_that_went_slack():
     """A span taut in the warm start (H = TAUT_H) and slack now: the joint Newton starts
     it from the parabola, solves (no fallback) and matches the cold solve."""
