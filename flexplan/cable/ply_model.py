@@ -1200,7 +1200,6 @@ class PlyModel:
         # Jacobians only where a step is taken (none for rejected trials or at the end)
         R, J, sol = self._moment_system(lay, tilt, span, rise, fabric, direction, free_end,
                                         H_guess, unknown, jacobian=False)
-        why, big = "", np.inf
         for _ in range(MAX_TILT_NEWTON):
             if np.max(np.abs(R), initial=0.0) < tol:
                 converged = True
@@ -1237,9 +1236,9 @@ class PlyModel:
                 unknown = [g for g in unknown if not limited[g]]
                 R, J, sol = self._moment_system(lay, tilt, span, rise, fabric, direction,
                                                 free_end, sol.H, unknown, jacobian=False)
-        self.last_converged = converged
-        if not why:
+        else:  # out of steps (MAX_TILT_NEWTON >= 1: a step was taken)
             why = NESTED_EXITS[3] if big < JOINT_ACCEPT_STEP else NESTED_EXITS[4]
+        self.last_converged = converged
         self.nested_exits[why] += 1
         if converged and remember:
             self._remember(lay, state, tilt, sol.H, limited, positions)
