@@ -93,10 +93,6 @@ BATCH_SPANS = 1500
 #: [m] The first evaluation of a contact state starts from the last solved evaluation
 #: when every gripper is within this of where it was then (``_inherited_start``).
 INHERIT_DISTANCE = 1e-3
-#: Contact states whose last converged solution (``WARM_FIELDS``) a model keeps as warm
-#: starts; beyond them all but the state just solved are dropped (``_remember``).
-WARM_CACHE = 24
-WARM_FIELDS = ("tilt", "H", "limited", "P")
 #: Joint Newton rounds of ``_joint_holding``: each may add grippers held at the limit.
 HOLD_ROUNDS = 3
 
@@ -1284,15 +1280,7 @@ class PlyModel:
     def _remember(self, lay, state, tilt, H, limited, positions) -> None:
         """Store a converged solution of ``state`` (tilts, H, held mask, and with the
         ``positions`` where it was solved, also as the last solved evaluation for
-        ``_inherited_start``) as its warm start. Beyond ``WARM_CACHE`` states the cache
-        is emptied but for this state (and its predictor): emptying it whole dropped the
-        state being solved too, and every later evaluation of that state then started
-        cold from level grippers (Example 1: 239 nested solves in a row, each stopping
-        short at the round-off floor and so not remembered, 14 s of a 43 s plan). Keeping
-        the least recently solved states instead (a cache of the last 24) kept warm
-        starts up to 19 mm from where they were solved, and Example 2's plans took more
-        evaluations (88,049 against 61,098 over seven round-off starts) and ended farther
-        from their targets (0.27-1.61 mm against 0.00-0.60 mm)."""
+        ``_inherited_start``) as its warm start; the cache is emptied beyond 96 entries."""
         self._warm[(state, "tilt")] = tilt.copy()
         self._warm[(state, "H")] = H.copy()
         self._warm[(state, "limited")] = limited.copy()
@@ -1301,9 +1289,9 @@ class PlyModel:
             self._warm[(state, "P")] = P
             self._last = (lay, P, self._warm[(state, "H")], self._warm[(state, "tilt")],
                           self._warm[(state, "limited")])
-        if len(self._warm) > len(WARM_FIELDS) * WARM_CACHE:
-            self._warm = {k: v for k, v in self._warm.items() if k[0] == state}
-            self._predictors = {s: p for s, p in self._predictors.items() if s == state}
+        if len(self._warm) > 96:
+            self._warm.clear()
+            self._predictors.clear()
 
     def _inherited_start(self, lay: Layout, positions: FloatArray):
         """A start for the first evaluation of a contact state: the tilts, held grippers

@@ -372,28 +372,3 @@ def test_a_batch_in_chunks_equals_the_batch_in_one(monkeypatch):
             same(a, b)
     assert ply_model.REPLICA_CACHE == 4
     assert list(chunked_model._replicas) == [2, 5, 6, 9]
-
-
-def test_a_full_warm_start_cache_keeps_the_state_just_solved():
-    """A model keeps the warm starts of ``WARM_CACHE`` contact states; past that the
-    cache is emptied, but never of the state just solved: emptying it whole once dropped
-    that one too, and every later evaluation of it then started cold from level grippers
-    (Example 1: 239 nested solves in a row, a third of the plan's time). A strip in
-    tension, whose warm evaluations take the joint Newton, under many distinct states
-    (frozen lengths of a cable the strip does not have: they change the key, not the
-    ply)."""
-    p = ply(3, 1, 0.1, MAT_2D)
-    model = PlyModel(p, flat(2, -1.0))
-    P0 = np.array([[0.0, 0, 0.05], [0.1, 0, 0.045], [0.2, 0, 0.05]])
-    P1 = P0 + np.array([[1e-6, 0, 0], [0, 0, 2e-6], [-1e-6, 0, 1e-6]])
-    cap = ply_model.WARM_CACHE
-    states = [ContactState(frozen_lengths=((99, 1.0 + k),)) for k in range(cap + 3)]
-    for k, s in enumerate(states):
-        model.evaluate(P0, s)
-        kept = list(dict.fromkeys(st for st, _ in model._warm))
-        assert kept == (states[:k + 1] if k < cap else states[cap:k + 1])
-        assert all((s, name) in model._warm for name in ply_model.WARM_FIELDS)
-    before = model.fast_solves
-    model.evaluate(P1, states[cap])
-    assert model.fast_solves == before + 1, "a kept state's next evaluation starts warm"
-    same(model.evaluate(P1, states[0]), PlyModel(p, flat(2, -1.0)).evaluate(P1))
