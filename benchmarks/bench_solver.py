@@ -5,7 +5,12 @@ single evaluations the joint (H, tilt) Newton solved (and how many of those from
 trial-point predictor; the first evaluation of every contact state has no warm start and
 is counted with the rest), how many batch copies it solved, and the wall time. What the
 joint Newton does not solve takes the nested solve, ~55 ms each against ~7 ms per joint
-call on this 2-core machine (cProfile of Example 1, session 7).
+call on this 2-core machine (cProfile of Example 1, session 7). Then the tilt solves by
+how they were answered, with their count, time and how the nested solves among them
+ended: the joint Newton from the warm start or from the last solved state; the nested
+solve after the joint Newton gave up (by its reasons), without any start (a cold start
+from level grippers: the state's warm start was never made or was dropped with the
+cache, and nothing was solved within ``INHERIT_DISTANCE``), or for a batch copy.
 
     .venv/bin/python benchmarks/bench_solver.py [--mold krogh2019-3d] [--ply krogh2019-ex1]
         [--iterations 200]
@@ -19,6 +24,7 @@ from collections import Counter
 from dataclasses import replace
 from pathlib import Path
 
+from flexplan.cable import ply_model
 from flexplan.config import load_problem
 from flexplan.drape import incremental
 
@@ -52,6 +58,35 @@ def main() -> None:
         models.append(self.model)
 
     incremental._Drape.__init__ = keep  # type: ignore[method-assign]
+    causes: dict[str, list] = {}
+    solve_tilts = ply_model.PlyModel._solve_tilts
+
+    def timed(self, lay, state, *a, remember=True, **k):  # the answer, classified
+        before = (self.fast_solves, self.inherited_solves, Counter(self.joint_exits),
+                  Counter(self.nested_exits))
+        started = (self._warm.get((state, "tilt")) is not None
+                   and self._warm.get((state, "H")) is not None)
+        t = time.perf_counter()
+        out = solve_tilts(self, lay, state, *a, remember=remember, **k)
+        dt = time.perf_counter() - t
+        gave_up = +(Counter(self.joint_exits) - before[2])
+        if not remember:
+            cause = "nested, a batch copy"
+        elif self.fast_solves > before[0]:
+            cause = "joint Newton, warm start"
+        elif self.inherited_solves > before[1]:
+            cause = "joint Newton, from the last solved state"
+        elif gave_up or started:
+            cause = "nested, the joint Newton gave up: " + (", ".join(sorted(gave_up)) or "-")
+        else:
+            cause = "nested, no start (cold)"
+        row = causes.setdefault(cause, [0, 0.0, Counter()])
+        row[0] += 1
+        row[1] += dt
+        row[2].update(+(Counter(self.nested_exits) - before[3]))
+        return out
+
+    ply_model.PlyModel._solve_tilts = timed  # type: ignore[method-assign]
     t0 = time.perf_counter()
     plan = incremental.plan_drape(problem)
     wall = time.perf_counter() - t0
@@ -69,6 +104,11 @@ def main() -> None:
           f"{m.inherited_solves}")
     print("joint Newton copies left to the nested solve: " + (", ".join(
         f"{why} {n}" for why, n in m.joint_exits.most_common()) or "none"))
+    print("tilt solves by how they were answered (count, time, nested exits):")
+    for cause, (n, dt, ends) in sorted(causes.items(), key=lambda kv: -kv[1][1]):
+        exits = ", ".join(f"{why} {c}" for why, c in ends.most_common())
+        print(f"  {cause}: {n}, {dt:.2f} s ({1000 * dt / n:.1f} ms each)"
+              + (f"; {exits}" if exits else ""))
 
 
 if __name__ == "__main__":
