@@ -84,9 +84,6 @@ SETTLE_ROUNDS = 4
 #: Deepest penetration [m] an accepted step may cause; half the quality threshold of
 #: 1 mm, so that the contact commit of the next iteration can absorb it.
 PENETRATION_STEP_LIMIT = 0.5e-3
-#: Largest tilt change [-] of a finite-difference copy that counts as the same
-#: equilibrium as its point (``_jumped``; FD_STEP moves a sound tilt by ~1e-3 at most).
-JUMP_TILT = 1e-2
 #: Objective added for an evaluation whose moment balance did not converge [-]: far
 #: above any objective of a sound state, so the optimizer steps away from it.
 UNCONVERGED_PENALTY = 10.0
@@ -210,13 +207,6 @@ def ev_state(ev: PlyEvaluation) -> ContactState:
     return ContactState(placed=placed, placed_at=tuple(tuple(ev.positions[g]) for g in placed))
 
 
-def _jumped(base: PlyEvaluation, ev: PlyEvaluation) -> bool:
-    """True when ``ev``, a finite-difference copy of ``base``, is on another equilibrium:
-    other grippers held at the tilt limit, or a tilt more than ``JUMP_TILT`` away."""
-    return (not np.array_equal(ev.tilt_limited, base.tilt_limited)
-            or float(np.max(np.abs(ev.tilt - base.tilt), initial=0.0)) > JUMP_TILT)
-
-
 class _Objective:
     """Phase objective of one iteration with a forward-difference gradient (cached)."""
 
@@ -262,18 +252,13 @@ class _Objective:
             h = np.full(len(x), FD_STEP)
             Ps = np.array([self.cs.positions(self._x + e) for e in steps])
             evs = self.d.model.evaluate_batch(Ps, self.state)
-            base = self.ev if self.ev is not None and self.ev.converged else None
-
-            def sound(ev: PlyEvaluation) -> bool:
-                return ev.converged and (base is None or not _jumped(base, ev))
-
-            back = [j for j, ev in enumerate(evs) if not sound(ev)]
-            if back and base is not None:
+            back = [j for j, ev in enumerate(evs) if not ev.converged]
+            if back and self.ev is not None and self.ev.converged:
                 Pb = np.array([self.cs.positions(self._x - steps[j]) for j in back])
                 # a second batch must not replace the first one's predictor of trial points
                 for j, P, ev in zip(back, Pb, self.d.model.evaluate_batch(
                         Pb, self.state, predict=False), strict=True):
-                    if sound(ev):
+                    if ev.converged:
                         Ps[j], evs[j], h[j] = P, ev, -FD_STEP
             self.batch, self.steps = evs, h
             self._g = np.array([(self.d.objective(P, ev, self.phase) - f0) / hj
