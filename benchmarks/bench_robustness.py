@@ -10,7 +10,10 @@ cannot tell whether a change made a kit more or less robust. This script plans t
 ``--runs`` times with the start height moved by ``i * --eps`` (i = 0, 1, ...; 1 nm by
 default: far below anything a robot or the mold resolves), ``--jobs`` at a time, and
 prints each run's status, iterations, largest target error, cable evaluations and wall
-time as the runs finish, then the rate of ``ok`` runs and the median wall time.
+time as the runs finish, with its recovery events by kind (the optimizer going back a
+few iterations with relaxed settings: where a plan's heavy cost comes from) and the
+plans ``step_method: auto`` tried before, then the rate of ``ok`` runs, the median wall
+time and the evaluations and recovery events in all.
 
     .venv/bin/python benchmarks/bench_robustness.py [--mold krogh2019-3d]
         [--ply krogh2019-ex1] [--runs 8] [--eps 1e-9] [--jobs 2] [--first 0]
@@ -22,6 +25,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from collections import Counter
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import replace
 from pathlib import Path
@@ -33,10 +37,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def plan_once(mold: str, ply: str, shift: float, step_method: str | None = None
-              ) -> tuple[str, int, float, int, float, str]:
+              ) -> tuple[str, int, float, int, float, str, Counter, int]:
     """Plan ``mold`` / ``ply`` with the start moved up by ``shift`` [m] (and the
     optimizer's ``step_method``, if given): status, iterations, largest target error [m],
-    evaluations, wall time [s], reason."""
+    evaluations, wall time [s], reason, recovery events by kind, plans tried before."""
     problem = load_problem(ROOT / f"molds/{mold}.yaml", ROOT / f"plies/{ply}.yaml")
     if step_method:
         problem = replace(problem, settings=replace(problem.settings, step_method=step_method))
@@ -51,7 +55,8 @@ def plan_once(mold: str, ply: str, shift: float, step_method: str | None = None
     plan = incremental.plan_drape(replace(problem, start=start))
     wall = time.perf_counter() - t0
     return (plan.status, plan.quality.iterations, plan.quality.max_target_error,
-            plan.evaluations, wall, plan.reason)
+            plan.evaluations, wall, plan.reason, Counter(e.kind for e in plan.events),
+            len(plan.earlier_attempts))
 
 
 def main() -> None:
@@ -73,15 +78,20 @@ def main() -> None:
         runs = {pool.submit(plan_once, args.mold, args.ply, sh, args.step_method): sh
                 for sh in shifts}
         for done in as_completed(runs):  # as they finish: a run may take many minutes
-            status, its, err, evals, wall, reason = done.result()
-            results.append((status, its, err, evals, wall, reason))
+            status, its, err, evals, wall, reason, events, before = done.result()
+            results.append((status, its, err, evals, wall, reason, events))
             why = f"  ({reason[:90]})" if reason else ""
+            rec = ", ".join(f"{kind} {n}" for kind, n in sorted(events.items()))
+            rec = (f"  recovery: {rec}" if rec else "") + (
+                f"  after {before} plan(s) not ok" if before else "")
             print(f"  +{runs[done]:.1e} m: {status:10s} {its:4d} iterations  "
-                  f"{err * 1e3:6.2f} mm  {evals:7d} evaluations  {wall:7.1f} s{why}", flush=True)
+                  f"{err * 1e3:6.2f} mm  {evals:7d} evaluations  {wall:7.1f} s{rec}{why}",
+                  flush=True)
     ok = sum(r[0] == "ok" for r in results)
     print(f"ok {ok}/{args.runs}; median {statistics.median(r[1] for r in results):.0f} "
           f"iterations, {statistics.median(r[4] for r in results):.1f} s per run "
-          f"(with {args.jobs} runs side by side)")
+          f"(with {args.jobs} runs side by side); {sum(r[3] for r in results)} evaluations "
+          f"and {sum(sum(r[6].values()) for r in results)} recovery events in all")
 
 
 if __name__ == "__main__":
