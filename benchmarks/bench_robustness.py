@@ -10,10 +10,11 @@ cannot tell whether a change made a kit more or less robust. This script plans t
 ``--runs`` times with the start height moved by ``i * --eps`` (i = 0, 1, ...; 1 nm by
 default: far below anything a robot or the mold resolves), ``--jobs`` at a time, and
 prints each run's status, iterations, largest target error, cable evaluations and wall
-time as the runs finish, with its recovery events by kind (the optimizer going back a
-few iterations with relaxed settings: where a plan's heavy cost comes from) and the
-plans ``step_method: auto`` tried before, then the rate of ``ok`` runs, the median wall
-time and the evaluations and recovery events in all.
+time as the runs finish, with the recovery events by kind of the plan it returned (the
+optimizer going back a few iterations with relaxed settings: where a plan's heavy cost
+comes from) and how many plans ``step_method: auto`` tried before it (their evaluations
+are counted, their events are not), then the rate of ``ok`` runs, the median wall time
+and the evaluations and recovery events in all.
 
     .venv/bin/python benchmarks/bench_robustness.py [--mold krogh2019-3d]
         [--ply krogh2019-ex1] [--runs 8] [--eps 1e-9] [--jobs 2] [--first 0]

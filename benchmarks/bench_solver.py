@@ -69,7 +69,7 @@ def main() -> None:
         t = time.perf_counter()
         out = solve_tilts(self, lay, state, *a, remember=remember, **k)
         dt = time.perf_counter() - t
-        gave_up = +(Counter(self.joint_exits) - before[2])
+        gave_up = Counter(self.joint_exits) - before[2]  # positive counts only
         if not remember:
             cause = "nested, a batch copy"
         elif self.fast_solves > before[0]:
@@ -83,7 +83,7 @@ def main() -> None:
         row = causes.setdefault(cause, [0, 0.0, Counter()])
         row[0] += 1
         row[1] += dt
-        row[2].update(+(Counter(self.nested_exits) - before[3]))
+        row[2].update(Counter(self.nested_exits) - before[3])
         return out
 
     ply_model.PlyModel._solve_tilts = timed  # type: ignore[method-assign]
