@@ -14,11 +14,14 @@ time as the runs finish, with the recovery events by kind of the plan it returne
 optimizer going back a few iterations with relaxed settings: where a plan's heavy cost
 comes from) and how many plans ``step_method: auto`` tried before it (their evaluations
 are counted, their events are not), then the rate of ``ok`` runs, the median wall time
-and the evaluations and recovery events in all.
+and the evaluations and recovery events in all. ``--plan-workers``: processes for each
+run's plans of ``step_method: auto`` (``plan_drape``'s ``workers``; 1 by default, so that
+``--jobs`` runs use ``--jobs`` cores: the plans are the same either way, only the wall
+time of a run whose first plan is not ok changes).
 
     .venv/bin/python benchmarks/bench_robustness.py [--mold krogh2019-3d]
         [--ply krogh2019-ex1] [--runs 8] [--eps 1e-9] [--jobs 2] [--first 0]
-        [--step-method slsqp|linearized|auto]
+        [--step-method slsqp|linearized|auto] [--plan-workers 1]
 """
 
 from __future__ import annotations
@@ -37,8 +40,8 @@ from flexplan.drape import incremental
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def plan_once(mold: str, ply: str, shift: float, step_method: str | None = None
-              ) -> tuple[str, int, float, int, float, str, Counter, int]:
+def plan_once(mold: str, ply: str, shift: float, step_method: str | None = None,
+              workers: int = 1) -> tuple[str, int, float, int, float, str, Counter, int]:
     """Plan ``mold`` / ``ply`` with the start moved up by ``shift`` [m] (and the
     optimizer's ``step_method``, if given): status, iterations, largest target error [m],
     evaluations, wall time [s], reason, recovery events by kind, plans tried before."""
@@ -53,7 +56,7 @@ def plan_once(mold: str, ply: str, shift: float, step_method: str | None = None
     else:
         raise SystemExit(f"{ply}: explicit start positions, nothing to shift")
     t0 = time.perf_counter()
-    plan = incremental.plan_drape(replace(problem, start=start))
+    plan = incremental.plan_drape(replace(problem, start=start), workers=workers)
     wall = time.perf_counter() - t0
     return (plan.status, plan.quality.iterations, plan.quality.max_target_error,
             plan.evaluations, wall, plan.reason, Counter(e.kind for e in plan.events),
@@ -70,14 +73,16 @@ def main() -> None:
     ap.add_argument("--first", type=int, default=0, help="first i (skip runs already made)")
     ap.add_argument("--step-method", choices=["slsqp", "linearized", "auto"], default=None,
                     help="the optimizer's step_method (default: the kit's)")
+    ap.add_argument("--plan-workers", type=int, default=1,
+                    help="processes for each run's plans of step_method auto")
     args = ap.parse_args()
     shifts = [i * args.eps for i in range(args.first, args.first + args.runs)]
     print(f"{args.mold} / {args.ply}: start height + i * {args.eps:g} m, {args.jobs} at a time",
           flush=True)
     results = []
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        runs = {pool.submit(plan_once, args.mold, args.ply, sh, args.step_method): sh
-                for sh in shifts}
+        runs = {pool.submit(plan_once, args.mold, args.ply, sh, args.step_method,
+                            args.plan_workers): sh for sh in shifts}
         for done in as_completed(runs):  # as they finish: a run may take many minutes
             status, its, err, evals, wall, reason, events, before = done.result()
             results.append((status, its, err, evals, wall, reason, events))
@@ -91,7 +96,8 @@ def main() -> None:
     ok = sum(r[0] == "ok" for r in results)
     print(f"ok {ok}/{args.runs}; median {statistics.median(r[1] for r in results):.0f} "
           f"iterations, {statistics.median(r[4] for r in results):.1f} s per run "
-          f"(with {args.jobs} runs side by side); {sum(r[3] for r in results)} evaluations "
+          f"(with {args.jobs} runs side by side, {args.plan_workers} process(es) each); "
+          f"{sum(r[3] for r in results)} evaluations "
           f"and {sum(sum(r[6].values()) for r in results)} recovery events in all")
 
 

@@ -64,6 +64,7 @@ from flexplan.config.models import (
     SettingsFile,
     Strict,
 )
+from flexplan.drape.parallel import available_cores
 from flexplan.errors import (
     EXIT_INFEASIBLE,
     EXIT_INPUT,
@@ -291,8 +292,10 @@ def _worker_signal(signum: int, frame: object) -> None:
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
-def run_job(job: Job, out_root: Path, force: bool = False) -> JobResult:
-    """Run one job (in a worker process); every failure becomes a result, none is raised."""
+def run_job(job: Job, out_root: Path, force: bool = False,
+            plan_workers: int | None = 1) -> JobResult:
+    """Run one job (in a worker process); every failure becomes a result, none is raised.
+    ``plan_workers``: processes for the plans of ``step_method`` auto (``run_plan``)."""
     global _IN_JOB
     started, t0 = _now(), time.perf_counter()
     folder = Path(out_root) / job.name
@@ -307,7 +310,7 @@ def run_job(job: Job, out_root: Path, force: bool = False) -> JobResult:
                           exit_code=EXIT_OK if previous == "ok" else EXIT_INFEASIBLE,
                           message=f"output complete ({previous}) and inputs unchanged")
         else:
-            outcome = run_plan(problem, folder, strategy=strategy)
+            outcome = run_plan(problem, folder, strategy=strategy, workers=plan_workers)
             fields.update(_outcome_fields(outcome.summary, outcome.exit_code))
     except (Exception, KeyboardInterrupt) as exc:
         fields.update(_failure_fields(job, exc))
@@ -394,11 +397,7 @@ def batch_exit_code(results: Sequence[JobResult]) -> int:
 
 def default_workers(n_jobs: int) -> int:
     """min(jobs, usable CPUs): the CPUs this process may run on, else ``os.cpu_count()``."""
-    try:
-        cpus = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        cpus = os.cpu_count() or 1
-    return max(1, min(n_jobs, cpus))
+    return max(1, min(n_jobs, available_cores()))
 
 
 class Manifest:
@@ -509,8 +508,10 @@ def _run_pool(jobs: Sequence[Job], out_root: Path, workers: int, force: bool,
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp_context,
                                initializer=_worker_init)
     try:
+        # the CPUs left over per job go to its plans of step_method auto
+        plan_workers = max(1, available_cores() // workers)
         futures: dict[Future[JobResult], Job] = {
-            pool.submit(run_job, job, out_root, force): job for job in jobs}
+            pool.submit(run_job, job, out_root, force, plan_workers): job for job in jobs}
         for future in as_completed(futures):
             job = futures[future]
             try:

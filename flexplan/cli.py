@@ -302,6 +302,11 @@ def plan(
         Strategy.optimized),
     as_json: Annotated[bool, typer.Option("--json", help="summary as one JSON object")] = False,
     plots: Annotated[bool, typer.Option("--plots", help="also write PNG figures")] = False,
+    workers: Annotated[int | None, typer.Option(
+        "--workers", "-j", min=1, max=64,
+        help="processes for step_method auto's plans: the next one runs beside the "
+        "current one, the same plan sooner when one is not ok [default: one per core, "
+        "at most 2]")] = None,
     quiet: QuietOpt = False,
 ) -> None:
     """Plan the drape, time-parametrize it and write the robot programs to OUTDIR."""
@@ -317,7 +322,8 @@ def plan(
             require_matplotlib()  # before anything is written: exit 2 leaves nothing behind
         problem = load_problem(mold, ply, settings)
         show = _progress_printer(not quiet and sys.stderr.isatty())
-        outcome = run_plan(problem, output, strategy=strategy.value, progress=show)
+        outcome = run_plan(problem, output, strategy=strategy.value, progress=show,
+                           workers=workers)
         if show:
             sys.stderr.write("\n")
         if plots:

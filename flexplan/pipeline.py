@@ -209,19 +209,21 @@ def time_parametrize(problem: Problem, plan: DrapePlan) -> tuple[Any, dict[str, 
 
 
 def run_plan(problem: Problem, outdir: str | Path, *, strategy: str = "optimized",
-             progress: Progress | None = None) -> PlanOutcome:
-    """Plan, time-parametrize and export; the output folder appears whole or not at all."""
+             progress: Progress | None = None, workers: int | None = None) -> PlanOutcome:
+    """Plan, time-parametrize and export; the output folder appears whole or not at all.
+    ``workers``: processes for ``step_method`` auto's plans (``plan_drape``)."""
     t0 = time.perf_counter()
     targets = compute_targets(problem)
     t1 = time.perf_counter()
-    plan = plan_drape(problem, strategy=strategy, targets=targets, progress=progress)
+    plan = plan_drape(problem, strategy=strategy, targets=targets, progress=progress,
+                      workers=workers)
     t2 = time.perf_counter()
     stream, traj_doc = (None, None)
     if plan.ok:
         stream, traj_doc = time_parametrize(problem, plan)
     t3 = time.perf_counter()
     timing = {"targets_s": t1 - t0, "drape_s": t2 - t1, "trajectory_s": t3 - t2}
-    if plan.earlier_attempts:  # included in drape_s
+    if plan.earlier_attempts:  # in drape_s; beside the others' time when side by side
         timing["earlier_attempts_s"] = sum(a["wall_time_s"] for a in plan.earlier_attempts)
     with atomic_directory(Path(outdir)) as tmp:
         write_text(tmp / "targets.json", dumps(targets_document(problem, targets)))

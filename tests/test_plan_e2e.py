@@ -242,3 +242,27 @@ def test_optimized_plan_reports_its_step_method(tmp_path):
     assert plan["diagnostics"]["earlier_attempts"] == []
     assert plan["settings"]["optimization_initial"]["step_method"] == "auto"
     assert plan["settings"]["optimization"]["step_method"] == "linearized"
+
+
+def test_plans_side_by_side_or_in_turn_write_the_same_plan(tmp_path):
+    # --workers 1: step_method auto's plans in turn, in this process; the default (one
+    # per core, at most 2) may run the next plan beside the first: the same files
+    docs = []
+    for extra in ([], ["--workers", "1"], ["--workers", "2"]):
+        out = tmp_path / f"out{len(docs)}"
+        res = CliRunner().invoke(app, ["plan", str(ROOT / "molds/krogh2019-2d.yaml"),
+                                       "--ply", str(ROOT / "plies/krogh2019-2d.yaml"),
+                                       "-o", str(out), "--quiet", *extra])
+        assert res.exit_code == 0, res.output
+        doc = json.loads((out / "plan.json").read_text())
+        doc.pop("timing")
+        docs.append(doc)
+        assert (out / "setpoints.json").read_bytes() == (
+            tmp_path / "out0" / "setpoints.json").read_bytes()
+    assert docs[0] == docs[1] == docs[2]
+    out = tmp_path / "never"
+    res = CliRunner().invoke(app, ["plan", str(ROOT / "molds/krogh2019-2d.yaml"), "--ply",
+                                   str(ROOT / "plies/krogh2019-2d.yaml"), "-o", str(out),
+                                   "--workers", "0"])
+    assert res.exit_code == 2 and not out.exists()
+    assert "--workers" in res.output

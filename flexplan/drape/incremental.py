@@ -38,6 +38,7 @@ from flexplan.cable.advance import (
 )
 from flexplan.cable.contact import ContactState
 from flexplan.cable.ply_model import Front, Layout, PlyEvaluation, PlyModel
+from flexplan.drape import parallel
 from flexplan.drape.constraints import ConstraintSet, EdgeSegment
 from flexplan.drape.feasibility import precheck
 from flexplan.drape.plan import DrapePlan, IterationInfo, RecoveryEvent, Waypoint, assess
@@ -1394,14 +1395,18 @@ class _Drape:
 
 
 def plan_drape(problem: Problem, *, strategy: str = "optimized",
-               targets: TargetSet | None = None, progress: Progress | None = None) -> DrapePlan:
+               targets: TargetSet | None = None, progress: Progress | None = None,
+               workers: int | None = None) -> DrapePlan:
     """Plan the drape of ``problem`` (mold, ply and settings).
 
     ``strategy``: ``"optimized"`` (the incremental scheme of Sec. 4) or ``"linear"``
     (straight-line gripper paths, Secs. 3.2 and 5.2, for comparison). The plan's
     ``status`` is ``"ok"`` only when every quality threshold is met. The settings'
     ``step_method`` "auto" is resolved here (``_plan_auto``); one ``_Drape`` run uses one
-    method ("auto" acting there as "slsqp").
+    method ("auto" acting there as "slsqp"). ``workers``: processes for "auto"'s plans,
+    the next one in line started beside the current one (``parallel.first_ok``: the
+    same plan as one after another, sooner when a plan is not ok); None: one per core,
+    at most two (``parallel.default_workers``); 1: in this process, in turn.
     """
     t0 = time.perf_counter()
     targets = targets or compute_targets(problem)
@@ -1415,11 +1420,12 @@ def plan_drape(problem: Problem, *, strategy: str = "optimized",
         raise ValueError(f"unknown strategy {strategy!r}: use 'optimized' or 'linear'")
     if problem.settings.step_method != "auto":
         return drape.run(t0)
-    return _plan_auto(problem, targets, progress, t0)
+    return _plan_auto(problem, targets, progress, t0,
+                      parallel.default_workers() if workers is None else workers)
 
 
 def _plan_auto(problem: Problem, targets: TargetSet, progress: Progress | None,
-               t0: float) -> DrapePlan:
+               t0: float, workers: int = 1) -> DrapePlan:
     """``step_method`` "auto": a linearized plan; when it is not ok, further linearized
     plans whose steps start from smaller trust regions (``RETRY_LINEAR_RADII``); when
     none is ok, a plan by SLSQP from the start; all within one wall-clock budget
@@ -1434,8 +1440,13 @@ def _plan_auto(problem: Problem, targets: TargetSet, progress: Progress | None,
     failed, for two versions of the code, were ok by a third, at radius 0.0625, in 74 and
     100 s, where SLSQP's plan failed after 800-1,100 s); SLSQP's plan (the reference
     method) is the last resort, and returned when nothing is ok. The plan returned lists
-    the ones tried before it in ``earlier_attempts`` and counts the evaluations and wall
-    time of all."""
+    the ones tried before it in ``earlier_attempts`` (each with its own wall time) and
+    counts the evaluations of all; its wall time is the whole call's.
+
+    ``workers`` > 1: the next plan in line runs beside the current one in another process
+    (``parallel.first_ok``), so a plan not ok costs only the time it runs beyond the one
+    after it; the plan returned is the same (a plan started early only has more of the
+    budget left), and the plans stopped because an earlier one was ok are not counted."""
     def with_method(method: str) -> Problem:
         return replace(problem, settings=replace(problem.settings, step_method=method))
 
@@ -1449,24 +1460,31 @@ def _plan_auto(problem: Problem, targets: TargetSet, progress: Progress | None,
 
     tries = [("linearized", LINEAR_RADIUS),
              *(("linearized", radius) for radius in RETRY_LINEAR_RADII), ("slsqp", None)]
-    tried: list[tuple[DrapePlan, dict]] = []  # every plan run, in order
-    for method, radius in tries:
-        if tried:  # the last one is not ok
-            if time.perf_counter() - t0 >= problem.settings.max_wall_time:
-                break
-            if progress is not None:
-                info = {"attempt": method, "after": tried[-1][1]["step_method"],
-                        "reason": tried[-1][0].reason}
-                progress(info if radius is None else {**info, "trust_radius": radius})
-        drape = _Drape(with_method(method), targets, progress,
-                       linear_radius=LINEAR_RADIUS if radius is None else radius)
-        plan = drape.run(t0)
-        tried.append((plan, attempt(plan, method, radius)))
-        if plan.ok:
-            break
-    *before, (plan, _) = tried
+
+    def task(method: str, radius: float | None) -> parallel.Task[DrapePlan]:
+        def run(show: Progress | None) -> DrapePlan:
+            start = time.perf_counter()
+            drape = _Drape(with_method(method), targets, show,
+                           linear_radius=LINEAR_RADIUS if radius is None else radius)
+            plan = drape.run(t0)  # the budget counts from the first plan's start
+            return replace(plan, wall_time=time.perf_counter() - start)  # its own
+        return run
+
+    def within_budget() -> bool:
+        return time.perf_counter() - t0 < problem.settings.max_wall_time
+
+    def announce(i: int, plan: DrapePlan) -> None:  # plan i is not ok, i + 1 follows
+        if progress is not None:
+            method, radius = tries[i + 1]
+            info = {"attempt": method, "after": tries[i][0], "reason": plan.reason}
+            progress(info if radius is None else {**info, "trust_radius": radius})
+
+    plans = parallel.first_ok([task(m, r) for m, r in tries], lambda p: p.ok,
+                              workers=workers, progress=progress,
+                              may_continue=within_budget, on_next=announce)
+    *before, plan = plans
     if not before:
         return plan
-    return replace(plan, evaluations=sum(p.evaluations for p, _ in tried),
+    return replace(plan, evaluations=sum(p.evaluations for p in plans),
                    wall_time=time.perf_counter() - t0,
-                   earlier_attempts=tuple(a for _, a in before))
+                   earlier_attempts=tuple(attempt(p, *tries[i]) for i, p in enumerate(before)))

@@ -172,7 +172,8 @@ def test_auto_plans_again_by_slsqp_when_the_linearized_plans_are_not_ok(monkeypa
 
     monkeypatch.setattr(inc._Drape, "run", fail_linearized)
     seen = []
-    plan = inc.plan_drape(kit_problem("2d"), progress=seen.append)
+    # in this process, one after another: the spy's record is this process's
+    plan = inc.plan_drape(kit_problem("2d"), progress=seen.append, workers=1)
     assert [m for m, _ in methods] == ["linearized", "linearized", "linearized", "slsqp"]
     assert [r for _, r in methods[:3]] == [inc.LINEAR_RADIUS, *inc.RETRY_LINEAR_RADII]
     assert inc.LINEAR_RADIUS > inc.RETRY_LINEAR_RADII[0] > inc.RETRY_LINEAR_RADII[1]
@@ -224,7 +225,7 @@ def test_auto_keeps_the_second_linearized_plan_when_it_is_ok(monkeypatch):
 
     monkeypatch.setattr(inc._Drape, "run", fail_first)
     monkeypatch.setattr(inc._Drape, "_linear_step", spy)
-    plan = inc.plan_drape(kit_problem("2d"))
+    plan = inc.plan_drape(kit_problem("2d"), workers=1)
     assert radii == [inc.LINEAR_RADIUS, inc.RETRY_LINEAR_RADII[0]]
     assert used and set(used) == {inc.RETRY_LINEAR_RADII[0]}
     assert plan.ok, plan.reason
