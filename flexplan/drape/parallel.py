@@ -115,7 +115,8 @@ def _child(task: Task[Any], conn: Connection, forward: bool) -> None:
 
 
 class WorkerError(RuntimeError):
-    """A task failed in its worker process (the worker's traceback is in the message)."""
+    """A task's worker process ended without a result (killed: a signal, out of memory).
+    An exception the task raised is raised as itself, the worker's traceback in a note."""
 
 
 def first_ok(tasks: list[Task[T]], ok: Callable[[T], bool], *, workers: int,
@@ -131,7 +132,8 @@ def first_ok(tasks: list[Task[T]], ok: Callable[[T], bool], *, workers: int,
     ``progress`` receives the progress of the task whose result comes next in order only.
     When a task's result is not ok and another follows, ``may_continue()`` decides (as
     before starting it one after another) and ``on_next(i, result)`` is told that task
-    ``i + 1`` is next.
+    ``i + 1`` is next. A task's exception is raised where running them in turn would meet
+    it (never for a task whose result is not needed).
     """
     if workers <= 1 or len(tasks) <= 1 or not can_fork():
         return _in_turn(tasks, ok, progress, may_continue, on_next)
@@ -145,8 +147,8 @@ def first_ok(tasks: list[Task[T]], ok: Callable[[T], bool], *, workers: int,
             while len(results) in done:  # take the results in order
                 i = len(results)
                 result = done.pop(i)
-                if isinstance(result, WorkerError):  # raised where it would have been
-                    raise result from result.__cause__
+                if isinstance(result, BaseException):  # raised where it would have been
+                    raise result
                 results.append(result)
                 if ok(results[-1]) or i + 1 == len(tasks) or not may_continue():
                     return results
@@ -163,7 +165,9 @@ def first_ok(tasks: list[Task[T]], ok: Callable[[T], bool], *, workers: int,
                 try:
                     message = conn.recv()
                 except EOFError:  # killed (say, out of memory)
-                    message = ("lost",)
+                    message = ("lost", None)
+                except Exception as exc:  # a result that does not unpickle
+                    message = ("lost", f"sent what could not be read ({exc!r})")
                 if message[0] == "progress":
                     if i == front and progress is not None:
                         progress(message[1])
@@ -173,13 +177,14 @@ def first_ok(tasks: list[Task[T]], ok: Callable[[T], bool], *, workers: int,
                 if message[0] == "done":
                     done[i] = message[1]
                     continue
-                if message[0] == "error":
-                    failure = WorkerError(f"plan {i + 1} failed in its worker process:\n"
-                                          f"{message[2]}")
-                    failure.__cause__ = message[1]
+                if message[0] == "error":  # the task's own exception, as in this process
+                    failure = message[1]
+                    failure.add_note(f"(raised in the worker process of plan {i + 1}:\n"
+                                     f"{message[2]})")
                 else:
-                    failure = WorkerError(f"plan {i + 1} ended without a result (exit "
-                                          f"code {stopped.process.exitcode})")
+                    why = message[1] or ("ended without a result (exit code "
+                                         f"{stopped.process.exitcode})")
+                    failure = WorkerError(f"plan {i + 1}'s worker process {why}")
                 done[i] = failure  # type: ignore[assignment]
     finally:
         for r in running.values():

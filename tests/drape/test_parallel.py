@@ -84,10 +84,16 @@ def test_a_failure_is_raised_only_where_trying_in_turn_meets_it():
     out = parallel.first_ok([task("a", True, wait_for=started, sleep=0.2),
                              lambda p: (started.set(), failing(p))], is_ok, workers=2)
     assert [r[0] for r in out] == ["a"]
-    with pytest.raises(parallel.WorkerError, match="plan 2 failed") as info:
+    # needed, it is raised as itself (the caller maps its type), the worker's traceback
+    # in a note
+    with pytest.raises(ValueError, match="boom") as info:
         parallel.first_ok([task("a", False), failing], is_ok, workers=2)
-    assert isinstance(info.value.__cause__, ValueError)
-    assert "boom" in str(info.value)
+    assert any("worker process of plan 2" in n and "failing" in n
+               for n in info.value.__notes__)
+    # a worker killed outright: the caller learns it
+    with pytest.raises(parallel.WorkerError, match="ended without a result"):
+        parallel.first_ok([task("a", False), lambda p: os.kill(os.getpid(), 9)], is_ok,
+                          workers=2)
 
 
 def test_no_further_task_starts_once_the_budget_says_stop():
