@@ -93,6 +93,10 @@ BATCH_SPANS = 1500
 #: [m] The first evaluation of a contact state starts from the last solved evaluation
 #: when every gripper is within this of where it was then (``_inherited_start``).
 INHERIT_DISTANCE = 1e-3
+#: Contact states whose last converged solution (``WARM_FIELDS``) a model keeps as warm
+#: starts, the least recently solved dropped first (``_remember``).
+WARM_CACHE = 24
+WARM_FIELDS = ("tilt", "H", "limited", "P")
 #: Joint Newton rounds of ``_joint_holding``: each may add grippers held at the limit.
 HOLD_ROUNDS = 3
 
@@ -1280,7 +1284,18 @@ class PlyModel:
     def _remember(self, lay, state, tilt, H, limited, positions) -> None:
         """Store a converged solution of ``state`` (tilts, H, held mask, and with the
         ``positions`` where it was solved, also as the last solved evaluation for
-        ``_inherited_start``) as its warm start; the cache is emptied beyond 96 entries."""
+        ``_inherited_start``) as its warm start. The cache keeps ``WARM_CACHE`` states,
+        the least recently solved dropped first with its predictor: emptying it whole
+        dropped the state being solved too, and every later evaluation of that state then
+        started cold (Example 1: 239 nested solves in a row from level grippers, each
+        stopping short at the round-off floor, 14 s of a 43 s plan)."""
+        for name in WARM_FIELDS:  # re-inserted below: the dict's order is the recency
+            self._warm.pop((state, name), None)
+        states = list(dict.fromkeys(s for s, _ in self._warm))
+        for old in states[:max(0, len(states) + 1 - WARM_CACHE)]:
+            for name in WARM_FIELDS:
+                self._warm.pop((old, name), None)
+            self._predictors.pop(old, None)
         self._warm[(state, "tilt")] = tilt.copy()
         self._warm[(state, "H")] = H.copy()
         self._warm[(state, "limited")] = limited.copy()
@@ -1289,9 +1304,6 @@ class PlyModel:
             self._warm[(state, "P")] = P
             self._last = (lay, P, self._warm[(state, "H")], self._warm[(state, "tilt")],
                           self._warm[(state, "limited")])
-        if len(self._warm) > 96:
-            self._warm.clear()
-            self._predictors.clear()
 
     def _inherited_start(self, lay: Layout, positions: FloatArray):
         """A start for the first evaluation of a contact state: the tilts, held grippers

@@ -372,3 +372,32 @@ def test_a_batch_in_chunks_equals_the_batch_in_one(monkeypatch):
             same(a, b)
     assert ply_model.REPLICA_CACHE == 4
     assert list(chunked_model._replicas) == [2, 5, 6, 9]
+
+
+def test_the_warm_start_cache_drops_the_least_recently_solved_state_only():
+    """A model keeps the warm starts of ``WARM_CACHE`` contact states. Past that, the
+    state solved least recently goes (with its predictor), never the one just solved:
+    emptying the whole cache once dropped it too, and every later evaluation of that
+    state then started cold from level grippers (Example 1: 239 nested solves in a row,
+    a third of the plan's time). A strip in tension, whose warm evaluations take the joint
+    Newton, under many distinct states (frozen lengths of a cable the strip does not
+    have: they change the key, not the ply)."""
+    p = ply(3, 1, 0.1, MAT_2D)
+    model = PlyModel(p, flat(2, -1.0))
+    P0 = np.array([[0.0, 0, 0.05], [0.1, 0, 0.045], [0.2, 0, 0.05]])
+    P1 = P0 + np.array([[1e-6, 0, 0], [0, 0, 2e-6], [-1e-6, 0, 1e-6]])
+    cap = ply_model.WARM_CACHE
+    states = [ContactState(frozen_lengths=((99, 1.0 + k),)) for k in range(cap + 6)]
+    order: list = []  # the states by when they were last solved, as the model should keep
+    for k, s in enumerate(states):
+        model.evaluate(P0, s)
+        order = [*(st for st in order if st != s), s][-cap:]
+        if k == cap - 1:  # the first state solved again becomes the most recent
+            model.evaluate(P0, states[0])
+            order = [*order[1:], states[0]]
+        assert list(dict.fromkeys(st for st, _ in model._warm)) == order
+    assert states[0] in order and states[1] not in order
+    assert all((s, name) in model._warm for s in order for name in ply_model.WARM_FIELDS)
+    before = model.fast_solves
+    model.evaluate(P1, order[0])
+    assert model.fast_solves == before + 1, "a kept state's next evaluation starts warm"
