@@ -14,10 +14,10 @@ RUN useradd --create-home --uid 1000 --user-group --shell /usr/sbin/nologin flex
 
 # The package, installed from this repository as the README says (not editable, so the
 # sources can go once it is in site-packages). A C compiler is there for the build only:
-# the cable model's compiled kernel (flexplan/cable/_cbeam.c, opt-in at run time with
-# FLEXPLAN_COMPILED=1: recorded plan evaluations 1.4-2x faster than the numpy path;
+# the cable model's compiled kernel (flexplan/cable/_cbeam.c, used at run time unless
+# FLEXPLAN_COMPILED=0: recorded plan evaluations 1.4-2x faster than the numpy path;
 # README, Performance) is optional to pip, so the import check makes a build without it
-# fail instead of shipping an image that cannot turn it on.
+# fail instead of shipping an image without it.
 WORKDIR /src
 COPY pyproject.toml README.md ./
 COPY flexplan ./flexplan

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from flexplan import __version__
+from flexplan.cable import beam
 from flexplan.cable.ply_model import PlyModel
 from flexplan.constants import STRAIGHT_PATH_TOL
 from flexplan.drape.incremental import Progress, plan_drape
@@ -119,6 +120,8 @@ def plan_document(problem: Problem, plan: DrapePlan, trajectory: dict[str, Any] 
         "trajectory": trajectory,
         "diagnostics": {
             "cable_evaluations": plan.evaluations,
+            # the same model to ~1e-13 either way, but another path for the optimizer
+            "compiled_kernel": beam.USE_COMPILED,
             "iterations": [
                 {"k": it.k, "phase": it.phase, "success": it.success, "message": it.message,
                  "nit": it.nit, "nfev": it.nfev, "objective": it.objective,

@@ -240,6 +240,10 @@ def test_optimized_plan_reports_its_step_method(tmp_path):
     assert summary["earlier_attempts"] == 0
     plan = json.loads((out / "plan.json").read_text())
     assert plan["diagnostics"]["earlier_attempts"] == []
+    # which closed form made the plan (the kernel's round-off is another path)
+    from flexplan.cable import beam
+
+    assert plan["diagnostics"]["compiled_kernel"] is beam.USE_COMPILED
     assert plan["settings"]["optimization_initial"]["step_method"] == "auto"
     assert plan["settings"]["optimization"]["step_method"] == "linearized"
 

@@ -1747,12 +1747,14 @@ try:  # the compiled kernel (``_cbeam.c``), built at install where a C compiler 
     from flexplan.cable import _cbeam
 except ImportError:  # an install without one: the numpy path, the same to ~1e-13
     _cbeam = None
-#: Whether the compiled kernel answers where it pays (``compiled_pays``): opt-in, with
-#: the environment variable ``FLEXPLAN_COMPILED=1``, when it is built. Not yet the
-#: default: its round-off sends the optimizer down other paths, and on the gentle 3x2 kit
-#: the shipped start then ends infeasible (7 of 8 starts `ok` against 8 of 8 for numpy;
-#: README, Performance, session 19).
-USE_COMPILED = _cbeam is not None and os.environ.get("FLEXPLAN_COMPILED", "0") not in ("", "0")
+#: Whether the compiled kernel answers where it pays (``compiled_pays``): wherever it is
+#: built, unless the environment variable ``FLEXPLAN_COMPILED`` is ``0`` (or ``false``,
+#: ``no``, ``off``; read at import). Its round-off sends the optimizer down other paths
+#: than numpy's (the same model to ~1e-13), so a plan.json says which one made it
+#: (``diagnostics.compiled_kernel``); the default since session 22 (README, Performance).
+_SWITCHED_OFF = ("0", "false", "no", "off")
+USE_COMPILED = (_cbeam is not None
+                and os.environ.get("FLEXPLAN_COMPILED", "1").strip().lower() not in _SWITCHED_OFF)
 
 
 def compiled_pays(span: FloatArray, EI: FloatArray | float, H: FloatArray) -> bool:

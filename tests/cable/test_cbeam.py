@@ -226,7 +226,7 @@ def test_length_solve_by_the_compiled_loop_matches_numpy(monkeypatch, warm):
                                  ("krogh2019-3d", "krogh2019-ex2", 8)])
 def test_ply_evaluations_with_the_kernel_match_numpy(monkeypatch, kit):
     """Along the paper's straight-line drapes (contact, placed grippers, buckled spans), the
-    ply model with the kernel (opt-in, ``FLEXPLAN_COMPILED=1``) gives numpy's equilibria:
+    ply model with the kernel (the default where built) gives numpy's equilibria:
     each state evaluated cold by both, single and as a batch of perturbed copies."""
     problem, states = linear_states(*kit)
     rng = np.random.default_rng(3)
@@ -250,3 +250,21 @@ def test_ply_evaluations_with_the_kernel_match_numpy(monkeypatch, kit):
             np.testing.assert_allclose(a.H, b.H, rtol=1e-6, atol=1e-9)
             np.testing.assert_allclose(a.points, b.points, atol=1e-9)
     assert compressed, "the drape should pass through spans in compression"
+
+
+@pytest.mark.parametrize(("value", "on"), [(None, True), ("1", True), ("", True),
+                                           ("0", False), ("false", False), (" OFF ", False)])
+def test_the_kernel_answers_unless_switched_off(value, on):
+    # read at import, in a fresh interpreter: built (this module is skipped otherwise),
+    # the kernel is the default; FLEXPLAN_COMPILED=0 (false, no, off) is numpy's path
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "FLEXPLAN_COMPILED"}
+    if value is not None:
+        env["FLEXPLAN_COMPILED"] = value
+    out = subprocess.run([sys.executable, "-c",
+                          "from flexplan.cable import beam; print(beam.USE_COMPILED)"],
+                         env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == str(on)
