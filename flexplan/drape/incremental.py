@@ -1484,7 +1484,7 @@ def _plan_auto(problem: Problem, targets: TargetSet, progress: Progress | None,
                               may_continue=within_budget, on_next=announce)
     *before, plan = plans
     if not before:
-        return plan
+        return replace(plan, wall_time=time.perf_counter() - t0)
     return replace(plan, evaluations=sum(p.evaluations for p in plans),
                    wall_time=time.perf_counter() - t0,
                    earlier_attempts=tuple(attempt(p, *tries[i]) for i, p in enumerate(before)))
