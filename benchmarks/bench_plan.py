@@ -3,7 +3,9 @@
 Each case runs ``flexplan plan MOLD --ply PLY -o DIR --json`` as its own process, as a
 user would (process start, imports, targets, drape, time parametrization and export
 included), ``--runs`` times. Printed per case: the median wall time of the process, its
-spread, the peak resident memory of the process (the largest of the runs), and from the
+spread, the peak resident memory of the process (``wait4``; the largest of the runs), the
+peak summed PSS of the process and the plan workers it forks (``tree MB``, sampled every
+0.2 s: the figure for the memory goal when plans run side by side), and from the
 plan itself status, iterations, cable-model evaluations, evaluations per second of the
 drape stage and the ratio planning time / planned drape duration (the robot's time; 1 or
 more means planning is slower than the drape it plans). The issue's goals are printed
@@ -23,12 +25,14 @@ from __future__ import annotations
 
 import argparse
 import compileall
+import contextlib
 import json
 import os
 import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -59,18 +63,56 @@ def precompile() -> None:
     compileall.compile_dir(Path(flexplan.__file__).parent, quiet=1)
 
 
-def run_once(mold: str, ply: str, settings: Path, out: Path) -> tuple[float, float, dict]:
-    """One planning process: wall time [s], its peak RSS [MB], plan.json (or {})."""
+def tree_pss_kib(root: int) -> int:
+    """Summed proportional set size [KiB] of process ``root`` and its descendants (the plan
+    workers of ``step_method: auto``, forked: their shared pages counted once in all);
+    Linux ``/proc``, 0 elsewhere."""
+    parents: dict[int, int] = {}
+    for d in Path("/proc").iterdir():
+        # the field after the command's closing parenthesis: state, then ppid
+        with contextlib.suppress(OSError, ValueError, IndexError):
+            parents[int(d.name)] = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+    tree, frontier = {root}, [root]
+    while frontier:
+        parent = frontier.pop()
+        kids = [c for c, pp in parents.items() if pp == parent and c not in tree]
+        tree.update(kids)
+        frontier += kids
+    total = 0
+    for pid in tree:
+        with contextlib.suppress(OSError):
+            for line in Path(f"/proc/{pid}/smaps_rollup").read_text().splitlines():
+                if line.startswith("Pss:"):
+                    total += int(line.split()[1])
+                    break
+    return total
+
+
+def run_once(mold: str, ply: str, settings: Path, out: Path
+             ) -> tuple[float, float, float, dict]:
+    """One planning process: wall time [s], its peak RSS [MB], the peak summed PSS of it
+    and its plan workers [MB] (sampled every 0.2 s), plan.json (or {})."""
     log = out.with_suffix(".log")
     t0 = time.perf_counter()
+    tree_peak = [0]
+    stop = threading.Event()
     with log.open("w") as sink:
         proc = subprocess.Popen(
             [str(FLEXPLAN), "plan", str(ROOT / f"molds/{mold}.yaml"), "--ply",
              str(ROOT / f"plies/{ply}.yaml"), "-o", str(out), "--settings", str(settings),
              "--json", "--quiet"], stdout=subprocess.DEVNULL, stderr=sink)
+
+        def sample() -> None:
+            while not stop.wait(0.2):
+                tree_peak[0] = max(tree_peak[0], tree_pss_kib(proc.pid))
+
+        sampler = threading.Thread(target=sample, daemon=True)
+        sampler.start()
         # wait4: this child's own resource usage (RUSAGE_CHILDREN would give the largest
         # child so far), ru_maxrss in KiB on Linux
         _, status, usage = os.wait4(proc.pid, 0)
+        stop.set()
+        sampler.join()
     wall = time.perf_counter() - t0
     proc.returncode = os.waitstatus_to_exitcode(status)
     peak = usage.ru_maxrss / 1024.0
@@ -79,7 +121,7 @@ def run_once(mold: str, ply: str, settings: Path, out: Path) -> tuple[float, flo
                          f"{log.read_text()[-2000:]}")
     plan_file = out / "plan.json"
     plan = json.loads(plan_file.read_text()) if plan_file.exists() else {}
-    return wall, peak, plan
+    return wall, peak, tree_peak[0] / 1024.0, plan
 
 
 def main() -> None:
@@ -92,7 +134,8 @@ def main() -> None:
     args = ap.parse_args()
     precompile()
     print(f"{'case':<11} {'status':<10} {'wall s':>8} {'spread':>7} {'goal':>5} "
-          f"{'peak MB':>8} {'iter':>5} {'evals':>7} {'evals/s':>8} {'plan/drape':>10}")
+          f"{'peak MB':>8} {'tree MB':>8} {'iter':>5} {'evals':>7} {'evals/s':>8} "
+          f"{'plan/drape':>10}")
     with tempfile.TemporaryDirectory() as tmp:
         settings = Path(tmp) / "settings.yaml"
         text = f"optimization:\n  max_wall_time: {args.max_wall_time}\n"
@@ -101,12 +144,13 @@ def main() -> None:
         settings.write_text(text)
         for name in args.cases:
             mold, ply, goal = CASES[name]
-            walls, peaks, plan = [], [], {}
+            walls, peaks, trees, plan = [], [], [], {}
             for k in range(args.runs):
                 out = Path(tmp) / f"{name}-{k}"
-                wall, peak, plan = run_once(mold, ply, settings, out)
+                wall, peak, tree, plan = run_once(mold, ply, settings, out)
                 walls.append(wall)
                 peaks.append(peak)
+                trees.append(tree)
             wall = statistics.median(walls)
             spread = max(walls) - min(walls)
             diag = plan.get("diagnostics", {})
@@ -120,7 +164,8 @@ def main() -> None:
             if status != "ok" and "wall-clock budget" in plan.get("reason", ""):
                 status = "budget"
             print(f"{name:<11} {status:<10} {wall:8.1f} {spread:7.1f} "
-                  f"{goal if goal else '-':>5} {max(peaks):8.0f} {iters:5d} {evals:7d} "
+                  f"{goal if goal else '-':>5} {max(peaks):8.0f} {max(trees):8.0f} "
+                  f"{iters:5d} {evals:7d} "
                   f"{evals / drape_s if drape_s == drape_s and drape_s > 0 else 0:8.0f} "
                   f"{ratio}", flush=True)
     print(f"goals: wall times as listed, peak memory <= {MEMORY_GOAL_MB:.0f} MB, "
