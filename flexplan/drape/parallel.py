@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import signal
 import traceback
 from collections.abc import Callable
 from multiprocessing.connection import Connection, wait
@@ -33,6 +34,9 @@ Task = Callable[[Progress | None], T]
 #: third plan, and each process holds its own ply model (~100-150 MB on the 3x2 kits).
 DEFAULT_WORKERS = 2
 
+
+#: ``prctl`` option: the signal a process gets when its parent dies (Linux).
+PR_SET_PDEATHSIG = 1
 
 #: Where a container's CPU limit is (cgroup v2, then v1): quota and period [us].
 CGROUP_CPU_MAX = Path("/sys/fs/cgroup/cpu.max")
@@ -85,7 +89,8 @@ class _Running(Generic[T]):
 
     def __init__(self, ctx: Any, task: Task[T], forward: bool):
         self.conn, child = ctx.Pipe(duplex=False)
-        self.process = ctx.Process(target=_child, args=(task, child, forward), daemon=True)
+        self.process = ctx.Process(target=_child, args=(task, child, forward, os.getpid()),
+                                   daemon=True)
         self.process.start()
         child.close()
 
@@ -97,9 +102,25 @@ class _Running(Generic[T]):
         self.conn.close()
 
 
-def _child(task: Task[Any], conn: Connection, forward: bool) -> None:
+def _die_with_parent(parent: int) -> None:
+    """Linux: have the kernel kill this worker when its parent dies (a ``flexplan`` killed
+    outright, or a batch worker, must not leave plans running on); elsewhere nothing."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    except (OSError, AttributeError):  # no prctl: not Linux
+        return
+    if os.getppid() != parent:  # the parent died before the call
+        os._exit(1)
+
+
+def _child(task: Task[Any], conn: Connection, forward: bool, parent: int) -> None:
     """In the forked process: run ``task``, send its progress (``forward``) and its result
     (or the exception it raised, with the traceback's text) to the parent."""
+    _die_with_parent(parent)
+
     def progress(info: dict[str, Any]) -> None:
         conn.send(("progress", info))
 

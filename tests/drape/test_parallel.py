@@ -169,3 +169,46 @@ def test_a_containers_cpu_limit_caps_the_cores(tmp_path, monkeypatch, v2, v1, li
     expected = 6 if limit is None else max(1, min(6, int(limit)))
     assert parallel.available_cores() == expected
     assert parallel.default_workers() == min(parallel.DEFAULT_WORKERS, expected)
+
+
+def test_workers_die_with_their_parent(tmp_path):
+    # a flexplan killed outright (SIGKILL: no clean-up runs) must not leave its plans
+    # running on: the kernel ends the workers with it (Linux)
+    import subprocess
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("PR_SET_PDEATHSIG is Linux's")
+    pid_file = tmp_path / "pid"
+    script = f"""
+import time
+from pathlib import Path
+from flexplan.drape import parallel
+def slow(progress):
+    Path({str(pid_file)!r}).write_text(str(__import__("os").getpid()))
+    time.sleep(600)
+parallel.first_ok([slow, slow], lambda r: True, workers=2)
+"""
+    parent = subprocess.Popen([sys.executable, "-c", script])
+    try:
+        for _ in range(300):  # up to 30 s for the worker to start
+            if pid_file.exists() and pid_file.read_text():
+                break
+            time.sleep(0.1)
+        worker = int(pid_file.read_text())
+        os.kill(worker, 0)  # running
+    finally:
+        parent.kill()
+        parent.wait()
+    for _ in range(300):  # up to 30 s for the kernel to end it
+        try:
+            os.kill(worker, 0)
+        except ProcessLookupError:
+            break
+        # a zombie until init reaps it: the state in /proc says
+        stat = Path(f"/proc/{worker}/stat")
+        if stat.exists() and stat.read_text().rsplit(")", 1)[1].split()[0] == "Z":
+            break
+        time.sleep(0.1)
+    else:
+        pytest.fail(f"worker {worker} still running after its parent was killed")
