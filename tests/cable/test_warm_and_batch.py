@@ -401,3 +401,5 @@ def test_the_warm_start_cache_drops_the_least_recently_solved_state_only():
     before = model.fast_solves
     model.evaluate(P1, order[0])
     assert model.fast_solves == before + 1, "a kept state's next evaluation starts warm"
+    # a dropped state starts cold again, and its answer is the cold solve's
+    same(model.evaluate(P1, states[1]), PlyModel(p, flat(2, -1.0)).evaluate(P1))
