@@ -65,7 +65,7 @@ def main() -> None:
     incremental.minimize = traced
     try:
         t0 = time.perf_counter()
-        plan = incremental.plan_drape(problem)
+        plan = incremental.plan_drape(problem, workers=1)  # instrumented: in this process
         wall = time.perf_counter() - t0
     finally:
         incremental.minimize = minimize

@@ -48,7 +48,7 @@ def record(args: argparse.Namespace) -> None:
 
     PlyModel.evaluate, PlyModel.evaluate_batch = rec_single, rec_batch  # type: ignore
     try:
-        plan = incremental.plan_drape(problem)
+        plan = incremental.plan_drape(problem, workers=1)  # instrumented: in this process
     finally:
         PlyModel.evaluate, PlyModel.evaluate_batch = single, batch  # type: ignore
     out = Path(args.file)

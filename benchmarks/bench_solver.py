@@ -88,7 +88,7 @@ def main() -> None:
 
     ply_model.PlyModel._solve_tilts = timed  # type: ignore[method-assign]
     t0 = time.perf_counter()
-    plan = incremental.plan_drape(problem)
+    plan = incremental.plan_drape(problem, workers=1)  # instrumented: in this process
     wall = time.perf_counter() - t0
     # plan_drape builds a _Drape for its checks first; "auto" may run two plans: the
     # counters of the models that evaluated, summed
