@@ -38,6 +38,15 @@ class ContactState:
     #: fabric length [m] of diagonals frozen when they first touched (their shear is fixed)
     frozen_lengths: tuple[tuple[int, float], ...] = field(default=())
 
+    def __hash__(self) -> int:
+        # the ply model keys its warm starts and predictors by state, dozens of lookups
+        # per evaluation: the fields' hash (nested tuples) is computed once
+        h = self.__dict__.get("_hash")
+        if h is None:
+            h = hash((self.placed, self.placed_at, self.intervals, self.frozen_lengths))
+            object.__setattr__(self, "_hash", h)
+        return h
+
     @property
     def empty(self) -> bool:
         """True before any contact."""

@@ -293,6 +293,27 @@ def test_contact_state_round_trips_through_json():
     np.testing.assert_allclose(model.evaluate(P, back).points, model.evaluate(P, new).points)
 
 
+def test_a_contact_state_hashes_by_its_fields_alone():
+    # the hash is computed once and kept (the ply model's caches look states up dozens of
+    # times per evaluation): equal states hash equal whether or not one was hashed
+    # before, through JSON and pickling, and the kept hash is no field
+    import pickle
+    from dataclasses import asdict, fields, replace
+
+    model, _, state, ev = _lowered_strip()
+    new = commit_contact(model, state, ev, con_tol=3e-4, grp_tol=3.5e-4).state
+    fresh = hash((new.placed, new.placed_at, new.intervals, new.frozen_lengths))
+    assert hash(new) == fresh and hash(new) == fresh
+    back = state_from_json(model, state_to_json(model, new), "x")
+    copied = pickle.loads(pickle.dumps(new))
+    assert hash(back) == hash(new) == hash(copied) and back == new == copied
+    assert {new: 1}[back] == 1
+    assert [f.name for f in fields(new)] == list(asdict(new))
+    moved = replace(new, intervals=new.intervals[:-1])
+    assert moved != new and hash(moved) == hash((moved.placed, moved.placed_at,
+                                                 moved.intervals, moved.frozen_lengths))
+
+
 def test_validation_setup_sag(capsys):
     """Paper Sec. 5.2 / Fig. 16(a): a 300 x 150 mm ply on a 3x2 grid at 148 mm spacing,
     40 mm above the flat mold. The paper reports only that the cable model's maximum vertical
