@@ -3,7 +3,7 @@
 Plans one kit once, with its start height moved by ``--shift`` [m] (the optimized drape
 is sensitive to round-off: ``bench_robustness.py`` finds which starts fail, this script
 shows how), by one plan of ``--step-method`` (default "linearized", whose first trust
-radius is ``--radius`` [move limits]: `auto`'s plans are 0.25, 0.125, 0.0625, then
+radius is ``--radius`` [move limits]: ``auto``'s plans are 0.25, 0.125, 0.0625, then
 "slsqp"). Prints the status and why, each recovery event with the iteration it went back
 to, the settings it changed and the plan's time when it happened [s], the order in which
 the grippers were placed, and, at ``--waypoints`` waypoints spread over the plan, every
