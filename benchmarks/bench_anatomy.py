@@ -22,6 +22,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from bench_robustness import shifted  # this folder: run as a script
 
 from flexplan.config import load_problem
 from flexplan.drape import incremental
@@ -41,15 +42,8 @@ def main() -> None:
     ap.add_argument("--waypoints", type=int, default=3)
     args = ap.parse_args()
     problem = load_problem(ROOT / f"molds/{args.mold}.yaml", ROOT / f"plies/{args.ply}.yaml")
-    start = problem.start
-    if start.height is not None:
-        start = replace(start, height=start.height + args.shift)
-    elif start.z is not None:
-        start = replace(start, z=start.z + args.shift)
-    elif args.shift:
-        raise SystemExit(f"{args.ply}: explicit start positions, nothing to shift")
-    problem = replace(problem, start=start,
-                      settings=replace(problem.settings, step_method=args.step_method))
+    problem = shifted(problem, args.shift, args.ply)
+    problem = replace(problem, settings=replace(problem.settings, step_method=args.step_method))
     t0 = time.perf_counter()
     drape = incremental._Drape(problem, compute_targets(problem), None,
                                linear_radius=args.radius)

@@ -36,8 +36,21 @@ from pathlib import Path
 
 from flexplan.config import load_problem
 from flexplan.drape import incremental
+from flexplan.problem import Problem
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def shifted(problem: Problem, shift: float, ply: str) -> Problem:
+    """``problem`` with its start height (``height`` or ``z``) moved up by ``shift`` [m]."""
+    start = problem.start
+    if start.height is not None:
+        start = replace(start, height=start.height + shift)
+    elif start.z is not None:
+        start = replace(start, z=start.z + shift)
+    elif shift:
+        raise SystemExit(f"{ply}: explicit start positions, nothing to shift")
+    return replace(problem, start=start)
 
 
 def plan_once(mold: str, ply: str, shift: float, step_method: str | None = None,
@@ -48,15 +61,8 @@ def plan_once(mold: str, ply: str, shift: float, step_method: str | None = None,
     problem = load_problem(ROOT / f"molds/{mold}.yaml", ROOT / f"plies/{ply}.yaml")
     if step_method:
         problem = replace(problem, settings=replace(problem.settings, step_method=step_method))
-    start = problem.start
-    if start.height is not None:
-        start = replace(start, height=start.height + shift)
-    elif start.z is not None:
-        start = replace(start, z=start.z + shift)
-    else:
-        raise SystemExit(f"{ply}: explicit start positions, nothing to shift")
     t0 = time.perf_counter()
-    plan = incremental.plan_drape(replace(problem, start=start), workers=workers)
+    plan = incremental.plan_drape(shifted(problem, shift, ply), workers=workers)
     wall = time.perf_counter() - t0
     return (plan.status, plan.quality.iterations, plan.quality.max_target_error,
             plan.evaluations, wall, plan.reason, Counter(e.kind for e in plan.events),
