@@ -17,11 +17,13 @@ are counted, their events are not), then the rate of ``ok`` runs, the median wal
 and the evaluations and recovery events in all. ``--plan-workers``: processes for each
 run's plans of ``step_method: auto`` (``plan_drape``'s ``workers``; 1 by default, so that
 ``--jobs`` runs use ``--jobs`` cores: the plans are the same either way, only the wall
-time of a run whose first plan is not ok changes).
+time of a run whose first plan is not ok changes). ``--radius R``: one linearized plan
+per run whose steps start from trust radius R [move limits] (``auto``'s plans in turn are
+0.25, 0.125, 0.0625), to see how each of them fares on its own.
 
     .venv/bin/python benchmarks/bench_robustness.py [--mold krogh2019-3d]
         [--ply krogh2019-ex1] [--runs 8] [--eps 1e-9] [--jobs 2] [--first 0]
-        [--step-method slsqp|linearized|auto] [--plan-workers 1]
+        [--step-method slsqp|linearized|auto] [--plan-workers 1] [--radius R]
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from pathlib import Path
 from flexplan.config import load_problem
 from flexplan.drape import incremental
 from flexplan.problem import Problem
+from flexplan.targets import compute_targets
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -54,15 +57,25 @@ def shifted(problem: Problem, shift: float, ply: str) -> Problem:
 
 
 def plan_once(mold: str, ply: str, shift: float, step_method: str | None = None,
-              workers: int = 1) -> tuple[str, int, float, int, float, str, Counter, int]:
+              workers: int = 1, radius: float | None = None
+              ) -> tuple[str, int, float, int, float, str, Counter, int]:
     """Plan ``mold`` / ``ply`` with the start moved up by ``shift`` [m] (and the
-    optimizer's ``step_method``, if given): status, iterations, largest target error [m],
-    evaluations, wall time [s], reason, recovery events by kind, plans tried before."""
+    optimizer's ``step_method``, if given; ``radius``: one linearized plan whose steps
+    start from that trust radius [move limits], as one of ``auto``'s): status,
+    iterations, largest target error [m], evaluations, wall time [s], reason, recovery
+    events by kind, plans tried before."""
     problem = load_problem(ROOT / f"molds/{mold}.yaml", ROOT / f"plies/{ply}.yaml")
+    if radius is not None:
+        step_method = "linearized"
     if step_method:
         problem = replace(problem, settings=replace(problem.settings, step_method=step_method))
+    problem = shifted(problem, shift, ply)
     t0 = time.perf_counter()
-    plan = incremental.plan_drape(shifted(problem, shift, ply), workers=workers)
+    if radius is None:
+        plan = incremental.plan_drape(problem, workers=workers)
+    else:
+        plan = incremental._Drape(problem, compute_targets(problem), None,
+                                  linear_radius=radius).run(t0)
     wall = time.perf_counter() - t0
     return (plan.status, plan.quality.iterations, plan.quality.max_target_error,
             plan.evaluations, wall, plan.reason, Counter(e.kind for e in plan.events),
@@ -81,6 +94,8 @@ def main() -> None:
                     help="the optimizer's step_method (default: the kit's)")
     ap.add_argument("--plan-workers", type=int, default=1,
                     help="processes for each run's plans of step_method auto")
+    ap.add_argument("--radius", type=float, default=None,
+                    help="one linearized plan from this first trust radius [move limits]")
     args = ap.parse_args()
     shifts = [i * args.eps for i in range(args.first, args.first + args.runs)]
     print(f"{args.mold} / {args.ply}: start height + i * {args.eps:g} m, {args.jobs} at a time",
@@ -88,7 +103,7 @@ def main() -> None:
     results = []
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         runs = {pool.submit(plan_once, args.mold, args.ply, sh, args.step_method,
-                            args.plan_workers): sh for sh in shifts}
+                            args.plan_workers, args.radius): sh for sh in shifts}
         for done in as_completed(runs):  # as they finish: a run may take many minutes
             status, its, err, evals, wall, reason, events, before = done.result()
             results.append((status, its, err, evals, wall, reason, events))
