@@ -402,6 +402,12 @@ def test_the_step_method_is_auto_unless_asked(tmp_path: Path) -> None:
         assert p.settings.step_method == method
 
 
+def test_the_approach_leads_unless_switched_off(tmp_path: Path) -> None:
+    assert _override_problem(tmp_path, None).settings.approach_leads is True
+    p = _override_problem(tmp_path, {"optimization": {"approach_leads": False}})
+    assert p.settings.approach_leads is False
+
+
 def test_settings_file_preset_switch_keeps_explicit_values(tmp_path: Path) -> None:
     """A settings-file preset replaces the ply's; values set explicitly still apply."""
     p = _override_problem(tmp_path, {"optimization": {"preset": "paper-2d"}})

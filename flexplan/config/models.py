@@ -271,6 +271,10 @@ class OptimizationModel(Strict):
     approach_radius: float | None = Field(
         None, ge=0.0, le=1.0, description="final approach radius: a gripper this close to "
         "its target goes down the mold normal onto it [m]; 0: off")
+    approach_leads: bool | None = Field(
+        None, description="a final-approach move is shortened only against spans to "
+        "grippers that cannot follow; free neighbours follow it through constraint (c) "
+        "(default true)")
     seed_descent: bool | None = Field(
         None, description="3D: the seed gripper descends straight onto its target (the "
         "last approach_radius down the mold normal), and the drape phase starts when it is "

@@ -754,10 +754,14 @@ class _Drape:
         tentative = out.copy()
         movers = [g for g in near if not (descending and g == self.seed)]
         out[movers] = P[movers]
+        # the seed's descent leads: its neighbours are design variables, and their
+        # constraint (c) to the seed's new position makes them follow; with
+        # ``approach_leads`` so does every move here, against its free neighbours
+        follow = frozenset(g for g in range(self.grid.count) if not state.is_placed(g)
+                           and g not in near) if s.approach_leads else frozenset()
         for g in movers:
-            # the seed's descent leads: its neighbours are design variables, and their
-            # constraint (c) to the seed's new position makes them follow
-            out[g] = self._within_fabric(g, P[g], tentative[g], out, state, start=P)
+            out[g] = self._within_fabric(g, P[g], tentative[g], out, state, start=P,
+                                         follow=follow)
         return out, frozenset(near)
 
     def reached_point(self, g: int, state: ContactState) -> tuple[float, float, float] | None:
@@ -885,16 +889,20 @@ class _Drape:
         return tuple(out)
 
     def _within_fabric(self, g: int, p0: FloatArray, p1: FloatArray, P: FloatArray,
-                       state: ContactState, start: FloatArray | None = None) -> FloatArray:
+                       state: ContactState, start: FloatArray | None = None,
+                       follow: frozenset[int] = frozenset()) -> FloatArray:
         """The farthest of ``p1`` and points back towards ``p0`` (halving the move) at which
         no edge span of gripper ``g`` is longer than constraint (c) allows: c_max,seg times
         its fabric, the fabric itself within L_tol of the target (an inextensible ply
         cannot follow a prescribed move that would stretch it); the other ends of its
         spans at ``P`` [m]. A span already longer than that with both ends at ``start``
-        (the iteration's start positions; default ``P``) may stay as long, no longer."""
+        (the iteration's start positions; default ``P``) may stay as long, no longer.
+        Spans to the grippers in ``follow`` are not checked: those are design variables,
+        which their own constraint (c) to ``g``'s new position makes follow."""
         lay = self.model.layout(state)
         spans = [(i, e) for i in np.flatnonzero(lay.edge) for e in (0, 1)
-                 if lay.grip[i, e] == g and not lay.is_fixed[i, e]]
+                 if lay.grip[i, e] == g and not lay.is_fixed[i, e]
+                 and (lay.is_fixed[i, 1 - e] or int(lay.grip[i, 1 - e]) not in follow)]
         if not spans:
             return p1
         ends = np.empty((len(spans), 3))

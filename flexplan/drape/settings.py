@@ -72,6 +72,14 @@ class DrapeSettings:
     #: constraint (a) asks, so that it lands where the kinematic mapping put it (nothing
     #: in the paper's objective does this; 0 turns the rule off)
     approach_radius: float = 8e-3
+    #: a gripper's final-approach move leads its free neighbours, as the seed's descent
+    #: does: it is shortened only against spans to grippers that cannot follow (placed, on
+    #: their own approach, or a contact front), and constraint (c) to its new position
+    #: makes the free ones follow; beyond the paper: shortened against every span, the
+    #: move waited for a free neighbour to slacken the span, which the clearance term,
+    #: favouring taut spans, never did (Example 2: (2,2) held 6 mm from its target for
+    #: 220 iterations by its taut span to (3,2)). False: shortened against every span
+    approach_leads: bool = True
     #: 3D seed phase: the seed gripper moves on the straight line to its target (within
     #: ``approach_radius``, down the mold normal as the final approach does), at most
     #: Delta G per coordinate and iteration, instead of being a design variable, and the

@@ -143,3 +143,63 @@ def test_a_prescribed_move_never_stretches_a_span_beyond_its_fabric():
     # a move towards the neighbour is kept whole
     toward = P[1] + 0.5 * s.move_limit * (P[2] - P[1]) / np.linalg.norm(P[2] - P[1])
     np.testing.assert_array_equal(d._within_fabric(1, P[1], toward, P, ContactState()), toward)
+
+
+def taut_to_a_free_neighbour(d: _Drape) -> tuple[np.ndarray, np.ndarray]:
+    """Gripper 1 near its target and 4 mm up, its span to the free gripper 2 pulled to
+    the fabric exactly, the way down to its target pointing away from 2; the front next to
+    it (constraint (a) lets it land). Returns the positions and gripper 1's approach goal
+    with nothing in its way."""
+    n, t = normal_frame(d, 1)
+    P = slack(d)
+    P[1] = d.T[1] + 4e-3 * n + 1e-3 * t * np.sign(np.dot(P[2] - d.T[1], t))
+    fabric = d.grid.pitch_x
+    P[2] = P[1] + (P[2] - P[1]) * (fabric / np.linalg.norm(P[2] - P[1]))
+    d.front_points = lambda _state: (d.T[1] - 0.5e-3 * t)[None, :]
+    goal = P[1] + np.clip(d.T[1] - P[1], -d.settings.move_limit, d.settings.move_limit)
+    assert np.linalg.norm(goal - P[2]) > fabric + 1e-3  # the premise: it would stretch it
+    return P, goal
+
+
+def test_an_approach_move_leads_its_free_neighbours():
+    """``approach_leads``: the move is not shortened against a taut span to a free
+    gripper; constraint (c) to the new position makes that gripper follow (the optimizer
+    must bring it closer), as the seed's descent does."""
+    d = drape()
+    P, _ = taut_to_a_free_neighbour(d)
+    Q, held = d.approach(P, ContactState())
+    assert held == frozenset({1})
+    fabric = d.grid.pitch_x
+    assert np.linalg.norm(Q[1] - P[2]) > fabric + 1e-4  # moved on, stretching the span
+    assert np.linalg.norm(Q[1] - d.T[1]) < np.linalg.norm(P[1] - d.T[1]) - 1e-3
+    cs = d.constraints(Q, ContactState(), held, start=P)
+    (seg,) = [sg for sg in cs.segments if sg.a == 2 and sg.b == -1]
+    np.testing.assert_array_equal(seg.point, Q[1])  # the follower's fixed end: the new place
+    assert seg.relaxed and seg.length == pytest.approx(fabric)  # (c): at most the fabric
+    assert np.linalg.norm(P[2] - seg.point) > seg.length + 1e-3  # 2 has to come closer
+
+
+def test_without_approach_leads_the_taut_span_holds_the_move_back():
+    """The rule switched off: the same move halves until the span fits, here to nothing,
+    the neighbour's (c) to gripper 1 is met as it stands (the old deadlock: the move waits
+    for a neighbour that has no reason to come)."""
+    d = drape(approach_leads=False)
+    P, _ = taut_to_a_free_neighbour(d)
+    Q, held = d.approach(P, ContactState())
+    assert held == frozenset({1})
+    np.testing.assert_array_equal(Q, P)  # even 1/16 of the move stretches the span
+    cs = d.constraints(Q, ContactState(), held, start=P)
+    (seg,) = [sg for sg in cs.segments if sg.a == 2 and sg.b == -1]
+    assert np.linalg.norm(P[2] - seg.point) <= seg.length + 1e-12  # 2 may stay where it is
+
+
+def test_an_approach_move_is_still_held_back_by_a_neighbour_that_cannot_follow():
+    """A neighbour on its own final approach is no design variable: against it the move is
+    shortened as before."""
+    d = drape()
+    P, _ = taut_to_a_free_neighbour(d)
+    d.T[2] = P[2] + np.array([0.0, 0.0, -2e-3])  # gripper 2 within the radius of its target
+    Q, held = d.approach(P, ContactState())
+    assert held == frozenset({1, 2})
+    np.testing.assert_array_equal(Q[1], P[1])  # 2 goes straight down: no room for 1
+    assert np.linalg.norm(Q[1] - Q[2]) <= d.grid.pitch_x + 1e-12
