@@ -890,7 +890,7 @@ class _Drape:
 
     def _within_fabric(self, g: int, p0: FloatArray, p1: FloatArray, P: FloatArray,
                        state: ContactState, start: FloatArray | None = None,
-                       follow: frozenset[int] = frozenset()) -> FloatArray:
+                       follow: frozenset[int] = frozenset(), tol: float = 0.0) -> FloatArray:
         """The farthest of ``p1`` and points back towards ``p0`` (halving the move) at which
         no edge span of gripper ``g`` is longer than constraint (c) allows: c_max,seg times
         its fabric, the fabric itself within L_tol of the target (an inextensible ply
@@ -898,7 +898,8 @@ class _Drape:
         spans at ``P`` [m]. A span already longer than that with both ends at ``start``
         (the iteration's start positions; default ``P``) may stay as long, no longer.
         Spans to the grippers in ``follow`` are not checked: those are design variables,
-        which their own constraint (c) to ``g``'s new position makes follow."""
+        which their own constraint (c) to ``g``'s new position makes follow. ``tol`` [m]:
+        how much longer than that a span may be (round-off of a solved step)."""
         lay = self.model.layout(state)
         spans = [(i, e) for i in np.flatnonzero(lay.edge) for e in (0, 1)
                  if lay.grip[i, e] == g and not lay.is_fixed[i, e]
@@ -923,7 +924,8 @@ class _Drape:
             return np.linalg.norm(ends - p, axis=1) - fabric
 
         # a span already too long at the start may stay as long
-        allowed = np.maximum(np.linalg.norm(ends0 - p0, axis=1) - fabric, 0.0) + 1e-12
+        allowed = (np.maximum(np.linalg.norm(ends0 - p0, axis=1) - fabric, 0.0)
+                   + max(tol, 1e-12))
         for f in (1.0, 0.5, 0.25, 0.125, 0.0625):
             p = p0 + f * (p1 - p0)
             if np.all(excess(p) <= allowed):
@@ -1056,7 +1058,35 @@ class _Drape:
         # convex in the positions of a pair)
         out = self._limit_penetration(state, before, cs.positions(x))
         x = cs.design(out)
+        led = self._followed(before, out, state, held, phase)
+        if led is not out:
+            # a lead cut back: its spans' constraints are those of where it now is (the
+            # objective stays the optimizer's, taken with the lead where it was)
+            cs = self.constraints(led, state, held, start=before)
+            return led, res, obj.value(x), cs.violation(cs.design(led)), viol0
         return out, res, obj.value(x), cs.violation(x), viol0
+
+    def _followed(self, before: FloatArray, out: FloatArray, state: ContactState,
+                  held: frozenset[int], phase: str) -> FloatArray:
+        """``out`` with each final-approach move that led its free neighbours
+        (``approach_leads``) cut back as far as they followed: where a neighbour's step
+        ended short of its constraint (c) to the lead's new position (its other
+        constraints, or the elastic set keeping a violation its start had), the lead's
+        move is shortened to fit its spans at their new ends (``_within_fabric``, within
+        ``FEASIBILITY_TOL``), so no waypoint stretches the ply (the gentle 3x2 kit's
+        (3,1)-(3,2) edge 1.7 mm longer than its fabric otherwise). ``out`` itself when
+        nothing is cut."""
+        if not self.settings.approach_leads or not held:
+            return out
+        seed = self.seed if self.seed_descent(phase, state) else None
+        led = out
+        for g in sorted(held - {seed}):
+            p = self._within_fabric(g, before[g], out[g], led, state, start=before,
+                                    tol=FEASIBILITY_TOL)
+            if not np.array_equal(p, out[g]):
+                led = led.copy() if led is out else led
+                led[g] = p
+        return led
 
     def _linear_step(self, cs: ConstraintSet, obj: _Objective, x0: FloatArray
                      ) -> OptimizeResult | None:

@@ -203,3 +203,23 @@ def test_an_approach_move_is_still_held_back_by_a_neighbour_that_cannot_follow()
     assert held == frozenset({1, 2})
     np.testing.assert_array_equal(Q[1], P[1])  # 2 goes straight down: no room for 1
     assert np.linalg.norm(Q[1] - Q[2]) <= d.grid.pitch_x + 1e-12
+
+
+def test_a_lead_is_cut_back_as_far_as_its_neighbour_did_not_follow():
+    """After the step, a lead whose free neighbour ended short of it (its other
+    constraints, the elastic set) is shortened to fit the span at the neighbour's new
+    place: no waypoint stretches the ply. A neighbour that followed leaves it alone."""
+    d = drape()
+    P, _ = taut_to_a_free_neighbour(d)
+    Q, held = d.approach(P, ContactState())
+    fabric = d.grid.pitch_x
+    assert np.linalg.norm(Q[1] - Q[2]) > fabric + 1e-4  # 2 has not moved yet
+    led = d._followed(P, Q, ContactState(), held, "drape")  # and does not
+    assert np.linalg.norm(led[1] - Q[2]) <= fabric + 1e-7
+    assert np.linalg.norm(led[1] - P[1]) < np.linalg.norm(Q[1] - P[1])
+    np.testing.assert_array_equal(np.delete(led, 1, axis=0), np.delete(Q, 1, axis=0))
+    # 2 follows: its span to 1's new place at the fabric
+    out = Q.copy()
+    out[2] = Q[1] + (Q[2] - Q[1]) * (fabric / np.linalg.norm(Q[2] - Q[1]))
+    assert d._followed(P, out, ContactState(), held, "drape") is out
+    assert drape(approach_leads=False)._followed(P, Q, ContactState(), held, "drape") is Q
