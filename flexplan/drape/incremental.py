@@ -693,7 +693,10 @@ class _Drape:
         target and down it, by at most Delta G per coordinate and never below what
         constraint (a) asks, and the set of those grippers (held out of this iteration's
         optimization). A move that would stretch one of the gripper's spans beyond what
-        constraint (c) allows is shortened (``_within_fabric``), except the seed's descent.
+        constraint (c) allows is shortened (``_within_fabric``), except the seed's descent;
+        with ``approach_leads`` only against spans to grippers that cannot follow (free
+        neighbours follow by their constraint (c), and ``_followed`` cuts the move back
+        after the step as far as they did not).
         In the 3D seed phase the seed gripper descends from wherever it is
         (``DrapeSettings.seed_descent``): on the straight line to its target, then, within
         the radius, as the others but with no floor: its own contact is the one wanted."""
@@ -1084,7 +1087,8 @@ class _Drape:
             p = self._within_fabric(g, before[g], out[g], led, state, start=before,
                                     tol=FEASIBILITY_TOL)
             if not np.array_equal(p, out[g]):
-                led = led.copy() if led is out else led
+                if led is out:
+                    led = out.copy()
                 led[g] = p
         return led
 
