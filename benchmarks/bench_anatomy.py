@@ -22,11 +22,10 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from bench_robustness import shifted  # this folder: run as a script
+from bench_robustness import shifted, single_plan  # this folder: run as a script
 
 from flexplan.config import load_problem
 from flexplan.drape import incremental
-from flexplan.targets import compute_targets
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -45,9 +44,7 @@ def main() -> None:
     problem = shifted(problem, args.shift, args.ply)
     problem = replace(problem, settings=replace(problem.settings, step_method=args.step_method))
     t0 = time.perf_counter()
-    drape = incremental._Drape(problem, compute_targets(problem), None,
-                               linear_radius=args.radius)
-    plan = drape.run(t0)
+    plan = single_plan(problem, args.radius, t0)
     print(f"{args.mold} / {args.ply}, start + {args.shift:.1e} m, {args.step_method} "
           f"(first radius {args.radius}): {plan.status}, {len(plan.waypoints) - 1} "
           f"iterations, {plan.evaluations} evaluations, {time.perf_counter() - t0:.1f} s")

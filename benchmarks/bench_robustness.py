@@ -38,6 +38,7 @@ from pathlib import Path
 
 from flexplan.config import load_problem
 from flexplan.drape import incremental
+from flexplan.drape.plan import DrapePlan
 from flexplan.problem import Problem
 from flexplan.targets import compute_targets
 
@@ -54,6 +55,14 @@ def shifted(problem: Problem, shift: float, ply: str) -> Problem:
     elif shift:
         raise SystemExit(f"{ply}: explicit start positions, nothing to shift")
     return replace(problem, start=start)
+
+
+def single_plan(problem: Problem, radius: float, t0: float) -> DrapePlan:
+    """One plan of ``problem``'s own ``step_method`` ("linearized" or "slsqp", not
+    ``auto``'s sequence), a linearized one's steps starting from trust radius ``radius``
+    [move limits]; its budget counts from ``t0`` [s, ``time.perf_counter``]."""
+    return incremental._Drape(problem, compute_targets(problem), None,
+                              linear_radius=radius).run(t0)
 
 
 def plan_once(mold: str, ply: str, shift: float, step_method: str | None = None,
@@ -74,8 +83,7 @@ def plan_once(mold: str, ply: str, shift: float, step_method: str | None = None,
     if radius is None:
         plan = incremental.plan_drape(problem, workers=workers)
     else:
-        plan = incremental._Drape(problem, compute_targets(problem), None,
-                                  linear_radius=radius).run(t0)
+        plan = single_plan(problem, radius, t0)
     wall = time.perf_counter() - t0
     return (plan.status, plan.quality.iterations, plan.quality.max_target_error,
             plan.evaluations, wall, plan.reason, Counter(e.kind for e in plan.events),
