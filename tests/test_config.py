@@ -408,6 +408,12 @@ def test_the_approach_leads_unless_switched_off(tmp_path: Path) -> None:
     assert p.settings.approach_leads is False
 
 
+def test_a_linearized_step_takes_eight_rounds_unless_asked(tmp_path: Path) -> None:
+    assert _override_problem(tmp_path, None).settings.linear_rounds == 8
+    p = _override_problem(tmp_path, {"optimization": {"linear_rounds": 12}})
+    assert p.settings.linear_rounds == 12
+
+
 def test_settings_file_preset_switch_keeps_explicit_values(tmp_path: Path) -> None:
     """A settings-file preset replaces the ply's; values set explicitly still apply."""
     p = _override_problem(tmp_path, {"optimization": {"preset": "paper-2d"}})
@@ -437,6 +443,8 @@ def test_empty_settings_file_is_an_error(tmp_path: Path) -> None:
     ("motion", {"a_max": [0.25, 0.25, float("nan")]}, "motion.a_max[2]"),
     ("motion", {"mode": "jump"}, "motion.mode"),
     ("optimization", {"step_method": "newton"}, "optimization.step_method"),
+    ("optimization", {"linear_rounds": 0}, "optimization.linear_rounds"),
+    ("optimization", {"linear_rounds": 2.5}, "optimization.linear_rounds"),
 ])
 def test_settings_file_field_errors(tmp_path: Path, section: str, value: Any,
                                     field: str) -> None:

@@ -251,6 +251,9 @@ class OptimizationModel(Strict):
         "trust region on the model linearized from its gradient's batch (fewer "
         "evaluations, less robust on 3x2 grids) or auto (the default: linearized, again "
         "from smaller trust regions (twice) while that plan is not ok, then SLSQP)")
+    linear_rounds: int | None = Field(
+        None, ge=1, le=100, description="trust-region rounds (trial points) at most in "
+        "one linearized step (default 8; 12 suits the dome 3x3 kit better) [-]")
     elastic_steps: bool | None = Field(
         None, description="an infeasible iteration breaks no constraint its start met "
         "(default true)")

@@ -58,12 +58,11 @@ FD_STEP = 1e-6
 SLSQP_ITERATIONS = 60
 SLSQP_FTOL = 1e-8
 #: The iteration's step by a trust region on the linearized ply model
-#: (``_Drape._linear_step``, ``step_method`` "linearized"): rounds (ply evaluations of a
-#: trial point) at most; the first trust radius [move limits]; the share of the predicted
-#: decrease a trial must achieve to be kept; the predicted decrease, relative to
+#: (``_Drape._linear_step``, ``step_method`` "linearized"; its rounds at most: the
+#: setting ``linear_rounds``): the first trust radius [move limits]; the share of the
+#: predicted decrease a trial must achieve to be kept; the predicted decrease, relative to
 #: max(1, |f|), and the step [m] below which it stops; SLSQP's ``ftol`` on the linearized
 #: objective (whose gradient is analytic: ``_Drape.objective_gradient``).
-LINEAR_ROUNDS = 12
 LINEAR_RADIUS = 0.25
 LINEAR_ACCEPT = 0.1
 LINEAR_FTOL = 1e-6
@@ -1118,9 +1117,10 @@ class _Drape:
         viol = cs.violation(x0)
         radius = self.linear_radius  # [move limits]
         nfev, rounds, lin = 1, 0, None
-        message = f"trust region limit of {LINEAR_ROUNDS} rounds reached"
+        limit = self.settings.linear_rounds
+        message = f"trust region limit of {limit} rounds reached"
         cons = _scaled_constraints(cs, x0, dg)
-        for rounds in range(1, LINEAR_ROUNDS + 1):
+        for rounds in range(1, limit + 1):
             x = x0 + dg * u
             if lin is None:
                 obj.grad(x)

@@ -154,6 +154,17 @@ class DrapeSettings:
     #: SLSQP from the start, all within the same wall-clock budget: ``plan_drape``);
     #: beyond the paper
     step_method: str = "auto"
+    #: trust-region rounds (trial points) at most in one linearized step
+    #: (``_Drape._linear_step``); beyond the paper. Rounds 9-12 of a step mostly make
+    #: moves of hundredths of the move limit, or shrink a region whose model predicts
+    #: far more than the trials achieve; cutting them changes the path, measured over
+    #: round-off starts (``benchmarks/bench_robustness.py``, session 25), 8 against 12:
+    #: Example 2's first plans ok on 15 of 16 starts against 12 of 16, `auto` on Example 1,
+    #: Example 2 and the gentle 3x2 kit 14 %, 47 % and 18 % fewer evaluations, all `ok`;
+    #: the dome 3x3 kit's first plans fail on 7 of 8 starts (its second plans are ok:
+    #: 6 % more evaluations in all), where 12 suits it; 10 does worse on the dome, 6 and 4
+    #: worse on Example 2 and Example 1
+    linear_rounds: int = 8
     #: step of the linear strategy [m]: the paper's Fig. 9 shows first contact at
     #: iteration 12 of a 44 mm descent, i.e. about 1 mm per iteration
     linear_step: float = 1e-3

@@ -92,6 +92,23 @@ def test_the_linearized_step_decreases_the_objective_feasibly_with_fewer_evaluat
     assert f_l <= f_s + 1e-3 * abs(f_s)
 
 
+def test_a_linearized_step_takes_at_most_linear_rounds_trial_points():
+    # the setting caps the rounds; each kept round lowers the objective from a feasible
+    # start, so a step cut short ends no lower, and with fewer ply evaluations
+    out = {}
+    for limit in (1, 2, 100):
+        d = drape("ex1", step_method="linearized", linear_rounds=limit)
+        before = d.model.evaluations
+        _, res, f, viol, _ = d._step(d.start, ContactState(), "seed")
+        out[limit] = (res.nit, f, d.model.evaluations - before)
+        assert res.nit <= limit
+        assert viol <= inc.FEASIBILITY_TOL
+    assert out[100][0] > 2  # the step, left alone, takes more rounds than the limits
+    assert out[1][0] == 1 and out[2][0] == 2
+    assert out[1][1] >= out[2][1] >= out[100][1]
+    assert out[1][2] < out[2][2] < out[100][2]
+
+
 KITS["ex2"] = ("krogh2019-3d", "krogh2019-ex2")
 
 
@@ -207,7 +224,9 @@ def test_auto_plans_again_by_slsqp_when_the_linearized_plans_are_not_ok(monkeypa
 
 def test_auto_keeps_the_second_linearized_plan_when_it_is_ok(monkeypatch):
     # the first linearized plan fails; the second, its steps from the smaller first
-    # trust region, is the plan of the linearized method run so (no SLSQP plan)
+    # trust region, is the plan of the linearized method run so (no SLSQP plan). With 12
+    # rounds a step (the default until session 25) the 2D plan from radius 0.125 is ok;
+    # with 8 it is not (76 iterations, a gripper 9.6 mm off), and auto would go on
     run = inc._Drape.run
     radii = []
     used = []
@@ -225,21 +244,21 @@ def test_auto_keeps_the_second_linearized_plan_when_it_is_ok(monkeypatch):
 
     monkeypatch.setattr(inc._Drape, "run", fail_first)
     monkeypatch.setattr(inc._Drape, "_linear_step", spy)
-    plan = inc.plan_drape(kit_problem("2d"), workers=1)
+    plan = inc.plan_drape(kit_problem("2d", linear_rounds=12), workers=1)
     assert radii == [inc.LINEAR_RADIUS, inc.RETRY_LINEAR_RADII[0]]
     assert used and set(used) == {inc.RETRY_LINEAR_RADII[0]}
     assert plan.ok, plan.reason
     assert plan.settings.step_method == "linearized"
     (first,) = plan.earlier_attempts
     assert first["trust_radius"] == inc.LINEAR_RADIUS and first["status"] == "infeasible"
-    alone = run(inc._Drape(kit_problem("2d", step_method="linearized"), plan_targets(), None,
+    linearized = kit_problem("2d", step_method="linearized", linear_rounds=12)
+    alone = run(inc._Drape(linearized, plan_targets(), None,
                            linear_radius=inc.RETRY_LINEAR_RADII[0]), inc.time.perf_counter())
     assert plan.evaluations == first["cable_evaluations"] + alone.evaluations
     assert plan.quality.iterations == alone.quality.iterations
     # the radius reaches the steps: the default one takes another path (2D: 25
     # iterations and 684 evaluations against 26 and 808)
-    default = run(inc._Drape(kit_problem("2d", step_method="linearized"), plan_targets(),
-                             None), inc.time.perf_counter())
+    default = run(inc._Drape(linearized, plan_targets(), None), inc.time.perf_counter())
     assert (default.quality.iterations, default.evaluations) != (
         alone.quality.iterations, alone.evaluations)
 

@@ -110,7 +110,8 @@ def test_no_further_task_starts_once_the_budget_says_stop():
 
 def test_auto_side_by_side_is_the_plan_of_one_after_another(monkeypatch):
     # the first linearized plan is made to fail at its start; the second (smaller first
-    # trust region) is then the plan, whether it ran beside the first or after it
+    # trust region) is then the plan, whether it ran beside the first or after it (with 12
+    # rounds a step: with the default 8 the 2D plan from radius 0.125 is not ok)
     from tests.drape.test_linear_step import kit_problem
 
     run = inc._Drape.run
@@ -122,9 +123,9 @@ def test_auto_side_by_side_is_the_plan_of_one_after_another(monkeypatch):
         return run(self, t0)
 
     monkeypatch.setattr(inc._Drape, "run", fail_first)
-    one = inc.plan_drape(kit_problem("2d"), workers=1)
+    one = inc.plan_drape(kit_problem("2d", linear_rounds=12), workers=1)
     seen = []
-    two = inc.plan_drape(kit_problem("2d"), workers=2, progress=seen.append)
+    two = inc.plan_drape(kit_problem("2d", linear_rounds=12), workers=2, progress=seen.append)
     assert one.ok and two.ok
     assert two.settings.step_method == "linearized"
     assert (two.quality.iterations, two.evaluations) == (one.quality.iterations,
