@@ -25,6 +25,8 @@ def _clean(obj: Any) -> Any:
     if isinstance(obj, list | tuple):
         return [_clean(v) for v in obj]
     if isinstance(obj, np.ndarray):
+        if obj.dtype.kind in "biu" or (obj.dtype.kind == "f" and np.isfinite(obj).all()):
+            return obj.tolist()  # Python bools, ints and floats already: nothing to clean
         return _clean(obj.tolist())
     if isinstance(obj, np.bool_ | bool):
         return bool(obj)

@@ -146,9 +146,9 @@ def setpoint_csv(stream: Any, g: int) -> str:
     """CSV text of gripper ``g`` of a stream: header ``t,x,y,z,vx,vy,vz,ax,ay,az``."""
     data = 0.0 + np.column_stack([stream.t, stream.position[:, g], stream.velocity[:, g],
                             stream.acceleration[:, g]])
-    fmt = [f"%.{CSV_TIME_DECIMALS}f"] + [f"%.{CSV_DECIMALS}f"] * 9
+    fmt = ",".join([f"%.{CSV_TIME_DECIMALS}f"] + [f"%.{CSV_DECIMALS}f"] * 9)
     lines = [",".join(SETPOINT_COLUMNS)]
-    lines += [",".join(f % v for f, v in zip(fmt, row, strict=True)) for row in data]
+    lines += [fmt % tuple(row) for row in data.tolist()]  # one format per row
     return "\n".join(lines) + "\n"
 
 
