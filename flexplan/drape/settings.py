@@ -162,8 +162,8 @@ class DrapeSettings:
     #: Example 2's first plans ok on 15 of 16 starts against 12 of 16, `auto` on Example 1,
     #: Example 2 and the gentle 3x2 kit 14 %, 47 % and 18 % fewer evaluations, all `ok`;
     #: the dome 3x3 kit's first plans fail on 7 of 8 starts (its second plans are ok:
-    #: 6 % more evaluations in all), where 12 suits it; 10 does worse on the dome, 6 and 4
-    #: worse on Example 2 and Example 1
+    #: 6 % more evaluations in all), where 12 suits it; 10 does worse on the dome, 6 on
+    #: Example 2, 4 on Example 1
     linear_rounds: int = 8
     #: step of the linear strategy [m]: the paper's Fig. 9 shows first contact at
     #: iteration 12 of a 44 mm descent, i.e. about 1 mm per iteration
