@@ -7,11 +7,12 @@ radius is ``--radius`` [move limits]: ``auto``'s plans are 0.25, 0.125, 0.0625, 
 "slsqp"). Prints the status and why, each recovery event with the iteration it went back
 to, the settings it changed and the plan's time when it happened [s], the order in which
 the grippers were placed, and, at ``--waypoints`` waypoints spread over the plan, every
-gripper's distance to its target and height above the mold [mm].
+gripper's distance to its target and height above the mold [mm]. ``--set NAME=VALUE``:
+a settings field changed, as in ``bench_robustness.py``.
 
     .venv/bin/python benchmarks/bench_anatomy.py [--mold krogh2019-3d]
         [--ply krogh2019-ex2] [--shift 0] [--step-method linearized] [--radius 0.25]
-        [--waypoints 3]
+        [--waypoints 3] [--set NAME=VALUE ...]
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from bench_robustness import shifted, single_plan  # this folder: run as a script
+from bench_robustness import setting_changes, shifted, single_plan  # run as a script
 
 from flexplan.config import load_problem
 from flexplan.drape import incremental
@@ -39,10 +40,13 @@ def main() -> None:
     ap.add_argument("--radius", type=float, default=incremental.LINEAR_RADIUS,
                     help="first trust radius of a linearized plan [move limits]")
     ap.add_argument("--waypoints", type=int, default=3)
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="a DrapeSettings field (repeatable)")
     args = ap.parse_args()
     problem = load_problem(ROOT / f"molds/{args.mold}.yaml", ROOT / f"plies/{args.ply}.yaml")
     problem = shifted(problem, args.shift, args.ply)
-    problem = replace(problem, settings=replace(problem.settings, step_method=args.step_method))
+    problem = replace(problem, settings=replace(problem.settings, step_method=args.step_method,
+                                                **setting_changes(args.set)))
     t0 = time.perf_counter()
     plan = single_plan(problem, args.radius, t0)
     print(f"{args.mold} / {args.ply}, start + {args.shift:.1e} m, {args.step_method} "

@@ -19,11 +19,15 @@ run's plans of ``step_method: auto`` (``plan_drape``'s ``workers``; 1 by default
 ``--jobs`` runs use ``--jobs`` cores: the plans are the same either way, only the wall
 time of a run whose first plan is not ok changes). ``--radius R``: one linearized plan
 per run whose steps start from trust radius R [move limits] (``auto``'s plans in turn are
-0.25, 0.125, 0.0625), to see how each of them fares on its own.
+0.25, 0.125, 0.0625), to see how each of them fares on its own. ``--set NAME=VALUE``
+(repeatable): a field of ``flexplan/drape/settings.py`` changed for every run (for
+example ``--set linear_rounds=12``, the default before session 25), to compare a setting
+over the same starts.
 
     .venv/bin/python benchmarks/bench_robustness.py [--mold krogh2019-3d]
         [--ply krogh2019-ex1] [--runs 8] [--eps 1e-9] [--jobs 2] [--first 0]
         [--step-method slsqp|linearized|auto] [--plan-workers 1] [--radius R]
+        [--set NAME=VALUE ...]
 """
 
 from __future__ import annotations
@@ -33,12 +37,14 @@ import statistics
 import time
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import replace
+from dataclasses import fields, replace
 from pathlib import Path
+from typing import Any
 
 from flexplan.config import load_problem
 from flexplan.drape import incremental
 from flexplan.drape.plan import DrapePlan
+from flexplan.drape.settings import DrapeSettings
 from flexplan.problem import Problem
 from flexplan.targets import compute_targets
 
@@ -57,6 +63,20 @@ def shifted(problem: Problem, shift: float, ply: str) -> Problem:
     return replace(problem, start=start)
 
 
+def setting_changes(pairs: list[str]) -> dict[str, Any]:
+    """``NAME=VALUE`` pairs as changes of ``DrapeSettings`` fields, each VALUE read as its
+    field's default is typed (bool: true / false)."""
+    defaults = {f.name: getattr(DrapeSettings(), f.name) for f in fields(DrapeSettings)}
+    out: dict[str, Any] = {}
+    for pair in pairs:
+        name, _, text = pair.partition("=")
+        if name not in defaults or not text:
+            raise SystemExit(f"--set {pair}: not NAME=VALUE with NAME a field of DrapeSettings")
+        kind = type(defaults[name])
+        out[name] = text.lower() in ("1", "true", "yes") if kind is bool else kind(text)
+    return out
+
+
 def single_plan(problem: Problem, radius: float, t0: float) -> DrapePlan:
     """One plan of ``problem``'s own ``step_method`` ("linearized" or "slsqp", not
     ``auto``'s sequence), a linearized one's steps starting from trust radius ``radius``
@@ -66,14 +86,17 @@ def single_plan(problem: Problem, radius: float, t0: float) -> DrapePlan:
 
 
 def plan_once(mold: str, ply: str, shift: float, step_method: str | None = None,
-              workers: int = 1, radius: float | None = None
+              workers: int = 1, radius: float | None = None,
+              changes: dict[str, Any] | None = None
               ) -> tuple[str, int, float, int, float, str, Counter, int]:
     """Plan ``mold`` / ``ply`` with the start moved up by ``shift`` [m] (and the
     optimizer's ``step_method``, if given; ``radius``: one linearized plan whose steps
-    start from that trust radius [move limits], as one of ``auto``'s): status,
-    iterations, largest target error [m], evaluations, wall time [s], reason, recovery
-    events by kind, plans tried before."""
+    start from that trust radius [move limits], as one of ``auto``'s; ``changes``: of
+    settings fields): status, iterations, largest target error [m], evaluations, wall
+    time [s], reason, recovery events by kind, plans tried before."""
     problem = load_problem(ROOT / f"molds/{mold}.yaml", ROOT / f"plies/{ply}.yaml")
+    if changes:
+        problem = replace(problem, settings=replace(problem.settings, **changes))
     if radius is not None:
         step_method = "linearized"
     if step_method:
@@ -104,14 +127,17 @@ def main() -> None:
                     help="processes for each run's plans of step_method auto")
     ap.add_argument("--radius", type=float, default=None,
                     help="one linearized plan from this first trust radius [move limits]")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="a DrapeSettings field for every run (repeatable)")
     args = ap.parse_args()
+    changes = setting_changes(args.set)
     shifts = [i * args.eps for i in range(args.first, args.first + args.runs)]
-    print(f"{args.mold} / {args.ply}: start height + i * {args.eps:g} m, {args.jobs} at a time",
-          flush=True)
+    print(f"{args.mold} / {args.ply}: start height + i * {args.eps:g} m, {args.jobs} at a time"
+          + "".join(f", {k} {v}" for k, v in changes.items()), flush=True)
     results = []
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         runs = {pool.submit(plan_once, args.mold, args.ply, sh, args.step_method,
-                            args.plan_workers, args.radius): sh for sh in shifts}
+                            args.plan_workers, args.radius, changes): sh for sh in shifts}
         for done in as_completed(runs):  # as they finish: a run may take many minutes
             status, its, err, evals, wall, reason, events, before = done.result()
             results.append((status, its, err, evals, wall, reason, events))
