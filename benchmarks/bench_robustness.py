@@ -37,7 +37,7 @@ import statistics
 import time
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import fields, replace
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -66,14 +66,17 @@ def shifted(problem: Problem, shift: float, ply: str) -> Problem:
 def setting_changes(pairs: list[str]) -> dict[str, Any]:
     """``NAME=VALUE`` pairs as changes of ``DrapeSettings`` fields, each VALUE read as its
     field's default is typed (bool: true / false)."""
-    defaults = {f.name: getattr(DrapeSettings(), f.name) for f in fields(DrapeSettings)}
+    defaults = asdict(DrapeSettings())
     out: dict[str, Any] = {}
     for pair in pairs:
         name, _, text = pair.partition("=")
         if name not in defaults or not text:
             raise SystemExit(f"--set {pair}: not NAME=VALUE with NAME a field of DrapeSettings")
         kind = type(defaults[name])
-        out[name] = text.lower() in ("1", "true", "yes") if kind is bool else kind(text)
+        try:
+            out[name] = text.lower() in ("1", "true", "yes") if kind is bool else kind(text)
+        except ValueError:
+            raise SystemExit(f"--set {pair}: {name} takes a {kind.__name__}") from None
     return out
 
 
