@@ -270,6 +270,9 @@ class PlyModel:
         self._lengths: dict[ContactState, tuple] = {}
         #: the last converged single evaluation: (layout, positions, H, tilts, held mask)
         self._last: tuple | None = None
+        #: ``_balance_spans``'s last answer, with the span solution, layout and grippers
+        #: it was for: the nested solve asks again for the Jacobian at an accepted trial
+        self._balance_memo: tuple | None = None
 
     # ------------------------------------------------------------------ layout
 
@@ -553,7 +556,7 @@ class PlyModel:
                       for b in range(copies) for c in self.cables]
         rep.__dict__.pop("diagonal_pairs", None)
         rep._layouts, rep._warm, rep._warm_halves, rep._replicas = {}, {}, {}, {}
-        rep._lengths, rep._patterns = {}, {}
+        rep._lengths, rep._patterns, rep._balance_memo = {}, {}, None
         rep._layout_cache = REPLICA_LAYOUT_CACHE
         rep._pattern_cache = REPLICA_PATTERN_CACHE
         if len(self._replicas) >= REPLICA_CACHE:
@@ -686,9 +689,15 @@ class PlyModel:
         moments ``(n_s, 2)`` [N m] (EI z'' at t = 0 and t = L), the spans whose moments
         count (slack edge spans with finite moments) and, in 3D, the unknown grippers
         ``idx`` with one such span (``_one_span_grippers``)."""
+        memo = self._balance_memo
+        if memo is not None and memo[0] is sol and memo[1] is lay and np.array_equal(memo[2],
+                                                                                    idx):
+            return memo[3]  # the nested solve's Jacobian at the trial it just accepted
         M = sol.shape.end_moments()
         use = lay.edge & ~sol.taut & np.all(np.isfinite(M), axis=1)
-        return M, use, None if self.is_2d else self._one_span_grippers(lay, use, idx)
+        out = M, use, None if self.is_2d else self._one_span_grippers(lay, use, idx)
+        self._balance_memo = (sol, lay, idx, out)
+        return out
 
     def _one_span_grippers(self, lay, use, idx):
         """(spans, grippers) of the unknown grippers ``idx`` with exactly one slack edge
@@ -697,7 +706,9 @@ class PlyModel:
         sp, en = np.nonzero(use[:, None] & ~lay.is_fixed)
         gs = lay.grip[sp, en]
         count = np.bincount(gs, minlength=n)
-        one = (count[gs] == 1) & np.isin(gs, idx)
+        asked = np.zeros(n, dtype=bool)
+        asked[idx] = True
+        one = (count[gs] == 1) & asked[gs]
         return (sp[one], gs[one]) if one.any() else None
 
     def _moment_jacobian(self, lay, sol, direction, unknown, use=None, one=None):
