@@ -349,6 +349,33 @@ class ConstraintSet:
         val = self._values(x)[0]
         return float(max(0.0, -np.min(val, initial=0.0)))
 
+    def worst_violation(self, x: FloatArray, ids: list[str]) -> str:
+        """What the most violated constraint at ``x`` asks, in words, with the gripper
+        ``ids`` (storage order); "" when every constraint holds. The row is the one whose
+        value [m or m^2] is lowest, the one ``violation`` reports."""
+        val = self._values(x)[0]
+        if len(val) == 0 or not val.min() < 0.0:
+            return ""
+        r = int(np.argmin(val))
+        name, rows, own = next((n, rows, own) for n, _, rows, own in self._rows
+                               if rows.start <= r < rows.stop)
+        k = r - rows.start
+        g = ids[int(self.free[own[k]])]
+        if name == "cd":
+            *_, row_seg, row_kind = self._segment_table
+            seg = self.segments[int(row_seg[k])]
+            span = f"the span {g} - " + (ids[seg.b] if seg.b >= 0 else
+                                         "a fixed end (contact front, placed or held gripper)")
+            return (f"(c) {span} longer than "
+                    f"{'its fabric' if seg.relaxed else 'c_max,seg times its fabric'}",
+                    f"(c) {span} shorter than c_min,seg times its fabric",
+                    f"(d) {span} steeper than gamma")[int(row_kind[k])]
+        return {"a": f"(a) {g} below the height it must keep above the mold",
+                "b": f"(b) {g} outside its target cone",
+                "ball": f"{g} drawn out of L_tol of its target",
+                "landing": f"{g} coming down away from its target (landing guard)",
+                "floor": f"{g} below the mold"}[name]
+
     def named_values(self, x: FloatArray) -> dict[str, FloatArray]:
         """Values of each family, for diagnostics and independent checks."""
         val = self._values(x)[0]

@@ -370,6 +370,7 @@ class _Drape:
             SeedPatch(self.seed, tuple(float(v) for v in self.seed_point),
                       self.settings.seed_patch_radius)
         self._cs: ConstraintSet | None = None  # the current iteration's constraints
+        self._violated = ""  # the last step's most violated constraint, in words
         self._fronts: FloatArray | None = None  # and its contact fronts [m]
         #: the last ``_clearance_inputs``: (evaluation, fronts, its answer); the objective
         #: and its gradient at one point read the same evaluation
@@ -1009,6 +1010,7 @@ class _Drape:
         self._fronts = self.front_points(state)
         obj = _Objective(self, cs, state, phase)
         x0 = cs.x0()
+        self._violated = ""
         if len(x0) == 0:  # every free gripper on its final approach
             return P, _NoOptimization(), obj.value(x0), 0.0, 0.0
         dg = self.settings.move_limit
@@ -1065,8 +1067,16 @@ class _Drape:
             # a lead cut back: its spans' constraints are those of where it now is (the
             # objective stays the optimizer's, taken with the lead where it was)
             cs = self.constraints(led, state, held, start=before)
-            return led, res, obj.value(x), cs.violation(cs.design(led)), viol0
-        return out, res, obj.value(x), cs.violation(x), viol0
+            return led, res, obj.value(x), self._violation(cs, cs.design(led)), viol0
+        return out, res, obj.value(x), self._violation(cs, x), viol0
+
+    def _violation(self, cs: ConstraintSet, x: FloatArray) -> float:
+        """``cs.violation(x)`` [m or m^2]; when above ``FEASIBILITY_TOL``, what is violated
+        is kept in words for a "no-feasible-step" recovery's message (``_violated``)."""
+        viol = cs.violation(x)
+        if viol > FEASIBILITY_TOL:
+            self._violated = cs.worst_violation(x, self.grid.ids)
+        return viol
 
     def _followed(self, before: FloatArray, out: FloatArray, state: ContactState,
                   held: frozenset[int], phase: str) -> FloatArray:
@@ -1327,8 +1337,9 @@ class _Drape:
                 if first_second is None:
                     first_second = segments_report(k, commit.segments)
             elif viol > FEASIBILITY_TOL and viol >= viol0 * (1 - 1e-3):
+                what = f" ({self._violated})" if self._violated else ""
                 trouble = ("no-feasible-step", f"largest constraint violation {viol:.3g} at "
-                           f"iteration {k}", {"c_min_seg": max(0.5, s.c_min_seg - 0.03),
+                           f"iteration {k}{what}", {"c_min_seg": max(0.5, s.c_min_seg - 0.03),
                             "c_min_front": max(0.5, s.c_min_front - 0.03)})
             elif step < STALL_STEP and not commit.newly_placed:
                 stall += 1

@@ -160,3 +160,48 @@ def test_segment_constraints_row_by_row():
                               for e in np.eye(len(x0))])
         assert np.max(np.abs(fd - jac), initial=0.0) < 1e-6
     assert {("front", False), ("gripper", False), ("gripper", True)} <= kinds
+
+
+def test_the_most_violated_constraint_is_named():
+    """``worst_violation`` names the row with the lowest value, the one ``violation``
+    reports (the message of a "no-feasible-step" recovery): its family and gripper at
+    random points around an iteration's start, and a span pulled 50% longer than its
+    fabric as (c)'s upper bound on that span; nothing at a feasible point."""
+    d = ex1()
+    ids = d.grid.ids
+    start = d.constraints(d.start, ContactState())  # the plan's start: all held
+    assert start.violation(start.x0()) == 0.0 and start.worst_violation(start.x0(), ids) == ""
+    cs = d.constraints(positions(d, ids.index("g2_2"), 5e-3), seed_placed(d))
+    x0 = cs.x0()
+    words = {"a": "(a) {g} below", "b": "(b) {g} outside its target cone",
+             "ball": "{g} drawn out of L_tol", "landing": "{g} coming down away",
+             "floor": "{g} below the mold"}
+    rows = {name: (r, own) for name, _, r, own in cs._rows}
+    rng = np.random.default_rng(3)
+    seen = set()
+    for i in range(200):
+        x = x0 if i == 0 else x0 + rng.normal(scale=0.02, size=x0.shape)
+        named = cs.named_values(x)
+        text = cs.worst_violation(x, ids)
+        low = min((v.min(), name) for name, v in named.items() if len(v))
+        if low[0] >= 0.0:
+            assert text == ""
+            continue
+        name = low[1]
+        g = ids[int(cs.free[rows[name][1][int(np.argmin(named[name]))]])]
+        seen.add(name)
+        if name == "cd":
+            assert text.startswith((f"(c) the span {g} - ", f"(d) the span {g} - ")), text
+        else:
+            assert text.startswith(words[name].format(g=g)), text
+    assert {"a", "b", "cd"} <= seen
+    # one span, pulled to 50% longer than its fabric by its free end (more than the start
+    # breaks (a) by)
+    seg = next(s for s in cs.segments if not s.relaxed)
+    P = cs.positions(x0)
+    end = P[seg.b] if seg.b >= 0 else seg.point
+    P[seg.a] = end + 1.5 * seg.length * (P[seg.a] - end) / np.linalg.norm(P[seg.a] - end)
+    x = cs.design(P)
+    text = cs.worst_violation(x, ids)
+    assert text.startswith(f"(c) the span {ids[seg.a]} - ") and "longer than" in text, text
+    assert cs.violation(x) >= (1.5 - d.settings.c_max_seg) * seg.length - 1e-12
