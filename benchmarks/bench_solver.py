@@ -10,7 +10,9 @@ how they were answered, with their count, time and how the nested solves among t
 ended: the joint Newton from the warm start or from the last solved state; the nested
 solve after the joint Newton gave up (by its reasons), without any start (a cold start
 from level grippers: the state's warm start was never made or was dropped with the
-cache, and nothing was solved within ``INHERIT_DISTANCE``), or for a batch copy.
+cache, and nothing was solved within ``INHERIT_DISTANCE``), or for a batch copy; and
+the nested solves' damped Newton steps per solve, how many of them were capped at
+``MAX_TILT_STEP`` and how many shortened by the line search.
 
     .venv/bin/python benchmarks/bench_solver.py [--mold krogh2019-3d] [--ply krogh2019-ex1]
         [--iterations 200]
@@ -63,7 +65,7 @@ def main() -> None:
 
     def timed(self, lay, state, *a, remember=True, **k):  # the answer, classified
         before = (self.fast_solves, self.inherited_solves, Counter(self.joint_exits),
-                  Counter(self.nested_exits))
+                  Counter(self.nested_exits), Counter(self.nested_steps))
         started = (self._warm.get((state, "tilt")) is not None
                    and self._warm.get((state, "H")) is not None)
         t = time.perf_counter()
@@ -80,10 +82,11 @@ def main() -> None:
             cause = "nested, the joint Newton gave up: " + (", ".join(sorted(gave_up)) or "-")
         else:
             cause = "nested, no start (cold)"
-        row = causes.setdefault(cause, [0, 0.0, Counter()])
+        row = causes.setdefault(cause, [0, 0.0, Counter(), Counter()])
         row[0] += 1
         row[1] += dt
         row[2].update(Counter(self.nested_exits) - before[3])
+        row[3].update(Counter(self.nested_steps) - before[4])
         return out
 
     ply_model.PlyModel._solve_tilts = timed  # type: ignore[method-assign]
@@ -104,11 +107,14 @@ def main() -> None:
           f"{m.inherited_solves}")
     print("joint Newton copies left to the nested solve: " + (", ".join(
         f"{why} {n}" for why, n in m.joint_exits.most_common()) or "none"))
-    print("tilt solves by how they were answered (count, time, nested exits):")
-    for cause, (n, dt, ends) in sorted(causes.items(), key=lambda kv: -kv[1][1]):
+    print("tilt solves by how they were answered (count, time, nested exits; nested Newton "
+          "steps per solve, of them capped at MAX_TILT_STEP and damped by the line search):")
+    for cause, (n, dt, ends, steps) in sorted(causes.items(), key=lambda kv: -kv[1][1]):
         exits = ", ".join(f"{why} {c}" for why, c in ends.most_common())
+        taken = (f"; {steps['steps'] / n:.1f} steps each, {steps['capped']} capped, "
+                 f"{steps['damped']} damped" if steps["steps"] else "")
         print(f"  {cause}: {n}, {dt:.2f} s ({1000 * dt / n:.1f} ms each)"
-              + (f"; {exits}" if exits else ""))
+              + (f"; {exits}" if exits else "") + taken)
 
 
 if __name__ == "__main__":

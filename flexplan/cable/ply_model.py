@@ -262,6 +262,9 @@ class PlyModel:
         self.joint_exits: Counter[str] = Counter()
         #: how nested solves ended, counted by reason (``NESTED_EXITS``; shared likewise)
         self.nested_exits: Counter[str] = Counter()
+        #: the nested solves' Newton steps taken ("steps"), of them shortened to
+        #: ``MAX_TILT_STEP`` ("capped") or by the line search ("damped"; shared likewise)
+        self.nested_steps: Counter[str] = Counter()
         self.batch_copies = 0
         self.batch_fast = 0
         self._warm_halves: dict[tuple, FloatArray] = {}
@@ -1238,6 +1241,10 @@ class PlyModel:
                                                 free_end, sol.H, unknown, jacobian=False)
                 if np.all(np.isfinite(Rt)) and np.linalg.norm(Rt) < norm0:
                     tilt, R, J, sol, accepted = trial, Rt, None, st, True
+                    steps = self.nested_steps
+                    steps["steps"] += 1
+                    steps["capped"] += int(big > MAX_TILT_STEP)
+                    steps["damped"] += int(alpha < 1.0)
                     break
             if not accepted:
                 why = NESTED_EXITS[1] if big < JOINT_ACCEPT_STEP else NESTED_EXITS[2]
