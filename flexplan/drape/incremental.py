@@ -1132,6 +1132,12 @@ class _Drape:
         cons = _scaled_constraints(cs, x0, dg)
         for rounds in range(1, limit + 1):
             x = x0 + dg * u
+            if lin is None and rounds > 1 and not obj.ev.converged:
+                # a point kept for its lower violation with its balance unconverged: no
+                # linearization there (``_Linear.of``), so no gradient batch for it either
+                # (Example 2: 8 such batches, every copy left to the nested solve)
+                message = "the model cannot be linearized here"
+                break
             if lin is None:
                 obj.grad(x)
                 lin = _Linear.of(x, obj.ev, obj.batch, obj.steps)

@@ -109,6 +109,37 @@ def test_a_linearized_step_takes_at_most_linear_rounds_trial_points():
     assert out[1][2] < out[2][2] < out[100][2]
 
 
+def test_a_linearized_step_takes_no_gradient_at_a_kept_unconverged_point(monkeypatch):
+    # a round kept for lowering the violation may land where the balance does not
+    # converge; there is no linearization there (_Linear.of), so the step ends without
+    # the gradient batch it would waste (the 2D plan: one such step, 6 evaluations; its
+    # waypoints are the same as with the batch)
+    inside, grads = [False], []
+    linear_step, grad = inc._Drape._linear_step, inc._Objective.grad
+
+    def spy_step(self, cs, obj, x0):
+        inside[0] = True
+        grads.append([])
+        try:
+            return linear_step(self, cs, obj, x0)
+        finally:
+            inside[0] = False
+
+    def spy_grad(self, x):
+        if inside[0]:
+            self.value(x)
+            grads[-1].append(self.ev.converged)
+        return grad(self, x)
+
+    monkeypatch.setattr(inc._Drape, "_linear_step", spy_step)
+    monkeypatch.setattr(inc._Objective, "grad", spy_grad)
+    plan = inc.plan_drape(kit_problem("2d", step_method="linearized"))
+    assert plan.ok, plan.reason
+    assert all(all(step[1:]) for step in grads)  # after the first, only converged points
+    ended = [i for i in plan.iterations if i.message == "the model cannot be linearized here"]
+    assert ended  # the case occurs in this plan
+
+
 KITS["ex2"] = ("krogh2019-3d", "krogh2019-ex2")
 
 
