@@ -65,8 +65,9 @@ def shifted(problem: Problem, shift: float, ply: str) -> Problem:
 
 def setting_changes(pairs: list[str]) -> dict[str, Any]:
     """``NAME=VALUE`` pairs as changes of ``DrapeSettings`` fields, each VALUE read as its
-    field's default is typed (bool: true / false)."""
+    field's default is typed (bool: true / false, yes / no, 1 / 0)."""
     defaults = asdict(DrapeSettings())
+    truth = {"true": True, "yes": True, "1": True, "false": False, "no": False, "0": False}
     out: dict[str, Any] = {}
     for pair in pairs:
         name, _, text = pair.partition("=")
@@ -74,8 +75,8 @@ def setting_changes(pairs: list[str]) -> dict[str, Any]:
             raise SystemExit(f"--set {pair}: not NAME=VALUE with NAME a field of DrapeSettings")
         kind = type(defaults[name])
         try:
-            out[name] = text.lower() in ("1", "true", "yes") if kind is bool else kind(text)
-        except ValueError:
+            out[name] = truth[text.lower()] if kind is bool else kind(text)
+        except (KeyError, ValueError):
             raise SystemExit(f"--set {pair}: {name} takes a {kind.__name__}") from None
     return out
 
