@@ -272,7 +272,8 @@ def test_dockerignore_keeps_caches_and_git_out() -> None:
     patterns = dockerignore_patterns()
     for rel in (".git/config", "flexplan/__pycache__/cli.cpython-311.pyc", "tests/test_docker.py",
                 "flexplan.egg-info/PKG-INFO",
-                "flexplan/cable/_cbeam.cpython-311-x86_64-linux-gnu.so"):
+                "flexplan/cable/_cbeam.cpython-311-x86_64-linux-gnu.so",
+                "flexplan/drape/_cdrape.cpython-311-x86_64-linux-gnu.so"):
         assert dockerignored(rel, patterns), rel
     for rel in ("flexplan/cli.py", "pyproject.toml", "molds/krogh2019-2d.yaml"):
         assert not dockerignored(rel, patterns), rel
@@ -328,12 +329,13 @@ def test_install_steps_work_in_a_fresh_virtual_environment(tmp_path: Path, docke
                             "import flexplan; print(flexplan.__file__)"], capture_output=True,
                            text=True, cwd=tmp_path, check=True)
     assert str(venv) in where.stdout
-    # the cable model's kernel is built where a C compiler is (the image installs one)
+    # the compiled kernels are built where a C compiler is (the image installs one)
     if shutil.which((sysconfig.get_config_var("CC") or "cc").split()[0]):
-        kernel = subprocess.run([str(venv / "bin" / "python"), "-c",
-                                 "import flexplan.cable._cbeam as k; print(k.__file__)"],
-                                capture_output=True, text=True, cwd=tmp_path)
-        assert kernel.returncode == 0 and str(venv) in kernel.stdout, kernel.stderr
+        for name in ("flexplan.cable._cbeam", "flexplan.drape._cdrape"):
+            kernel = subprocess.run([str(venv / "bin" / "python"), "-c",
+                                     f"import {name} as k; print(k.__file__)"],
+                                    capture_output=True, text=True, cwd=tmp_path)
+            assert kernel.returncode == 0 and str(venv) in kernel.stdout, kernel.stderr
 
 
 # --------------------------------------------------------------------------- Kubernetes

@@ -1753,8 +1753,15 @@ except ImportError:  # an install without one: the numpy path, the same to ~1e-1
 #: than numpy's (the same model to ~1e-13), so a plan.json says which one made it
 #: (``diagnostics.compiled_kernel``); the default since session 22 (README, Performance).
 _SWITCHED_OFF = ("0", "false", "no", "off")
-USE_COMPILED = (_cbeam is not None
-                and os.environ.get("FLEXPLAN_COMPILED", "1").strip().lower() not in _SWITCHED_OFF)
+
+
+def compiled_allowed() -> bool:
+    """Whether ``FLEXPLAN_COMPILED`` leaves the compiled kernels on (the cable model's
+    here, the drape constraints' in ``flexplan.drape.constraints``)."""
+    return os.environ.get("FLEXPLAN_COMPILED", "1").strip().lower() not in _SWITCHED_OFF
+
+
+USE_COMPILED = _cbeam is not None and compiled_allowed()
 
 
 def compiled_pays(span: FloatArray, EI: FloatArray | float, H: FloatArray) -> bool:

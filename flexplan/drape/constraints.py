@@ -13,8 +13,17 @@ from functools import cached_property
 
 import numpy as np
 
+from flexplan.cable.beam import compiled_allowed
 from flexplan.drape.settings import DrapeSettings
+from flexplan.geometry.polynomial import PolynomialSurface
 from flexplan.geometry.surface import FloatArray, Surface
+
+try:  # the compiled kernel (``_cdrape.c``), built at install where a C compiler is
+    from flexplan.drape import _cdrape
+except ImportError:  # an install without one: the numpy families, the same values
+    _cdrape = None
+if not compiled_allowed():  # FLEXPLAN_COMPILED=0: no compiled code at all
+    _cdrape = None
 
 #: Smoothing length [m] of |d| in the cone constraint: keeps its gradient finite on the
 #: cone axis; 1 µm is far below every tolerance of Table 2.
@@ -324,8 +333,67 @@ class ConstraintSet:
         return (rows[:, None], block[:, None] * na + cols, two[:, None],
                 other[two][:, None] * na + cols)
 
+    @cached_property
+    def _kernel(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The iteration's constraints packed for the compiled kernel (``_cdrape.c``), or
+        None without it (or for a mold that is not a polynomial with non-negative
+        exponents). A float64 array: c_dist,mold, c_sat,mold, tan(beta / 2), tan(gamma)^2,
+        ``CONE_EPS``^2, L_tol - ``BALL_MARGIN``, c_land, land_radius, then the positions
+        at the start ``(N, 3)``, the free grippers' nearest fronts and targets ``(n_free,
+        3)`` each, the segments' fixed ends ``(n_seg, 3)``, L_seg, c_max and c_min
+        ``(n_seg,)`` each and the coefficients of the mold's Horner schemes (height,
+        d/dx, d/dy); an int64 array: N, n_free, n, the cone, segment, (c)/(d), ball and
+        landing row counts, m, then ``flat``, ``free``, (a)'s kept flags, the cone rows,
+        the segments' free ends and other grippers (-1: a fixed point; storage
+        positions), each (c)/(d) row's segment and family (0 upper, 1 lower, 2
+        inclination), the ball and landing rows, and per Horner scheme its number of
+        rows and each row's length (``polynomial._Horner.rows``)."""
+        surf = self.surface
+        if _cdrape is None or not isinstance(surf, PolynomialSurface) or surf._general:
+            return None
+        s = self.settings
+        nf = len(self.free)
+        segs = self.segments
+        if segs:
+            a, _, b_grip, point, length, c_max, c_min, row_seg, row_kind = self._segment_table
+            ga = self.free[a]
+        else:
+            ga = b_grip = row_seg = row_kind = np.zeros(0, dtype=int)
+            point = np.zeros((0, 3))
+            length = c_max = c_min = np.zeros(0)
+        horners = [surf._horner(dx, dy) for dx, dy in ((0, 0), (1, 0), (0, 1))]
+        h_int = np.concatenate([[len(h.rows), *(len(r) for r in h.rows)] for h in horners])
+        h_coef = np.array([c for h in horners for r in h.rows for c in r], dtype=float)
+        m = self._rows[-1][2].stop
+        ints = np.concatenate([
+            [len(self.base), nf, len(self.flat), len(self._cone_rows), len(segs),
+             len(row_seg), len(self._ball_rows), len(self._guarded), m],
+            self.flat, self.free, self._height_kept, self._cone_rows, ga, b_grip, row_seg,
+            row_kind, self._ball_rows, self._guarded, h_int]).astype(np.int64)
+        floats = np.concatenate([
+            [s.c_dist_mold, s.c_sat_mold, np.tan(0.5 * s.beta), np.tan(s.gamma) ** 2,
+             CONE_EPS**2, s.L_tol - BALL_MARGIN, s.c_land, s.land_radius],
+            np.asarray(self.base, dtype=float).ravel(),
+            np.asarray(self.near_front, dtype=float).ravel(), self._free_targets.ravel(),
+            point.ravel(), length, c_max, c_min, h_coef]).astype(float)
+        return floats, ints
+
     def _values(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """All constraint values ``(m,)`` and their rows' derivatives ``(m, 3)``."""
+        """All constraint values ``(m,)`` and their rows' derivatives ``(m, 3)``: by the
+        compiled kernel where it is built (``_kernel``), else by the numpy families (the
+        same values, bit for bit)."""
+        kernel = self._kernel
+        if kernel is None:
+            return self._values_numpy(x)
+        m = self._rows[-1][2].stop
+        val = np.empty(m)
+        der = np.empty((m, 3))
+        _cdrape.constraint_values(kernel[0], kernel[1],
+                                  np.ascontiguousarray(x, dtype=float), val, der)
+        return val, der
+
+    def _values_numpy(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``_values`` by the numpy families."""
         m = self._rows[-1][2].stop
         val = np.empty(m)
         der = np.empty((m, 3))

@@ -1,0 +1,289 @@
+/* The drape constraints' compiled kernel: the values of constraints (a)-(d), the L_tol
+ * ball, the landing guard and the floor, and each row's derivatives by its own gripper's
+ * coordinates, at one design vector (``ConstraintSet._values``).
+ *
+ * The same arithmetic as the numpy families of ``constraints.py``, operation for
+ * operation and in the same order (three-term sums left to right, as numpy reduces a
+ * row of three; products and quotients grouped as the Python expressions group them;
+ * ``np.maximum``'s NaN passed on), and the mold height and slopes by the Horner scheme
+ * of ``polynomial._Horner.scalar``: the same values to the last bit
+ * (``tests/drape/test_cdrape.py``), so a plan's waypoints do not depend on whether the
+ * kernel is built. What it saves is numpy's per-call overhead: an SLSQP subproblem of a
+ * 3x2 ply asks for the constraints of a handful of grippers tens of times, ~60 numpy
+ * calls each.
+ *
+ * ``ConstraintSet._kernel`` packs everything fixed for the iteration into one float64
+ * and one int64 array (the layout is that function's docstring). Units as there: [m],
+ * [m^2] for the inclination rows, slopes [-].
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off")
+#endif
+
+typedef long long i64;
+
+/* np.maximum(a, b) for a possibly NaN, b not */
+static double np_max(double a, double b)
+{
+    return (isnan(a) || a >= b) ? a : b;
+}
+
+/* polynomial._Horner._scalar_in_x: sum coef[k] x^(len-1-k) */
+static double in_x(const double *coef, i64 len, double x)
+{
+    if (len == 1)
+        return coef[0];
+    double out = x * coef[0];
+    for (i64 k = 1; k < len - 1; ++k) {
+        if (coef[k] != 0.0)
+            out += coef[k];
+        out *= x;
+    }
+    if (coef[len - 1] != 0.0)
+        out += coef[len - 1];
+    return out;
+}
+
+/* polynomial._Horner.scalar: rows (highest power of y first), each of lengths[r]
+ * coefficients (0: no term in that power of y) */
+static double horner(i64 n_rows, const i64 *lengths, const double *coef, double x, double y)
+{
+    if (n_rows == 0)
+        return 0.0;
+    double out = in_x(coef, lengths[0], x);
+    coef += lengths[0];
+    for (i64 r = 1; r < n_rows; ++r) {
+        i64 len = lengths[r];
+        out *= y;
+        if (len == 0)
+            continue;
+        if (len == 1) {
+            if (coef[0] != 0.0)
+                out += coef[0];
+        } else {
+            out += in_x(coef, len, x);
+        }
+        coef += len;
+    }
+    return out;
+}
+
+static int get(PyObject *obj, Py_buffer *view, int writable, Py_ssize_t item, const char *name)
+{
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, view, flags) < 0)
+        return 0;
+    if (view->itemsize != item) {
+        PyErr_Format(PyExc_TypeError, "%s: expected %zd-byte items", name, item);
+        PyBuffer_Release(view);
+        return 0;
+    }
+    return 1;
+}
+
+static PyObject *py_constraint_values(PyObject *self, PyObject *args)
+{
+    PyObject *obj[5];
+    Py_buffer view[5];
+    static const char *names[5] = {"fplan", "iplan", "x", "val", "der"};
+    static const Py_ssize_t items[5] = {8, 8, 8, 8, 8};
+    if (!PyArg_ParseTuple(args, "OOOOO", &obj[0], &obj[1], &obj[2], &obj[3], &obj[4]))
+        return NULL;
+    int got = 0;
+    for (; got < 5; ++got)
+        if (!get(obj[got], &view[got], got >= 3, items[got], names[got]))
+            break;
+    if (got < 5) {
+        for (int i = 0; i < got; ++i)
+            PyBuffer_Release(&view[i]);
+        return NULL;
+    }
+    const double *F = view[0].buf, *x = view[2].buf;
+    const i64 *I = view[1].buf;
+    double *val = view[3].buf, *der = view[4].buf;
+    const i64 N = I[0], nf = I[1], n = I[2], nc = I[3], ns = I[4], nr = I[5], nb = I[6],
+              ng = I[7], m = I[8];
+    int ok = view[2].len == n * 8 && view[3].len == m * 8 && view[4].len == 3 * m * 8 &&
+             nf <= 4096 && N <= 65536;
+    if (!ok) {
+        for (int i = 0; i < 5; ++i)
+            PyBuffer_Release(&view[i]);
+        PyErr_SetString(PyExc_ValueError, "constraint_values: sizes do not match the plan");
+        return NULL;
+    }
+    const i64 *flat = I + 9, *freeg = flat + n, *keep = freeg + nf, *cone = keep + nf,
+              *seg_ga = cone + nc, *seg_gb = seg_ga + ns, *row_seg = seg_gb + ns,
+              *row_kind = row_seg + nr, *ball = row_kind + nr, *guard = ball + nb,
+              *hz = guard + ng;
+    const double c_dist = F[0], c_sat = F[1], tb = F[2], tg2 = F[3], eps2 = F[4],
+                 ball_const = F[5], c_land = F[6], land_radius = F[7];
+    const double *base = F + 8, *near = base + 3 * N, *targ = near + 3 * nf,
+                 *seg_point = targ + 3 * nf, *seg_len = seg_point + 3 * ns,
+                 *seg_cmax = seg_len + ns, *seg_cmin = seg_cmax + ns, *hc = seg_cmin + ns;
+    /* the three Horner schemes: height, d/dx, d/dy */
+    const i64 *hl[3];
+    const double *hcoef[3];
+    i64 hn[3];
+    {
+        const i64 *p = hz;
+        const double *c = hc;
+        for (int k = 0; k < 3; ++k) {
+            hn[k] = p[0];
+            hl[k] = p + 1;
+            hcoef[k] = c;
+            for (i64 r = 0; r < hn[k]; ++r)
+                c += hl[k][r];
+            p += 1 + hn[k];
+        }
+    }
+    double *P = PyMem_Malloc(sizeof(double) * (size_t)(3 * N + 3 * nf + 4 * nf + 1));
+    if (P == NULL) {
+        for (int i = 0; i < 5; ++i)
+            PyBuffer_Release(&view[i]);
+        return PyErr_NoMemory();
+    }
+    double *Pf = P + 3 * N, *above = Pf + 3 * nf, *up = above + nf;
+    i64 row = 0;
+    Py_BEGIN_ALLOW_THREADS
+    /* _free_geometry: the positions, the free grippers', their height above the mold and
+     * (-dh/dx, -dh/dy, 1) */
+    for (i64 k = 0; k < 3 * N; ++k)
+        P[k] = base[k];
+    for (i64 k = 0; k < n; ++k)
+        P[flat[k]] = x[k];
+    for (i64 i = 0; i < nf; ++i) {
+        const double *p = P + 3 * freeg[i];
+        double *q = Pf + 3 * i;
+        q[0] = p[0];
+        q[1] = p[1];
+        q[2] = p[2];
+        double h = horner(hn[0], hl[0], hcoef[0], q[0], q[1]);
+        double gx = horner(hn[1], hl[1], hcoef[1], q[0], q[1]);
+        double gy = horner(hn[2], hl[2], hcoef[2], q[0], q[1]);
+        above[i] = q[2] - h;
+        up[3 * i] = -gx;
+        up[3 * i + 1] = -gy;
+        up[3 * i + 2] = 1.0;
+    }
+    /* (a) height above the mold */
+    for (i64 i = 0; i < nf; ++i, ++row) {
+        const double *q = Pf + 3 * i, *f = near + 3 * i;
+        double d0 = q[0] - f[0], d1 = q[1] - f[1], d2 = q[2] - f[2];
+        double dist = sqrt((d0 * d0 + d1 * d1) + d2 * d2);
+        double reach = c_dist * dist;
+        int sat = reach >= c_sat;
+        double dmin = keep[i] ? (sat ? c_sat : reach) : 0.0;
+        val[row] = above[i] - dmin;
+        double *g = der + 3 * row;
+        if (keep[i] && !sat) {
+            double mx = np_max(dist, 1e-12);
+            g[0] = up[3 * i] - (c_dist * d0) / mx;
+            g[1] = up[3 * i + 1] - (c_dist * d1) / mx;
+            g[2] = up[3 * i + 2] - (c_dist * d2) / mx;
+        } else {
+            g[0] = up[3 * i] - 0.0;
+            g[1] = up[3 * i + 1] - 0.0;
+            g[2] = up[3 * i + 2] - 0.0;
+        }
+    }
+    /* (b) the target cone */
+    for (i64 k = 0; k < nc; ++k, ++row) {
+        i64 i = cone[k];
+        const double *q = Pf + 3 * i, *t = targ + 3 * i;
+        double dx = q[0] - t[0], dy = q[1] - t[1];
+        double r = sqrt((dx * dx + dy * dy) + eps2);
+        val[row] = (q[2] - t[2]) * tb - r;
+        double *g = der + 3 * row;
+        g[0] = -(dx / r);
+        g[1] = -(dy / r);
+        g[2] = tb;
+    }
+    /* (c) segment lengths, (d) inclination: per row its segment and family */
+    for (i64 k = 0; k < nr; ++k, ++row) {
+        i64 sg = row_seg[k];
+        const double *pa = P + 3 * seg_ga[sg];
+        const double *pb = seg_gb[sg] >= 0 ? P + 3 * seg_gb[sg] : seg_point + 3 * sg;
+        double d0 = pa[0] - pb[0], d1 = pa[1] - pb[1], d2 = pa[2] - pb[2];
+        double dist = sqrt((d0 * d0 + d1 * d1) + d2 * d2);
+        double mx = np_max(dist, 1e-12);
+        double u0 = d0 / mx, u1 = d1 / mx, u2 = d2 / mx;
+        double *g = der + 3 * row;
+        switch (row_kind[k]) {
+        case 0:
+            val[row] = seg_cmax[sg] * seg_len[sg] - dist;
+            g[0] = -u0;
+            g[1] = -u1;
+            g[2] = -u2;
+            break;
+        case 1:
+            val[row] = dist - seg_cmin[sg] * seg_len[sg];
+            g[0] = u0;
+            g[1] = u1;
+            g[2] = u2;
+            break;
+        default:
+            val[row] = tg2 * (d0 * d0 + d1 * d1) - d2 * d2;
+            g[0] = (2.0 * tg2) * d0;
+            g[1] = (2.0 * tg2) * d1;
+            g[2] = -2.0 * d2;
+        }
+    }
+    /* the L_tol ball */
+    for (i64 k = 0; k < nb; ++k, ++row) {
+        i64 i = ball[k];
+        const double *q = Pf + 3 * i, *t = targ + 3 * i;
+        double d0 = q[0] - t[0], d1 = q[1] - t[1], d2 = q[2] - t[2];
+        double dist = sqrt(((d0 * d0 + d1 * d1) + d2 * d2) + eps2);
+        val[row] = ball_const - dist;
+        double *g = der + 3 * row;
+        g[0] = -(d0 / dist);
+        g[1] = -(d1 / dist);
+        g[2] = -(d2 / dist);
+    }
+    /* the landing guard */
+    for (i64 k = 0; k < ng; ++k, ++row) {
+        i64 i = guard[k];
+        const double *q = Pf + 3 * i, *t = targ + 3 * i;
+        double dx = q[0] - t[0], dy = q[1] - t[1];
+        double r = sqrt((dx * dx + dy * dy) + eps2);
+        val[row] = above[i] - c_land * (r - land_radius);
+        double *g = der + 3 * row;
+        g[0] = up[3 * i] - (c_land * dx) / r;
+        g[1] = up[3 * i + 1] - (c_land * dy) / r;
+        g[2] = 1.0;
+    }
+    /* the floor */
+    for (i64 i = 0; i < nf; ++i, ++row) {
+        val[row] = above[i];
+        double *g = der + 3 * row;
+        g[0] = up[3 * i];
+        g[1] = up[3 * i + 1];
+        g[2] = up[3 * i + 2];
+    }
+    Py_END_ALLOW_THREADS
+    PyMem_Free(P);
+    for (int i = 0; i < 5; ++i)
+        PyBuffer_Release(&view[i]);
+    if (row != m) {
+        PyErr_SetString(PyExc_ValueError, "constraint_values: row count differs from the plan");
+        return NULL;
+    }
+    Py_RETURN_NONE;
+}
+
+static PyMethodDef methods[] = {
+    {"constraint_values", py_constraint_values, METH_VARARGS,
+     "constraint_values(fplan, iplan, x, val, der): the constraint values (m,) and each "
+     "row's derivatives (m, 3) at design vector x, into val and der."},
+    {NULL, NULL, 0, NULL}};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_cdrape",
+                                    "The drape constraints' compiled kernel.", -1, methods};
+
+PyMODINIT_FUNC PyInit__cdrape(void) { return PyModule_Create(&module); }

@@ -1,0 +1,111 @@
+"""The compiled constraint kernel (``flexplan/drape/_cdrape.c``) against the numpy families.
+
+The kernel repeats the numpy families' arithmetic operation for operation, so on every
+constraint set a plan builds, at its start and at points around it, the values and the
+rows' derivatives must be the same to the last bit; and where the kernel is not built (or
+the mold is not a polynomial it can evaluate) the numpy families answer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexplan.config import load_problem
+from flexplan.drape import constraints
+from flexplan.drape import incremental as inc
+from flexplan.geometry.polynomial import PolynomialSurface
+from tests.drape.test_constraints import ex1, positions, seed_placed
+
+pytest.importorskip("flexplan.drape._cdrape", reason="built without a C compiler")
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def plan_sets(mold: str, ply: str, iterations: int, monkeypatch) -> list[constraints.ConstraintSet]:
+    """Every constraint set of the first ``iterations`` of a linearized plan."""
+    problem = load_problem(ROOT / f"molds/{mold}.yaml", ROOT / f"plies/{ply}.yaml")
+    problem = replace(problem, settings=replace(problem.settings, step_method="linearized",
+                                                max_iterations=iterations))
+    sets: list[constraints.ConstraintSet] = []
+    build = inc._Drape.constraints
+
+    def spy(self, *args, **kwargs):
+        cs = build(self, *args, **kwargs)
+        sets.append(cs)
+        return cs
+
+    monkeypatch.setattr(inc._Drape, "constraints", spy)
+    inc.plan_drape(problem)
+    monkeypatch.undo()
+    return sets
+
+
+@pytest.mark.parametrize(("mold", "ply", "iterations"), [
+    ("krogh2019-2d", "krogh2019-2d", 26), ("krogh2019-3d", "krogh2019-ex1", 24)])
+def test_the_kernel_gives_the_numpy_values_bit_for_bit(mold, ply, iterations, monkeypatch):
+    sets = plan_sets(mold, ply, iterations, monkeypatch)
+    if mold != "krogh2019-2d":  # and sets with the L_tol ball (late in a plan)
+        d = ex1(c_land=0.25)
+        for name, offset in (("g2_2", 5e-3), ("g1_2", 12e-3), ("g2_1", 25e-3)):
+            g = d.grid.ids.index(name)
+            sets.append(d.constraints(positions(d, g, offset), seed_placed(d)))
+    rng = np.random.default_rng(7)
+    rows = {"b": 0, "cd": 0, "ball": 0, "landing": 0}
+    kinds = set()
+    for cs in sets:
+        assert cs._kernel is not None
+        x0 = cs.x0()
+        for scale in (0.0, 1e-6, 1e-4, 1e-3, 1e-2):
+            x = x0 + rng.normal(scale=scale, size=x0.shape)
+            val, der = cs._values(x)
+            val_np, der_np = cs._values_numpy(x)
+            assert np.array_equal(val, val_np)
+            assert np.array_equal(der, der_np)
+        for name in rows:
+            rows[name] += len(cs.named_values(x0)[name])
+        if cs.segments:
+            kinds |= set(cs._segment_table[-1].tolist())
+    # every family of the kernel was compared (landing guard: 3D only)
+    assert rows["b"] and rows["cd"] and rows["ball"]
+    assert kinds == {0, 1, 2}
+    assert bool(rows["landing"]) == (mold != "krogh2019-2d")
+
+
+def test_evaluate_and_violation_do_not_depend_on_the_kernel(monkeypatch):
+    sets = plan_sets("krogh2019-3d", "krogh2019-ex1", 8, monkeypatch)
+    rng = np.random.default_rng(3)
+    cs = sets[-1]
+    xs = [cs.x0() + rng.normal(scale=2e-3, size=cs.x0().shape) for _ in range(20)]
+    with_kernel = [(cs.evaluate(x), cs.violation(x)) for x in xs]
+    monkeypatch.setattr(constraints, "_cdrape", None)
+    plain = replace(cs)  # a fresh set: its packed kernel is not cached yet
+    assert plain._kernel is None
+    for x, ((val, jac), viol) in zip(xs, with_kernel, strict=True):
+        val_np, jac_np = plain.evaluate(x)
+        assert np.array_equal(val, val_np)
+        assert np.array_equal(jac, jac_np)
+        assert viol == plain.violation(x)
+
+
+def test_a_mold_the_kernel_cannot_evaluate_takes_the_numpy_families(monkeypatch):
+    """Negative exponents (only the Python API lets them through) have no Horner scheme."""
+    cs = plan_sets("krogh2019-3d", "krogh2019-ex1", 2, monkeypatch)[-1]
+    surf = cs.surface
+    odd = PolynomialSurface({**surf.terms, (-1, 0): 0.0}, surf.x_range, surf.y_range)
+    general = replace(cs, surface=odd)
+    assert general._kernel is None
+    val, der = general._values(general.x0())
+    val_np, der_np = general._values_numpy(general.x0())
+    assert np.array_equal(val, val_np) and np.array_equal(der, der_np)
+    # the same mold to round-off (its general evaluation sums the terms in another order)
+    assert np.allclose(val, cs._values(cs.x0())[0], rtol=0.0, atol=1e-12)
+
+
+def test_the_kernel_refuses_a_design_vector_of_another_size(monkeypatch):
+    cs = plan_sets("krogh2019-2d", "krogh2019-2d", 3, monkeypatch)[-1]
+    with pytest.raises(ValueError, match="sizes do not match"):
+        cs._values(np.zeros(len(cs.x0()) + 1))
