@@ -1,6 +1,8 @@
-/* The drape constraints' compiled kernel: the values of constraints (a)-(d), the L_tol
- * ball, the landing guard and the floor, and each row's derivatives by its own gripper's
- * coordinates, at one design vector (``ConstraintSet._values``).
+/* The drape's compiled kernel: the values of constraints (a)-(d), the L_tol ball, the
+ * landing guard and the floor, and each row's derivatives by its own gripper's
+ * coordinates, at one design vector (``ConstraintSet._values``); and the objective's
+ * clearance rule per ply sample, with its derivatives by the sample's gap and point
+ * (``_Drape.clearance_shortfall`` / ``_clearance_gradient``; the sums stay numpy's).
  *
  * The same arithmetic as the numpy families of ``constraints.py``, operation for
  * operation and in the same order (three-term sums left to right, as numpy reduces a
@@ -8,9 +10,10 @@
  * ``np.maximum``'s NaN passed on), and the mold height and slopes by the Horner scheme
  * of ``polynomial._Horner.scalar``: the same values to the last bit
  * (``tests/drape/test_cdrape.py``), so a plan's waypoints do not depend on whether the
- * kernel is built. What it saves is numpy's per-call overhead: an SLSQP subproblem of a
- * 3x2 ply asks for the constraints of a handful of grippers tens of times, ~60 numpy
- * calls each.
+ * kernel is built. What it saves is numpy's per-call overhead and temporaries: an SLSQP
+ * subproblem of a 3x2 ply asks for the constraints of a handful of grippers tens of
+ * times, ~60 numpy calls each, and for the objective, whose clearance rule measures
+ * every sample's distance to every front (Example 2: ~400 x 13, 108 us a call in numpy).
  *
  * ``ConstraintSet._kernel`` packs everything fixed for the iteration into one float64
  * and one int64 array (the layout is that function's docstring). Units as there: [m],
@@ -277,7 +280,146 @@ static PyObject *py_constraint_values(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+/* The squared distance of sample k to its nearest front and that front (np.min's value,
+ * np.argmin's index: the first of equal ones, the first NaN if any) */
+static double nearest(const double *pts, const double *fronts, i64 nfr, i64 k, i64 *at)
+{
+    const double *p = pts + 3 * k;
+    double best = 0.0;
+    i64 where = -1;
+    for (i64 f = 0; f < nfr; ++f) {
+        const double *q = fronts + 3 * f;
+        double d0 = p[0] - q[0], d1 = p[1] - q[1], d2 = p[2] - q[2];
+        double s2 = (d0 * d0 + d1 * d1) + d2 * d2;
+        if (isnan(s2)) {
+            best = s2;
+            where = f;
+            break;
+        }
+        if (where < 0 || s2 < best) {
+            best = s2;
+            where = f;
+        }
+    }
+    *at = where;
+    return best;
+}
+
+/* ``_hinge``: max(x, 0) made C1 over [0, delta] (two_delta = 2 delta, half = delta / 2) */
+static double hinge(double x, double delta, double two_delta, double half)
+{
+    return x <= 0.0 ? 0.0 : (x < delta ? x * x / two_delta : x - half);
+}
+
+static double hinge_slope(double x, double delta)
+{
+    return x <= 0.0 ? 0.0 : (x < delta ? x / delta : 1.0);
+}
+
+/* Buffers of the clearance calls: points (K, 3), gap (K,), fronts (F, 3), cap (K,), then
+ * the outputs */
+static int clearance_buffers(PyObject *args, const char *name, int n_out, double *par,
+                             int n_par, Py_buffer *view, i64 *K, i64 *F)
+{
+    PyObject *obj[6];
+    int n_in = 4, nb = n_in + n_out;
+    if (n_out == 1) {
+        if (!PyArg_ParseTuple(args, "OOOOOddd", &obj[0], &obj[1], &obj[2], &obj[3], &obj[4],
+                              &par[0], &par[1], &par[2]))
+            return 0;
+    } else if (!PyArg_ParseTuple(args, "OOOOOOddddd", &obj[0], &obj[1], &obj[2], &obj[3],
+                                 &obj[4], &obj[5], &par[0], &par[1], &par[2], &par[3],
+                                 &par[4])) {
+        return 0;
+    }
+    (void)n_par;
+    int got = 0;
+    for (; got < nb; ++got)
+        if (!get(obj[got], &view[got], got >= n_in, 8, name))
+            break;
+    if (got == nb) {
+        *K = view[1].len / 8;
+        *F = view[2].len / 24;
+        Py_ssize_t want[6] = {3 * *K, *K, 3 * *F, *K, *K, 3 * *K};
+        for (int i = 0; i < nb; ++i)
+            if (view[i].len != want[i] * 8) {
+                PyErr_Format(PyExc_ValueError, "%s: sizes do not match", name);
+                break;
+            }
+        if (!PyErr_Occurred())
+            return 1;
+    }
+    for (int i = 0; i < got; ++i)
+        PyBuffer_Release(&view[i]);
+    return 0;
+}
+
+static PyObject *py_clearance_terms(PyObject *self, PyObject *args)
+{
+    Py_buffer view[5];
+    double par[3];
+    i64 K, F;
+    if (!clearance_buffers(args, "clearance_terms", 1, par, 3, view, &K, &F))
+        return NULL;
+    const double *pts = view[0].buf, *gap = view[1].buf, *fronts = view[2].buf,
+                 *cap = view[3].buf;
+    double *out = view[4].buf;
+    const double c_dist = par[0], L_tol = par[1], delta = par[2];
+    const double two_delta = 2 * delta, half = 0.5 * delta;
+    Py_BEGIN_ALLOW_THREADS
+    for (i64 k = 0; k < K; ++k) {
+        i64 at;
+        double d = sqrt(nearest(pts, fronts, F, k, &at));
+        double need = np_max(d - L_tol, 0.0);
+        need = c_dist * need;
+        need = (isnan(need) || need <= cap[k]) ? need : cap[k]; /* np.minimum */
+        out[k] = hinge(need - gap[k], delta, two_delta, half);
+    }
+    Py_END_ALLOW_THREADS
+    for (int i = 0; i < 5; ++i)
+        PyBuffer_Release(&view[i]);
+    Py_RETURN_NONE;
+}
+
+static PyObject *py_clearance_slopes(PyObject *self, PyObject *args)
+{
+    Py_buffer view[6];
+    double par[5];
+    i64 K, F;
+    if (!clearance_buffers(args, "clearance_slopes", 2, par, 5, view, &K, &F))
+        return NULL;
+    const double *pts = view[0].buf, *gap = view[1].buf, *fronts = view[2].buf,
+                 *cap = view[3].buf;
+    double *h_out = view[4].buf, *gp = view[5].buf;
+    const double c_dist = par[0], L_tol = par[1], delta = par[2], w = par[3], m = par[4];
+    Py_BEGIN_ALLOW_THREADS
+    for (i64 k = 0; k < K; ++k) {
+        i64 at;
+        double d = sqrt(nearest(pts, fronts, F, k, &at));
+        double raw = c_dist * np_max(d - L_tol, 0.0);
+        double need = (isnan(raw) || raw <= cap[k]) ? raw : cap[k];
+        double h = w * hinge_slope(need - gap[k], delta) / m;
+        h_out[k] = h;
+        double slope = (d > L_tol && raw < cap[k]) ? c_dist : 0.0;
+        double dd = d > 0.0 ? d : INFINITY, hs = h * slope;
+        const double *p = pts + 3 * k, *q = fronts + 3 * (at < 0 ? 0 : at);
+        for (int c = 0; c < 3; ++c)
+            gp[3 * k + c] = at < 0 ? NAN : hs * ((p[c] - q[c]) / dd);
+    }
+    Py_END_ALLOW_THREADS
+    for (int i = 0; i < 6; ++i)
+        PyBuffer_Release(&view[i]);
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
+    {"clearance_terms", py_clearance_terms, METH_VARARGS,
+     "clearance_terms(points, gap, fronts, cap, out, c_dist, L_tol, delta): per sample the "
+     "smoothed shortfall of the clearance rule (a), into out."},
+    {"clearance_slopes", py_clearance_slopes, METH_VARARGS,
+     "clearance_slopes(points, gap, fronts, cap, h, dpoints, c_dist, L_tol, delta, w, m): "
+     "per sample w / m times the shortfall's slope by its gap (h) and h times the rule's "
+     "slope times the unit vector from its nearest front (dpoints)."},
     {"constraint_values", py_constraint_values, METH_VARARGS,
      "constraint_values(fplan, iplan, x, val, der): the constraint values (m,) and each "
      "row's derivatives (m, 3) at design vector x, into val and der."},

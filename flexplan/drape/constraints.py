@@ -18,12 +18,16 @@ from flexplan.drape.settings import DrapeSettings
 from flexplan.geometry.polynomial import PolynomialSurface
 from flexplan.geometry.surface import FloatArray, Surface
 
-try:  # the compiled kernel (``_cdrape.c``), built at install where a C compiler is
-    from flexplan.drape import _cdrape
-except ImportError:  # an install without one: the numpy families, the same values
-    _cdrape = None
-if not compiled_allowed():  # FLEXPLAN_COMPILED=0: no compiled code at all
-    _cdrape = None
+#: The drape kernel (``_cdrape.c``) where it answers, else None: built at install where a
+#: C compiler is (without one, the numpy code, the same values), switched off by
+#: ``FLEXPLAN_COMPILED=0``. The constraints here and the objective's clearance rule
+#: (``incremental``) call it.
+try:
+    from flexplan.drape import _cdrape as cdrape
+except ImportError:
+    cdrape = None
+if not compiled_allowed():
+    cdrape = None
 
 #: Smoothing length [m] of |d| in the cone constraint: keeps its gradient finite on the
 #: cone axis; 1 µm is far below every tolerance of Table 2.
@@ -349,7 +353,7 @@ class ConstraintSet:
         inclination), the ball and landing rows, and per Horner scheme its number of
         rows and each row's length (``polynomial._Horner.rows``)."""
         surf = self.surface
-        if _cdrape is None or not isinstance(surf, PolynomialSurface) or surf._general:
+        if cdrape is None or not isinstance(surf, PolynomialSurface) or surf._general:
             return None
         s = self.settings
         nf = len(self.free)
@@ -388,7 +392,7 @@ class ConstraintSet:
         m = self._rows[-1][2].stop
         val = np.empty(m)
         der = np.empty((m, 3))
-        _cdrape.constraint_values(kernel[0], kernel[1],
+        cdrape.constraint_values(kernel[0], kernel[1],
                                   np.ascontiguousarray(x, dtype=float), val, der)
         return val, der
 

@@ -38,6 +38,7 @@ from flexplan.cable.advance import (
 )
 from flexplan.cable.contact import ContactState
 from flexplan.cable.ply_model import Front, Layout, PlyEvaluation, PlyModel
+from flexplan.drape import constraints as drape_constraints
 from flexplan.drape import parallel
 from flexplan.drape.constraints import ConstraintSet, EdgeSegment
 from flexplan.drape.feasibility import precheck
@@ -106,6 +107,12 @@ SECTION_SAMPLES = 201
 #: Fabric left between a contact front and a gripper below which the contact has reached
 #: the gripper's own point of the ply (``_Drape.reached``) [m].
 REACHED_FABRIC = 2e-3
+
+
+def kernel_module():
+    """The drape kernel (``_cdrape``) where it answers, else None (read at each call, so
+    that tests can switch it off)."""
+    return drape_constraints.cdrape
 
 
 def _hinge(x: FloatArray, delta: float) -> FloatArray:
@@ -525,6 +532,16 @@ class _Drape:
         ``g["points"]`` (the fronts fixed)."""
         s = self.settings
         m = ev.points.shape[1]
+        kernel = self._clearance_kernel(ev)
+        if kernel is not None:
+            keep, pts, gap, fronts, cap = kernel
+            h = np.empty(len(gap))
+            dp = np.empty((len(gap), 3))
+            kernel_module().clearance_slopes(pts, gap, fronts, cap, h, dp, s.c_dist_mold,
+                                             s.L_tol, SMOOTH_LENGTH, weight, float(m))
+            g["gap"][keep] -= h.reshape(-1, m)
+            g["points"][keep] += dp.reshape(-1, m, 3)
+            return
         keep, gap, diff, cap, d2 = self._clearance_inputs(ev)
         near = np.argmin(d2, axis=1)
         d = np.sqrt(d2[np.arange(len(gap)), near])
@@ -615,11 +632,38 @@ class _Drape:
         if ev.points.size == 0:
             return 0.0
         s = self.settings
+        kernel = self._clearance_kernel(ev)
+        if kernel is not None:
+            _, pts, gap, fronts, cap = kernel
+            out = np.empty(len(gap))
+            kernel_module().clearance_terms(pts, gap, fronts, cap, out, s.c_dist_mold,
+                                            s.L_tol, SMOOTH_LENGTH)
+            return float(out.sum()) / ev.points.shape[1]
         _, gap, _, cap, d2 = self._clearance_inputs(ev)
         d = np.sqrt(np.min(d2, axis=1))
         # within L_tol of a front the ply is free to lay down (it must, around the seed)
         need = np.minimum(s.c_dist_mold * np.maximum(d - s.L_tol, 0.0), cap)
         return float(_hinge(need - gap, SMOOTH_LENGTH).sum()) / ev.points.shape[1]
+
+    def _clearance_kernel(self, ev: PlyEvaluation
+                          ) -> tuple[np.ndarray, FloatArray, FloatArray, FloatArray,
+                                     FloatArray] | None:
+        """What the compiled clearance rule (``_cdrape.clearance_terms`` / ``_slopes``, the
+        arithmetic of the numpy code below, value for value) reads, or None without the
+        kernel (or without a front): the spans not replaced (``keep``), their samples'
+        points ``(samples, 3)`` and gaps [m], the fronts ``(fronts, 3)`` [m] (the seed
+        point before the first contact) and the saturation heights [m]."""
+        if kernel_module() is None:
+            return None
+        fronts = self._fronts if self._fronts is not None else self.seed_point[None]
+        if len(fronts) == 0:
+            return None
+        keep, every, cap = self._clearance_rows(ev)
+        pts = ev.points.reshape(-1, 3) if every else ev.points[keep].reshape(-1, 3)
+        gap = ev.gap.ravel() if every else ev.gap[keep].ravel()
+        return (keep, np.ascontiguousarray(pts, dtype=float),
+                np.ascontiguousarray(gap, dtype=float),
+                np.ascontiguousarray(fronts, dtype=float), cap)
 
     def _clearance_inputs(self, ev: PlyEvaluation
                           ) -> tuple[np.ndarray, FloatArray, FloatArray, FloatArray, FloatArray]:

@@ -81,7 +81,7 @@ def test_evaluate_and_violation_do_not_depend_on_the_kernel(monkeypatch):
     cs = sets[-1]
     xs = [cs.x0() + rng.normal(scale=2e-3, size=cs.x0().shape) for _ in range(20)]
     with_kernel = [(cs.evaluate(x), cs.violation(x)) for x in xs]
-    monkeypatch.setattr(constraints, "_cdrape", None)
+    monkeypatch.setattr(constraints, "cdrape", None)
     plain = replace(cs)  # a fresh set: its packed kernel is not cached yet
     assert plain._kernel is None
     for x, ((val, jac), viol) in zip(xs, with_kernel, strict=True):
@@ -109,3 +109,45 @@ def test_the_kernel_refuses_a_design_vector_of_another_size(monkeypatch):
     cs = plan_sets("krogh2019-2d", "krogh2019-2d", 3, monkeypatch)[-1]
     with pytest.raises(ValueError, match="sizes do not match"):
         cs._values(np.zeros(len(cs.x0()) + 1))
+
+
+@pytest.mark.parametrize(("mold", "ply", "iterations"), [("krogh2019-2d", "krogh2019-2d", 26),
+                                                         ("krogh2019-3d", "krogh2019-ex1", 36)])
+def test_the_clearance_rule_is_the_same_with_and_without_the_kernel(mold, ply, iterations,
+                                                                    monkeypatch):
+    """The objective's clearance term and its derivatives by the gaps and the points, on
+    evaluations of a plan (the linearized model's among them), bit for bit."""
+    problem = load_problem(ROOT / f"molds/{mold}.yaml", ROOT / f"plies/{ply}.yaml")
+    problem = replace(problem, settings=replace(problem.settings, step_method="linearized",
+                                                max_iterations=iterations))
+    seen: list = []
+    calls = [0]
+    objective = inc._Drape.objective
+
+    def spy(self, P, ev, phase):
+        calls[0] += 1
+        if calls[0] % 7 == 0 and len(seen) < 300 and ev.points.size:
+            seen.append((self, None if self._fronts is None else self._fronts.copy(), ev))
+        return objective(self, P, ev, phase)
+
+    monkeypatch.setattr(inc._Drape, "objective", spy)
+    inc.plan_drape(problem)
+    assert len(seen) > 100
+    assert {len(f) for _, f, _ in seen if f is not None} - {1}  # several fronts too
+
+    def answers():
+        out = []
+        for d, fronts, ev in seen:
+            d._fronts = fronts
+            g = {"gap": np.zeros(ev.gap.shape), "points": np.zeros(ev.points.shape)}
+            d._clearance_gradient(ev, 7.0, g)
+            out.append((d.clearance_shortfall(ev), g["gap"], g["points"]))
+        return out
+
+    with_kernel = answers()
+    monkeypatch.setattr(constraints, "cdrape", None)
+    for (a, ga, pa), (b, gb, pb) in zip(with_kernel, answers(), strict=True):
+        assert a == b
+        assert np.array_equal(ga, gb) and np.array_equal(pa, pb)
+    assert any(a > 0.0 for a, _, _ in with_kernel)
+    assert any(np.any(pa != 0.0) for _, _, pa in with_kernel)
