@@ -346,6 +346,134 @@ class _Linear:
         return replace(self.ev0, fronts=fronts, **vals)
 
 
+class _LinearDrapeObjective:
+    """The drape phase's objective and its gradient on a linearized model (``_Linear``)
+    as functions of the step ``v`` (in move limits ``dg`` from ``x0``), where the drape
+    kernel is built: ``_Drape.objective`` / ``objective_gradient`` of ``model.at(x)`` term
+    by term, in the same order and the same arithmetic (the clearance rule by the kernel,
+    as there), so the same values to the last bit and the same plans, without an
+    evaluation object per point. What does not change with ``v`` is found once per
+    model: where each term's outputs sit in the model's output vector, the masks, weights,
+    fronts and lines. SLSQP asks for the value and then the gradient at one point; the
+    outputs of the last point are kept. (Example 2: the subproblems' objective took
+    ~190 us a value and ~200 us a gradient through ``model.at``.)"""
+
+    def __init__(self, drape: _Drape, model: _Linear, cs: ConstraintSet, x0: FloatArray,
+                 dg: float):
+        self.d, self.model, self.cs, self.x0, self.dg = drape, model, cs, x0, dg
+        s = self.s = drape.settings
+        ev0 = model.ev0
+        part = {name: (a, b) for name, a, b, _ in model.parts}
+        m = self.m = ev0.points.shape[1]
+        rows = np.flatnonzero(~ev0.replaced)
+        k = (rows[:, None] * m + np.arange(m)[None, :]).ravel()
+        #: [y index] of the kept spans' gaps and points ``(samples, 3)``, span by span
+        self.gap_idx = part["gap"][0] + k
+        self.pts_idx = part["points"][0] + 3 * k[:, None] + np.arange(3)[None, :]
+        self.clearance = bool(s.w_clearance) and ev0.points.size > 0
+        if self.clearance:
+            fronts = drape._fronts if drape._fronts is not None else drape.seed_point[None]
+            self.fronts = np.ascontiguousarray(fronts, dtype=float)
+            self.cap = drape._clearance_rows(ev0)[2]
+        self.angle_sl = slice(*part["angle"])
+        lay = ev0.layout
+        n_e = len(lay.edge)
+        self.comp_idx = part["H"][0] + np.flatnonzero(lay.edge & ~ev0.taut[:n_e])
+        self.cross_sl = slice(*part["crossover_gap"])
+        self.free = cs.free
+        self.w = np.where(cs.active, s.w_target, s.w_target_near)
+        self.T_free = drape.T[cs.free]
+        self.lines = (drape._front_lines(ev0, cs.free)
+                      if s.w_front_alignment and ev0.fronts and not drape.is_2d else [])
+        self.kernel = kernel_module()
+        self._kept: tuple | None = None
+
+    @staticmethod
+    def applies(drape: _Drape, phase: str) -> bool:
+        """Whether this replaces ``objective(model.at(x))``: the drape phase, the kernel
+        built and a front to measure the clearance rule from."""
+        fronts = drape._fronts if drape._fronts is not None else drape.seed_point[None]
+        return phase == "drape" and kernel_module() is not None and len(fronts) > 0
+
+    def _point(self, v: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Positions ``(N, 3)`` [m], the model's outputs, the kept gaps and points at
+        ``v``."""
+        key = np.asarray(v, dtype=float).tobytes()
+        if self._kept is not None and self._kept[0] == key:
+            return self._kept[1]
+        xx = self.x0 + self.dg * v
+        P = self.cs.positions(xx)
+        y = self.model.y0 + (np.asarray(xx, dtype=float) - self.model.x0) @ self.model.J
+        out = (P, y, y[self.gap_idx], y[self.pts_idx])
+        self._kept = (key, out)
+        return out
+
+    def value(self, v: FloatArray) -> float:
+        """``_Drape.objective`` of the linearized model at ``v`` [-]."""
+        s = self.s
+        P, y, gap, pts = self._point(v)
+        f = s.w_penetration * float(_hinge(-gap, SMOOTH_LENGTH).sum())
+        if s.w_clearance:
+            if self.clearance:
+                out = np.empty(len(gap))
+                self.kernel.clearance_terms(pts, gap, self.fronts, self.cap, out,
+                                            s.c_dist_mold, s.L_tol, SMOOTH_LENGTH)
+                f += s.w_clearance * (float(out.sum()) / self.m)
+            else:
+                f += s.w_clearance * 0.0
+        angles = y[self.angle_sl]
+        f += float((np.sqrt(angles**2 + SMOOTH_ANGLE**2) - SMOOTH_ANGLE).sum())
+        if s.w_compression:
+            f += s.w_compression * float(np.maximum(-y[self.comp_idx], 0.0).sum())
+        if self.lines:
+            total = 0.0
+            for g, o, d in self.lines:
+                r = P[g, :2] - o
+                total += math.hypot(r[0] * d[1] - r[1] * d[0], SMOOTH_LENGTH)
+            f += s.w_front_alignment * total
+        f += float((self.w * np.linalg.norm(P[self.free] - self.T_free, axis=1)).sum())
+        if not self.d.is_2d:
+            cross = y[self.cross_sl]
+            gaps = cross[np.isfinite(cross)]
+            f += s.w_diag_sag * float(_hinge(s.c_diag_sag - gaps, SMOOTH_LENGTH).sum())
+        return float(f)
+
+    def grad(self, v: FloatArray) -> FloatArray:
+        """The derivative of ``value`` by ``v`` ``(n,)``: ``objective_gradient`` pulled
+        back through the model (``_Linear.pullback``), times ``dg``."""
+        s = self.s
+        P, y, gap, pts = self._point(v)
+        gP = np.zeros_like(P, dtype=float)
+        gy = np.zeros(self.model.y0.size)
+        gi = self.gap_idx
+        gy[gi] -= s.w_penetration * _hinge_slope(-gap, SMOOTH_LENGTH)
+        if s.w_clearance and self.clearance:
+            h = np.empty(len(gap))
+            dp = np.empty((len(gap), 3))
+            self.kernel.clearance_slopes(pts, gap, self.fronts, self.cap, h, dp,
+                                         s.c_dist_mold, s.L_tol, SMOOTH_LENGTH,
+                                         s.w_clearance, float(self.m))
+            gy[gi] -= h
+            gy[self.pts_idx] += dp
+        angles = y[self.angle_sl]
+        if len(angles):
+            gy[self.angle_sl] = angles / np.sqrt(angles**2 + SMOOTH_ANGLE**2)
+        if s.w_compression:
+            gy[self.comp_idx] = np.where(y[self.comp_idx] < 0.0, -s.w_compression, 0.0)
+        for g, o, d in self.lines:
+            self.d._cross_gradient(P, g, o, d, s.w_front_alignment, gP)
+        r = P[self.free] - self.T_free
+        nr = np.linalg.norm(r, axis=1)
+        gP[self.free] += (self.w / np.where(nr > 0.0, nr, np.inf))[:, None] * r
+        if not self.d.is_2d:
+            cross = y[self.cross_sl]
+            fin = np.isfinite(cross)
+            gc = np.zeros(len(cross))
+            gc[fin] = -s.w_diag_sag * _hinge_slope(s.c_diag_sag - cross[fin], SMOOTH_LENGTH)
+            gy[self.cross_sl] = gc
+        return self.dg * (self.model.J @ gy + self.cs.design(gP))
+
+
 class _Drape:
     """One planning run."""
 
@@ -1202,12 +1330,16 @@ class _Drape:
                     kept[:] = [key, cs.positions(xx), model.at(xx)]
                 return kept[1], kept[2]
 
-            def flin(v: FloatArray) -> float:
-                return self.objective(*point(v), obj.phase)
+            if _LinearDrapeObjective.applies(self, obj.phase):
+                fused = _LinearDrapeObjective(self, model, cs, x0, dg)
+                flin, glin = fused.value, fused.grad
+            else:
+                def flin(v: FloatArray) -> float:
+                    return self.objective(*point(v), obj.phase)
 
-            def glin(v: FloatArray, model: _Linear = model) -> FloatArray:
-                gP, g = self.objective_gradient(*point(v), obj.phase)
-                return dg * (model.pullback(g) + cs.design(gP))
+                def glin(v: FloatArray, model: _Linear = model) -> FloatArray:
+                    gP, g = self.objective_gradient(*point(v), obj.phase)
+                    return dg * (model.pullback(g) + cs.design(gP))
 
             lo, hi = np.maximum(-1.0, u - radius), np.minimum(1.0, u + radius)
             r = minimize(flin, u, jac=glin, method="SLSQP", bounds=list(zip(lo, hi, strict=True)),

@@ -151,3 +151,42 @@ def test_the_clearance_rule_is_the_same_with_and_without_the_kernel(mold, ply, i
         assert np.array_equal(ga, gb) and np.array_equal(pa, pb)
     assert any(a > 0.0 for a, _, _ in with_kernel)
     assert any(np.any(pa != 0.0) for _, _, pa in with_kernel)
+
+
+@pytest.mark.parametrize(("mold", "ply", "iterations"), [("krogh2019-2d", "krogh2019-2d", 26),
+                                                         ("krogh2019-3d", "krogh2019-ex1", 30)])
+def test_the_linearized_objective_is_the_objective_of_the_linearized_model(
+        mold, ply, iterations, monkeypatch):
+    """``_LinearDrapeObjective`` against ``objective`` / ``objective_gradient`` of
+    ``_Linear.at`` (pulled back as ``_linear_step`` did before it), while the plan runs
+    (the drape's fronts and constraints are the iteration's): bit for bit."""
+    problem = load_problem(ROOT / f"molds/{mold}.yaml", ROOT / f"plies/{ply}.yaml")
+    problem = replace(problem, settings=replace(problem.settings, step_method="linearized",
+                                                max_iterations=iterations))
+    value, grad = inc._LinearDrapeObjective.value, inc._LinearDrapeObjective.grad
+    checked = {"value": 0, "grad": 0}
+
+    def reference(o, v):
+        xx = o.x0 + o.dg * v
+        P = o.cs.positions(xx)
+        return P, o.model.at(xx)
+
+    def check_value(o, v):
+        f = value(o, v)
+        if checked["value"] % 5 == 0:
+            assert f == o.d.objective(*reference(o, v), "drape")
+        checked["value"] += 1
+        return f
+
+    def check_grad(o, v):
+        g = grad(o, v)
+        if checked["grad"] % 3 == 0:
+            gP, gd = o.d.objective_gradient(*reference(o, v), "drape")
+            assert np.array_equal(g, o.dg * (o.model.pullback(gd) + o.cs.design(gP)))
+        checked["grad"] += 1
+        return g
+
+    monkeypatch.setattr(inc._LinearDrapeObjective, "value", check_value)
+    monkeypatch.setattr(inc._LinearDrapeObjective, "grad", check_grad)
+    inc.plan_drape(problem)
+    assert checked["value"] > 200 and checked["grad"] > 100
