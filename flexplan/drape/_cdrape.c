@@ -316,10 +316,21 @@ static double hinge_slope(double x, double delta)
     return x <= 0.0 ? 0.0 : (x < delta ? x / delta : 1.0);
 }
 
+/* The clearance rule's height for sample k: min(c_dist (d - L_tol)^+, cap) with d its
+ * distance to the nearest front (written, with c_dist (d - L_tol)^+ and that front) */
+static double clearance_need(const double *pts, const double *fronts, i64 F, i64 k,
+                             double cap, double c_dist, double L_tol, double *d, double *raw,
+                             i64 *at)
+{
+    *d = sqrt(nearest(pts, fronts, F, k, at));
+    *raw = c_dist * np_max(*d - L_tol, 0.0);
+    return (isnan(*raw) || *raw <= cap) ? *raw : cap; /* np.minimum */
+}
+
 /* Buffers of the clearance calls: points (K, 3), gap (K,), fronts (F, 3), cap (K,), then
  * the outputs */
 static int clearance_buffers(PyObject *args, const char *name, int n_out, double *par,
-                             int n_par, Py_buffer *view, i64 *K, i64 *F)
+                             Py_buffer *view, i64 *K, i64 *F)
 {
     PyObject *obj[6];
     int n_in = 4, nb = n_in + n_out;
@@ -332,7 +343,6 @@ static int clearance_buffers(PyObject *args, const char *name, int n_out, double
                                  &par[4])) {
         return 0;
     }
-    (void)n_par;
     int got = 0;
     for (; got < nb; ++got)
         if (!get(obj[got], &view[got], got >= n_in, 8, name))
@@ -359,7 +369,7 @@ static PyObject *py_clearance_terms(PyObject *self, PyObject *args)
     Py_buffer view[5];
     double par[3];
     i64 K, F;
-    if (!clearance_buffers(args, "clearance_terms", 1, par, 3, view, &K, &F))
+    if (!clearance_buffers(args, "clearance_terms", 1, par, view, &K, &F))
         return NULL;
     const double *pts = view[0].buf, *gap = view[1].buf, *fronts = view[2].buf,
                  *cap = view[3].buf;
@@ -369,10 +379,8 @@ static PyObject *py_clearance_terms(PyObject *self, PyObject *args)
     Py_BEGIN_ALLOW_THREADS
     for (i64 k = 0; k < K; ++k) {
         i64 at;
-        double d = sqrt(nearest(pts, fronts, F, k, &at));
-        double need = np_max(d - L_tol, 0.0);
-        need = c_dist * need;
-        need = (isnan(need) || need <= cap[k]) ? need : cap[k]; /* np.minimum */
+        double d, raw, need = clearance_need(pts, fronts, F, k, cap[k], c_dist, L_tol, &d, &raw,
+                                             &at);
         out[k] = hinge(need - gap[k], delta, two_delta, half);
     }
     Py_END_ALLOW_THREADS
@@ -386,7 +394,7 @@ static PyObject *py_clearance_slopes(PyObject *self, PyObject *args)
     Py_buffer view[6];
     double par[5];
     i64 K, F;
-    if (!clearance_buffers(args, "clearance_slopes", 2, par, 5, view, &K, &F))
+    if (!clearance_buffers(args, "clearance_slopes", 2, par, view, &K, &F))
         return NULL;
     const double *pts = view[0].buf, *gap = view[1].buf, *fronts = view[2].buf,
                  *cap = view[3].buf;
@@ -395,9 +403,8 @@ static PyObject *py_clearance_slopes(PyObject *self, PyObject *args)
     Py_BEGIN_ALLOW_THREADS
     for (i64 k = 0; k < K; ++k) {
         i64 at;
-        double d = sqrt(nearest(pts, fronts, F, k, &at));
-        double raw = c_dist * np_max(d - L_tol, 0.0);
-        double need = (isnan(raw) || raw <= cap[k]) ? raw : cap[k];
+        double d, raw, need = clearance_need(pts, fronts, F, k, cap[k], c_dist, L_tol, &d, &raw,
+                                             &at);
         double h = w * hinge_slope(need - gap[k], delta) / m;
         h_out[k] = h;
         double slope = (d > L_tol && raw < cap[k]) ? c_dist : 0.0;
