@@ -106,8 +106,9 @@ def check(plan, problem):
             relaxed = (np.linalg.norm(P0[a] - T[a]) <= s.L_tol
                        or np.linalg.norm(P0[b] - T[b]) <= s.L_tol)
             d = np.linalg.norm(P[a] - P[b])
-            if d > (1.0 if relaxed else s.c_max_seg) * L + TOL:
-                bad.append((w.k, f"(c) max {a}-{b}", d - s.c_max_seg * L))
+            bound = (1.0 if relaxed else s.c_max_seg) * L  # relaxed: the fabric itself
+            if d > bound + TOL:
+                bad.append((w.k, f"(c) max {a}-{b}", d - bound))
             if not relaxed:
                 if d < s.c_min_seg * L - TOL:
                     bad.append((w.k, f"(c) min {a}-{b}", s.c_min_seg * L - d))
