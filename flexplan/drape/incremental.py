@@ -1075,12 +1075,28 @@ class _Drape:
         Spans to the grippers in ``follow`` are not checked: those are design variables,
         which their own constraint (c) to ``g``'s new position makes follow. ``tol`` [m]:
         how much longer than that a span may be (round-off of a solved step)."""
+        fit = self._span_room(g, p0, P, state, start, follow, tol)
+        if fit is None:
+            return p1
+        excess, allowed = fit
+        for f in (1.0, 0.5, 0.25, 0.125, 0.0625):
+            p = p0 + f * (p1 - p0)
+            if np.all(excess(p) <= allowed):
+                return p
+        return p0.copy()
+
+    def _span_room(self, g: int, p0: FloatArray, P: FloatArray, state: ContactState,
+                   start: FloatArray | None, follow: frozenset[int], tol: float
+                   ) -> tuple[Callable[[FloatArray], FloatArray], FloatArray] | None:
+        """What ``_within_fabric`` tests for gripper ``g`` (start ``p0``): the excess of each
+        of its edge spans over constraint (c)'s bound as a function of its position, the
+        other ends at ``P`` [m], and the excess each may keep [m]; None without spans."""
         lay = self.model.layout(state)
         spans = [(i, e) for i in np.flatnonzero(lay.edge) for e in (0, 1)
                  if lay.grip[i, e] == g and not lay.is_fixed[i, e]
                  and (lay.is_fixed[i, 1 - e] or int(lay.grip[i, 1 - e]) not in follow)]
         if not spans:
-            return p1
+            return None
         ends = np.empty((len(spans), 3))
         ends0 = np.empty((len(spans), 3))
         fabric = np.empty(len(spans))
@@ -1101,11 +1117,7 @@ class _Drape:
         # a span already too long at the start may stay as long
         allowed = (np.maximum(np.linalg.norm(ends0 - p0, axis=1) - fabric, 0.0)
                    + max(tol, 1e-12))
-        for f in (1.0, 0.5, 0.25, 0.125, 0.0625):
-            p = p0 + f * (p1 - p0)
-            if np.all(excess(p) <= allowed):
-                return p
-        return p0.copy()
+        return excess, allowed
 
     def constraints(self, P: FloatArray, state: ContactState,
                     held: frozenset[int] = frozenset(),
@@ -1263,15 +1275,38 @@ class _Drape:
         if not self.settings.approach_leads or not held:
             return out
         seed = self.seed if self.seed_descent(phase, state) else None
+        leads = sorted(held - {seed})
         led = out
-        for g in sorted(held - {seed}):
+        for g in leads:
             p = self._within_fabric(g, before[g], out[g], led, state, start=before,
                                     tol=FEASIBILITY_TOL)
             if not np.array_equal(p, out[g]):
                 if led is out:
                     led = out.copy()
                 led[g] = p
-        return led
+        if led is out or self._leads_fit(leads, before, led, state):
+            return led
+        # a lead between a neighbour that did not follow and one that did, which no place
+        # on its way fits (``_within_fabric`` then leaves it at its start, where the span
+        # to the one that followed is too long: the gentle 3x2 kit's g2_2 - g3_2 2.2 um
+        # over its fabric): the whole move shortened instead. Along it every span's
+        # length is convex and the start meets its start value, so some fraction fits.
+        for frac in (0.5, 0.25, 0.125, 0.0625):
+            cand = self._shortened(before, out, frac)
+            if self._leads_fit(leads, before, cand, state):
+                return cand
+        return before.copy()
+
+    def _leads_fit(self, leads: list[int], before: FloatArray, P: FloatArray,
+                   state: ContactState) -> bool:
+        """Whether every lead's spans at positions ``P`` [m] are within what
+        ``_within_fabric`` allows them (from the iteration's start ``before``)."""
+        for g in leads:
+            fit = self._span_room(g, before[g], P, state, before, frozenset(),
+                                  FEASIBILITY_TOL)
+            if fit is not None and not np.all(fit[0](P[g]) <= fit[1]):
+                return False
+        return True
 
     def _linear_step(self, cs: ConstraintSet, obj: _Objective, x0: FloatArray
                      ) -> OptimizeResult | None:

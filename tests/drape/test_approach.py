@@ -223,3 +223,28 @@ def test_a_lead_is_cut_back_as_far_as_its_neighbour_did_not_follow():
     out[2] = Q[1] + (Q[2] - Q[1]) * (fabric / np.linalg.norm(Q[2] - Q[1]))
     assert d._followed(P, out, ContactState(), held, "drape") is out
     assert drape(approach_leads=False)._followed(P, Q, ContactState(), held, "drape") is Q
+
+
+def test_a_lead_between_a_neighbour_that_followed_and_one_that_did_not():
+    """Gripper 1 on its final approach drops straight down with both edges taut: 2 follows
+    (drops as far), 0 does not. No place of 1 on its way fits both spans (any drop
+    stretches 0 - 1, any cut back stretches 1 - 2, whose end has dropped), and leaving 1
+    at its start stretched 1 - 2 by ~h^2 / 2L (the gentle 3x2 kit's g2_2 - g3_2, 2.2 um):
+    the whole move is shortened instead, and no span of 1 is longer than it may be."""
+    d = drape()
+    d._cs = None  # no iteration's constraint set: the shortened move is the straight one
+    L = d.grid.pitch_x
+    P = np.array([[0.0, 0.0, 0.05], [L, 0.0, 0.05], [2 * L, 0.0, 0.05]])
+    h = 4e-3
+    out = P.copy()
+    out[1, 2] -= h  # the lead's drop
+    out[2, 2] -= h  # its free neighbour follows it; 0 stays
+    state = ContactState()
+    led = d._followed(P, out, state, frozenset({1}), "drape")
+    bound = L * (1.0 if np.linalg.norm(P[1] - d.T[1]) <= d.settings.L_tol
+                 else d.settings.c_max_seg)
+    start = np.linalg.norm(P[1] - P[0])  # both spans at the fabric at the start
+    for other in (0, 2):
+        assert np.linalg.norm(led[1] - led[other]) <= max(start, bound) + 1e-7
+    # the plain cut-back would have left 1 at its start with 1 - 2 stretched
+    assert np.linalg.norm(P[1] - out[2]) > L + 0.4 * h * h / L
