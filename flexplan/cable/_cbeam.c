@@ -6,15 +6,18 @@
  * regime's basis, the 2x2 end system by Cramer's rule (NaN on a critical load), and the
  * composite 10-point Gauss-Legendre length quadrature of ``CableShape.length`` on the
  * cable's own grid (uniform panels from the curvature bound, end panels halved down to a
- * tension boundary layer). Derivatives by complex steps, as numpy's general path takes
- * them: every quantity is a complex number, H + i h with h = 1e-20 (|H| + EI/L^2), or a
- * slope + i 1e-20.
+ * tension boundary layer). Outside tension the derivatives are complex steps, as numpy's
+ * general path takes them: every quantity is a complex number, H + i h with h = 1e-20
+ * (|H| + EI/L^2), or a slope + i 1e-20. In tension (lambda a^2 > 1) real arithmetic with
+ * the derivatives in closed form, numpy's all-tension formulas cable by cable
+ * (``tension_values``; session 27: the 14-cable joint Newton batch 27 us against 236 us
+ * in numpy, the 252-cable one 412 against 447 us).
  *
  * ``length_and_derivative``: length and d length / dH (the Newton of ``solve_length``).
  * ``joint_values``: length, end moments and the nine ``ShapeSensitivities`` rows (a step
- * of the ply model's joint Newton). ``beam.compiled_pays`` decides when Python calls
- * them: batches with a cable not in tension (all-tension batches are faster in numpy's
- * closed-form tension path).
+ * of the ply model's joint Newton, and ``CableShape.sensitivity_rows``).
+ * ``newton_loop``: the length solve's safeguarded Newton. ``beam.compiled_pays`` says
+ * whether Python calls them: wherever the kernel is built and switched on.
  *
  * Only the grid differs from numpy's: numpy lets cables of a batch share the batch's
  * grid (the largest need, ``_SHARED_PANELS``), here each cable has its own. Both are
@@ -289,9 +292,160 @@ static cplx length_of(const shape_t *sh)
     return out;
 }
 
+/* The tension regime in real arithmetic, with the derivatives in closed form (beam.py's
+ * all-tension path: _fit_tension, _tension_moments, _tension_dcd_dlnh, _tension_length_dH,
+ * _tension_sensitivities, _tension_end_values), cable by cable on the cable's own grid
+ * (``panels``): the same formulas, a few times cheaper than the general closed form under
+ * three complex steps. A cable with a zero-moment end takes the 2x2 end system; one with
+ * two prescribed slopes its decoupled form (numpy decides per batch; the two agree to
+ * round-off). Writes the length [m], H d length / dH [m], and when ``S`` is given the end
+ * moments [N m] and the nine sensitivities (``ShapeSensitivities`` order). */
+static void tension_values(double span, double rise, double q, double EI, double H,
+                           double s0, double s1, int f0, int f1, double *L, double *HdL,
+                           double M[2], double *S, Py_ssize_t stride)
+{
+    const double inv_a = 2.0 / span, lam = H / EI, k = sqrt(lam), kl = k * span;
+    const double e = exp(-kl), he = 0.5 * e, em = 0.5 - he, ep = 0.5 + he;
+    const double P = 0.5 * q / H, PL = P * span, kem = k * em, h = k * ep - em * inv_a;
+    const double kem2 = kem + kem, h2 = h + h, chord_slope = rise / span;
+    const double s_rel0 = s0 - chord_slope, s_rel1 = s1 - chord_slope;
+    const int system = f0 || f1;
+    double m00 = 0.0, m01 = 0.0, m10 = 0.0, m11 = 0.0, inv = 0.0, r_free = 0.0, C, D;
+    if (system) {
+        double r0 = s_rel0 + PL, r1 = s_rel1 - PL;
+        m00 = -kem, m01 = h, m10 = kem, m11 = h;
+        r_free = -q / (H * lam);
+        if (f0)
+            m00 = ep, m01 = -em, r0 = r_free;
+        if (f1)
+            m10 = ep, m11 = em, r1 = r_free;
+        inv = 1.0 / (m00 * m11 - m01 * m10);
+        C = (r0 * m11 - m01 * r1) * inv;
+        D = (m00 * r1 - m10 * r0) * inv;
+    } else {
+        C = ((s1 - s0) - PL - PL) / kem2;
+        D = (s_rel0 + s_rel1) / h2;
+    }
+    const double B = (0.5 * rise - D * em) * inv_a, hk = 0.5 * k;
+    /* z'(L tau) = alpha + beta tau + gamma exp(k L (tau - 1)) + mdelta exp(-k L tau) */
+    const double alpha = B - PL, beta = PL + PL, gamma = hk * (C + D), mdelta = hk * (D - C);
+    shape_t sh; /* for the grid only */
+    sh.regime = TENSION;
+    sh.span = span;
+    sh.a = 0.5 * span;
+    sh.p = q / EI;
+    sh.lam = lam;
+    sh.k = k;
+    sh.B = B;
+    sh.c1 = 0.5 * (C - D);
+    sh.c2 = 0.5 * (C + D);
+    sh.P = P;
+    int m, j;
+    panels(&sh, &m, &j);
+    double hw = 1.0 / m, lo = 0.0, len = 0.0, g[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    int nb = m + 2 * j + 1;
+    for (int b = 1; b < nb; ++b) {
+        double hi;
+        if (b <= j)
+            hi = hw * ldexp(1.0, b - j - 1);
+        else if (b < j + m)
+            hi = hw * (b - j);
+        else if (b < nb - 1)
+            hi = 1.0 - hw * ldexp(1.0, -(b - j - m + 1));
+        else
+            hi = 1.0;
+        double width = hi - lo;
+        for (int gp = 0; gp < GAUSS_POINTS; ++gp) {
+            double tau = lo + width * GX[gp], w = width * GW[gp];
+            double eg = exp(kl * (tau - 1.0)), ef = exp(-kl * tau);
+            double zp = alpha + beta * tau + gamma * eg + mdelta * ef;
+            double sq = sqrt(1.0 + zp * zp), wr = w * (zp / sq);
+            len += w * sq;
+            g[0] += wr;
+            g[1] += wr * tau;
+            g[2] += wr * eg;
+            g[3] += wr * (tau - 1.0) * eg;
+            g[4] += wr * ef;
+            g[5] += wr * tau * ef;
+        }
+        lo = hi;
+    }
+    *L = span * len;
+    /* H dC/dH and H dD/dH */
+    const double ke4 = 0.25 * kl * e;
+    const double x1 = PL - k * (0.5 * em + ke4) * C;
+    const double x2 = (0.5 * k * ep - ke4 * (k + inv_a)) * D;
+    double dC, dD;
+    if (!system) {
+        dC = (x1 + x1) / kem2;
+        dD = -(x2 + x2) / h2;
+    } else {
+        double r0 = -x1 - x2, r1 = x1 - x2;
+        double y = ke4 * C - 2.0 * r_free, z = ke4 * D;
+        if (f0)
+            r0 = y + z;
+        if (f1)
+            r1 = y - z;
+        dC = (r0 * m11 - m01 * r1) * inv;
+        dD = (m00 * r1 - m10 * r0) * inv;
+    }
+    const double gC = span * (hk * (g[2] - g[4]));
+    const double gD = span * (hk * (g[2] + g[4]) - em * inv_a * g[0]);
+    const double rest = g[0] * (PL - D * ke4 * inv_a) - beta * g[1] +
+                        0.5 * (gamma * g[2] + mdelta * g[4] + kl * (gamma * g[3] - mdelta * g[5]));
+    *HdL = dC * gC + dD * gD + span * rest;
+    if (S == NULL)
+        return;
+    /* end curvatures z'' at 0 and L, the moments and the sensitivities */
+    const double odd_c = lam * (D * em), even_c = P + P + lam * (C * ep);
+    const double curv0 = even_c - odd_c, curv1 = even_c + odd_c;
+    M[0] = EI * curv0;
+    M[1] = EI * curv1;
+    const double ei_h = EI / H, p4 = 2.0 * (P + P);
+    const double odd = dD * em + D * ke4, even = dC * ep - C * ke4;
+    S[0] = *HdL / H;
+    S[3 * stride] = (curv0 - p4 + lam * (even - odd)) * ei_h;
+    S[6 * stride] = (curv1 - p4 + lam * (even + odd)) * ei_h;
+    const double eik2 = EI * lam;
+    if (!system) {
+        double c = 1.0 / kem2, d = 1.0 / h2, lc = c * gC, ld = d * gD;
+        S[1 * stride] = ld - lc;
+        S[2 * stride] = ld + lc;
+        double x = eik2 * ep * c, yv = eik2 * em * d;
+        S[4 * stride] = -(x + yv);
+        S[5 * stride] = x - yv;
+        S[7 * stride] = yv - x;
+        S[8 * stride] = x + yv;
+        return;
+    }
+    const double q0 = f0 ? 0.0 : inv, q1 = f1 ? 0.0 : inv;
+    const double dc0 = m11 * q0, dd0 = -m10 * q0, dc1 = -m01 * q1, dd1 = m00 * q1;
+    S[1 * stride] = dc0 * gC + dd0 * gD;
+    S[2 * stride] = dc1 * gC + dd1 * gD;
+    const double e_ep = eik2 * ep, e_em = eik2 * em;
+    double x = dc0 * e_ep, yv = dd0 * e_em;
+    S[4 * stride] = x - yv;
+    S[7 * stride] = x + yv;
+    x = dc1 * e_ep, yv = dd1 * e_em;
+    S[5 * stride] = x - yv;
+    S[8 * stride] = x + yv;
+}
+
+static int in_tension(double span, double EI, double H)
+{
+    double a = 0.5 * span;
+    return H / EI * (a * a) > SERIES_KA2;
+}
+
 static void length_and_derivative(double span, double rise, double q, double EI, double H,
                                   double s0, double s1, int f0, int f1, double *L, double *dL)
 {
+    if (in_tension(span, EI, H)) {
+        double HdL;
+        tension_values(span, rise, q, EI, H, s0, s1, f0, f1, L, &HdL, NULL, NULL, 0);
+        *dL = HdL / H;
+        return;
+    }
     shape_t sh;
     double h = COMPLEX_STEP * (fabs(H) + EI / (span * span));
     if (!solve_shape(span, rise, q, EI, H + I * h, s0, s1, f0, f1, &sh)) {
@@ -310,6 +464,11 @@ static void joint_values(double span, double rise, double q, double EI, double H
                          double s1, int f0, int f1, double *L, double M[2], double *S,
                          Py_ssize_t stride)
 {
+    if (in_tension(span, EI, H)) {
+        double HdL;
+        tension_values(span, rise, q, EI, H, s0, s1, f0, f1, L, &HdL, M, S, stride);
+        return;
+    }
     shape_t sh[3];
     double hH = COMPLEX_STEP * (fabs(H) + EI / (span * span)), hs = COMPLEX_STEP;
     int ok = solve_shape(span, rise, q, EI, H + I * hH, s0, s1, f0, f1, &sh[0]);

@@ -483,11 +483,22 @@ class CableShape:
         """``sensitivities`` as one ``(9, n)`` array, a row per ``ShapeSensitivities``
         field in its order (length, moment0, moment1, each by H, slope0, slope1); units
         as there. For callers that scatter them all at once."""
-        if self._fit is not None:
-            return self._tension_derivs.copy()
         if np.iscomplexobj(self.A):
             return self._complex_step_derivs.copy()
+        if USE_COMPILED:
+            return self._compiled_derivs.copy()
+        if self._fit is not None:
+            return self._tension_derivs.copy()
         return self._closed_form_derivs.copy()
+
+    @_cached
+    def _compiled_derivs(self) -> FloatArray:
+        """``sensitivity_rows`` by the compiled kernel (``joint_values``: each cable on
+        its own grid, in tension in closed form, else by complex steps)."""
+        n = self.span.shape[0]
+        EI = np.broadcast_to(np.asarray(self.EI, dtype=float), (n,))
+        return joint_values(self.span, self.rise, self.q, EI, self.H, self.slope0,
+                            self.slope1, self.free0, self.free1)[2]
 
     @_cached
     def _tension_derivs(self) -> FloatArray:
@@ -1765,18 +1776,17 @@ USE_COMPILED = _cbeam is not None and compiled_allowed()
 
 
 def compiled_pays(span: FloatArray, EI: FloatArray | float, H: FloatArray) -> bool:
-    """Whether the compiled kernel should answer for these ``(n,)`` cables: when it is
-    built and switched on (``USE_COMPILED``) and some cable is not in tension. An
-    all-tension batch takes numpy's closed-form tension path, one vectorised pass with
-    derivatives in closed form, which beats the kernel's per-cable general closed form
-    and complex steps: on the 14- and 252-cable joint Newton batches of ``bench_ply.py``'s
-    state 226 against 252 us and 449 against 2,717 us a call. With a span in compression
-    or near H = 0, numpy's general path (complex steps over the whole batch) is the slow
-    one."""
-    if not USE_COMPILED:
-        return False
-    a = 0.5 * span
-    return not np.minimum.reduce(H / EI * (a * a)) > _SERIES_KA**2  # NaN: the kernel
+    """Whether the compiled kernel should answer for these ``(n,)`` cables: wherever it is
+    built and switched on (``USE_COMPILED``). Since session 27 it takes cables in tension
+    in real arithmetic with the derivatives in closed form (numpy's all-tension formulas,
+    cable by cable), and beats numpy's vectorised tension path on every batch the ply
+    model solves: the joint Newton's 14- and 252-cable batches of ``bench_ply.py``'s
+    state (length, end moments and their nine derivatives) 27 against 236 us and 412
+    against 447 us a call. (Before, with complex steps in tension too, it answered only
+    where some cable was not in tension: 252 and 2,717 us.) With a span in compression or
+    near H = 0, numpy's general path (complex steps over the whole batch) is slower
+    still. The arguments are kept for callers that decide per batch."""
+    return USE_COMPILED
 
 
 def _length_and_derivative(
@@ -1871,6 +1881,8 @@ def _newton_branch1(span, rise, q, EI, fabric, s0, s1, f0, f1, chord, pole, w, w
     a = 0.5 * span
     a2 = a * a
     batch = _TensionBatch(span, rise, q, EI, s0, s1, f0, f1, a2)
+    if USE_COMPILED:  # the same Newton per cable in C, then the shape at its answer
+        return _newton_branch1_compiled(batch, fabric, chord, pole, w, w_lo, max_iter)
     inv_excess = 1.0 / (fabric - chord)
     tol = LENGTH_SOLVE_RTOL * fabric
     lo, hi = w_lo, np.full(n, np.inf)
@@ -1910,6 +1922,28 @@ def _newton_branch1(span, rise, q, EI, fabric, s0, s1, f0, f1, chord, pole, w, w
             w_new = np.where(good, w_new, bisect)
         w = np.where(done, w, w_new)
     return None
+
+
+def _newton_branch1_compiled(batch: _TensionBatch, fabric, chord, pole, w, w_lo,
+                             max_iter: int) -> tuple[FloatArray, IntArray, CableShape] | None:
+    """``_newton_branch1`` by the kernel's Newton (``_cbeam.newton_loop``: the same
+    safeguarded steps on log(H - pole), cable by cable, each on its own grid), then the
+    all-tension shape at its H; None as there (a cable not converged within
+    ``max_iter`` steps or out of tension at its answer)."""
+    n = batch.span.shape[0]
+    w, w_lo = np.array(w, dtype=float), np.array(w_lo, dtype=float)
+    w_hi, ok = np.full(n, np.inf), np.ones(n, np.bool_)
+    H, its = np.empty(n), np.empty(n, np.int64)
+    args = _kernel_args(n, batch.span, batch.rise, batch.q, batch.EI, fabric, batch.slope0,
+                        batch.slope1, batch.free0, batch.free1)
+    _cbeam.newton_loop(*args, *_kernel_args(n, chord, fabric - chord, pole), w, w_lo, w_hi,
+                       ok, H, its, max_iter, False, LENGTH_SOLVE_RTOL)
+    if not np.logical_and.reduce(ok):
+        return None
+    lam = H / batch.EI
+    if not np.minimum.reduce(lam * batch.a2) > _SERIES_KA**2:
+        return None
+    return H, its.astype(np.int_), _tension_shape(_fit_tension(batch, H, lam))
 
 
 def _solve_length_warm(span, rise, q, EI, fabric, s0, s1, f0, f1, guess

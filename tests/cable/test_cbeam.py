@@ -182,16 +182,43 @@ def test_pinned_end_moments_are_zero_and_clamped_slopes_are_kept():
     assert np.all(np.abs(sens_c[4]) > 0.0)  # d moment0 / d slope0
 
 
-def test_the_kernel_answers_where_some_cable_is_not_in_tension(monkeypatch):
+def test_the_kernel_answers_wherever_it_is_on(monkeypatch):
+    """Since its tension path is real arithmetic in closed form, all-tension batches too
+    (before, numpy's vectorised tension path answered them)."""
     span, EI = np.full(3, 0.1), np.full(3, 1e-4)
     tension = np.full(3, 5.0) * EI / (0.5 * span) ** 2  # lambda a^2 = 5
-    monkeypatch.setattr(beam, "USE_COMPILED", True)
-    assert not beam.compiled_pays(span, EI, tension)
     one_compressed = tension * np.array([1.0, -0.1, 1.0])
+    monkeypatch.setattr(beam, "USE_COMPILED", True)
+    assert beam.compiled_pays(span, EI, tension)
     assert beam.compiled_pays(span, EI, one_compressed)
     assert beam.compiled_pays(span, EI, tension * np.array([1.0, np.nan, 1.0]))
     monkeypatch.setattr(beam, "USE_COMPILED", False)
     assert not beam.compiled_pays(span, EI, one_compressed)
+    assert not beam.compiled_pays(span, EI, tension)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_tension_path_is_numpys_closed_form_cable_by_cable(seed):
+    """The kernel's tension path (real arithmetic, derivatives in closed form) against
+    numpy's all-tension closed form for a batch of one cable, on tension cables up to
+    lambda a^2 = 1e4 with both end conditions: lengths to 1e-13, end moments and their
+    derivatives to 1e-12 (the same formulas), the length derivatives to 1e-10 (the same
+    nodes, summed in another order), and those against the complex-step reference
+    (``_complex_step_derivs``) to 1e-11."""
+    span, rise, q, EI, H, s0, s1, f0, f1 = _random_cables(900, seed)
+    t = H / EI * (0.5 * span) ** 2 > 1.0
+    cables = [np.ascontiguousarray(v[t]) for v in (span, rise, q, EI, H, s0, s1, f0, f1)]
+    length, moments, sens = _joint(*cables)
+    assert len(length) > 250
+    for i in range(len(length)):
+        sh = beam.solve_shape(*[v[i:i + 1] for v in cables])
+        assert abs(length[i] - sh.length()[0]) <= 1e-13 * sh.length()[0]
+        np.testing.assert_allclose(moments[i], sh.end_moments()[0], rtol=1e-12, atol=1e-15)
+        ref = sh._tension_derivs[:, 0]
+        np.testing.assert_allclose(sens[3:, i], ref[3:], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(sens[:3, i], ref[:3], rtol=1e-10, atol=1e-15)
+        cs = sh._complex_step_derivs[:3, 0]
+        np.testing.assert_allclose(sens[:3, i], cs, rtol=1e-11, atol=1e-12 * np.max(np.abs(cs)))
 
 
 @pytest.mark.parametrize("warm", [False, True])
