@@ -250,6 +250,19 @@ static void curvature_at_ends(const shape_t *sh, cplx *z0, cplx *zL)
     *zL = 2.0 * sh->P + k2 * (sh->c2 + sh->c1 * e);
 }
 
+/* break b (1 .. nb - 1) of the composite grid of m uniform panels of width h with j
+ * halvings of each end panel: h/2^j, ..., h/2, h, 2h, ..., (m-1)h, 1 - h/2, ..., 1 */
+static double grid_break(int b, int m, int j, int nb, double h)
+{
+    if (b <= j)
+        return h * ldexp(1.0, b - j - 1);
+    if (b < j + m)
+        return h * (b - j);
+    if (b < nb - 1)
+        return 1.0 - h * ldexp(1.0, -(b - j - m + 1));
+    return 1.0;
+}
+
 /* the arc lengths of ``ns`` shapes on the grid of the first (the shapes of one cable
  * under complex steps: their real parts, which set the grid, are the same) */
 static void lengths_of(const shape_t *sh, int ns, cplx *out)
@@ -262,16 +275,7 @@ static void lengths_of(const shape_t *sh, int ns, cplx *out)
     int nb = m + 2 * j + 1;
     double lo = 0.0;
     for (int b = 1; b < nb; ++b) {
-        double hi;
-        if (b <= j)
-            hi = h * ldexp(1.0, b - j - 1);
-        else if (b < j + m)
-            hi = h * (b - j);
-        else if (b < nb - 1)
-            hi = 1.0 - h * ldexp(1.0, -(b - j - m + 1));
-        else
-            hi = 1.0;
-        double width = hi - lo;
+        double hi = grid_break(b, m, j, nb, h), width = hi - lo;
         for (int g = 0; g < GAUSS_POINTS; ++g) {
             double tau = lo + width * GX[g], w = width * GW[g];
             for (int d = 0; d < ns; ++d) {
@@ -345,16 +349,7 @@ static void tension_values(double span, double rise, double q, double EI, double
     double hw = 1.0 / m, lo = 0.0, len = 0.0, g[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
     int nb = m + 2 * j + 1;
     for (int b = 1; b < nb; ++b) {
-        double hi;
-        if (b <= j)
-            hi = hw * ldexp(1.0, b - j - 1);
-        else if (b < j + m)
-            hi = hw * (b - j);
-        else if (b < nb - 1)
-            hi = 1.0 - hw * ldexp(1.0, -(b - j - m + 1));
-        else
-            hi = 1.0;
-        double width = hi - lo;
+        double hi = grid_break(b, m, j, nb, hw), width = hi - lo;
         for (int gp = 0; gp < GAUSS_POINTS; ++gp) {
             double tau = lo + width * GX[gp], w = width * GW[gp];
             double eg = exp(kl * (tau - 1.0)), ef = exp(-kl * tau);
