@@ -1926,18 +1926,16 @@ def _newton_branch1(span, rise, q, EI, fabric, s0, s1, f0, f1, chord, pole, w, w
 
 def _newton_branch1_compiled(batch: _TensionBatch, fabric, chord, pole, w, w_lo,
                              max_iter: int) -> tuple[FloatArray, IntArray, CableShape] | None:
-    """``_newton_branch1`` by the kernel's Newton (``_cbeam.newton_loop``: the same
+    """``_newton_branch1`` by the kernel's Newton (``_newton_loop``, compiled: the same
     safeguarded steps on log(H - pole), cable by cable, each on its own grid), then the
     all-tension shape at its H; None as there (a cable not converged within
     ``max_iter`` steps or out of tension at its answer)."""
     n = batch.span.shape[0]
     w, w_lo = np.array(w, dtype=float), np.array(w_lo, dtype=float)
-    w_hi, ok = np.full(n, np.inf), np.ones(n, np.bool_)
-    H, its = np.empty(n), np.empty(n, np.int64)
-    args = _kernel_args(n, batch.span, batch.rise, batch.q, batch.EI, fabric, batch.slope0,
-                        batch.slope1, batch.free0, batch.free1)
-    _cbeam.newton_loop(*args, *_kernel_args(n, chord, fabric - chord, pole), w, w_lo, w_hi,
-                       ok, H, its, max_iter, False, LENGTH_SOLVE_RTOL)
+    H, ok, its = _newton_loop(batch.span, batch.rise, batch.q, batch.EI, fabric, batch.slope0,
+                              batch.slope1, batch.free0, batch.free1, chord, fabric - chord,
+                              pole, w, w_lo, np.full(n, np.inf), np.ones(n, np.bool_),
+                              max_iter)
     if not np.logical_and.reduce(ok):
         return None
     lam = H / batch.EI
