@@ -353,7 +353,10 @@ class ConstraintSet:
         inclination), the ball and landing rows, and per Horner scheme its number of
         rows and each row's length (``polynomial._Horner.rows``)."""
         surf = self.surface
-        if cdrape is None or not isinstance(surf, PolynomialSurface) or surf._general:
+        if cdrape is None or not isinstance(surf, PolynomialSurface):
+            return None
+        schemes = [surf.horner_rows(dx, dy) for dx, dy in ((0, 0), (1, 0), (0, 1))]
+        if schemes[0] is None:
             return None
         s = self.settings
         nf = len(self.free)
@@ -365,9 +368,8 @@ class ConstraintSet:
             ga = b_grip = row_seg = row_kind = np.zeros(0, dtype=int)
             point = np.zeros((0, 3))
             length = c_max = c_min = np.zeros(0)
-        horners = [surf._horner(dx, dy) for dx, dy in ((0, 0), (1, 0), (0, 1))]
-        h_int = np.concatenate([[len(h.rows), *(len(r) for r in h.rows)] for h in horners])
-        h_coef = np.array([c for h in horners for r in h.rows for c in r], dtype=float)
+        h_int = np.concatenate([[len(rows), *(len(r) for r in rows)] for rows in schemes])
+        h_coef = np.array([c for rows in schemes for r in rows for c in r], dtype=float)
         m = self._rows[-1][2].stop
         ints = np.concatenate([
             [len(self.base), nf, len(self.flat), len(self._cone_rows), len(segs),

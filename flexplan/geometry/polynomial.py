@@ -123,6 +123,12 @@ class PolynomialSurface(Surface):
             h.evaluate(x, y, out[:, k])
         return out
 
+    def horner_rows(self, dx: int, dy: int) -> list[tuple[float, ...]] | None:
+        """The Horner scheme of d^(dx+dy) h / dx^dx dy^dy (``_Horner.rows``: per power of y,
+        highest first, the coefficients of its polynomial in x, highest power first), or
+        None for a polynomial evaluated in general form (negative exponents)."""
+        return None if self._general else self._horner(dx, dy).rows
+
     def height(self, xy: ArrayLike) -> FloatArray:
         return self._derivatives(xy, _HEIGHT)[:, 0]
 
