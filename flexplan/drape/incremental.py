@@ -372,8 +372,7 @@ class _LinearDrapeObjective:
         self.pts_idx = part["points"][0] + 3 * k[:, None] + np.arange(3)[None, :]
         self.clearance = bool(s.w_clearance) and ev0.points.size > 0
         if self.clearance:
-            fronts = drape._fronts if drape._fronts is not None else drape.seed_point[None]
-            self.fronts = np.ascontiguousarray(fronts, dtype=float)
+            self.fronts = np.ascontiguousarray(drape.clearance_fronts(), dtype=float)
             self.cap = drape._clearance_rows(ev0)[2]
         self.angle_sl = slice(*part["angle"])
         lay = ev0.layout
@@ -392,8 +391,8 @@ class _LinearDrapeObjective:
     def applies(drape: _Drape, phase: str) -> bool:
         """Whether this replaces ``objective(model.at(x))``: the drape phase, the kernel
         built and a front to measure the clearance rule from."""
-        fronts = drape._fronts if drape._fronts is not None else drape.seed_point[None]
-        return phase == "drape" and kernel_module() is not None and len(fronts) > 0
+        return (phase == "drape" and kernel_module() is not None
+                and len(drape.clearance_fronts()) > 0)
 
     def _point(self, v: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """Positions ``(N, 3)`` [m], the model's outputs, the kept gaps and points at
@@ -413,14 +412,11 @@ class _LinearDrapeObjective:
         s = self.s
         P, y, gap, pts = self._point(v)
         f = s.w_penetration * float(_hinge(-gap, SMOOTH_LENGTH).sum())
-        if s.w_clearance:
-            if self.clearance:
-                out = np.empty(len(gap))
-                self.kernel.clearance_terms(pts, gap, self.fronts, self.cap, out,
-                                            s.c_dist_mold, s.L_tol, SMOOTH_LENGTH)
-                f += s.w_clearance * (float(out.sum()) / self.m)
-            else:
-                f += s.w_clearance * 0.0
+        if self.clearance:  # (without samples the rule adds 0 to a sum that is >= 0)
+            out = np.empty(len(gap))
+            self.kernel.clearance_terms(pts, gap, self.fronts, self.cap, out,
+                                        s.c_dist_mold, s.L_tol, SMOOTH_LENGTH)
+            f += s.w_clearance * (float(out.sum()) / self.m)
         angles = y[self.angle_sl]
         f += float((np.sqrt(angles**2 + SMOOTH_ANGLE**2) - SMOOTH_ANGLE).sum())
         if s.w_compression:
@@ -447,7 +443,7 @@ class _LinearDrapeObjective:
         gy = np.zeros(self.model.y0.size)
         gi = self.gap_idx
         gy[gi] -= s.w_penetration * _hinge_slope(-gap, SMOOTH_LENGTH)
-        if s.w_clearance and self.clearance:
+        if self.clearance:
             h = np.empty(len(gap))
             dp = np.empty((len(gap), 3))
             self.kernel.clearance_slopes(pts, gap, self.fronts, self.cap, h, dp,
@@ -773,6 +769,11 @@ class _Drape:
         need = np.minimum(s.c_dist_mold * np.maximum(d - s.L_tol, 0.0), cap)
         return float(_hinge(need - gap, SMOOTH_LENGTH).sum()) / ev.points.shape[1]
 
+    def clearance_fronts(self) -> FloatArray:
+        """The points the clearance rule measures from ``(fronts, 3)`` [m]: the iteration's
+        contact fronts, the seed point before there is one."""
+        return self._fronts if self._fronts is not None else self.seed_point[None]
+
     def _clearance_kernel(self, ev: PlyEvaluation
                           ) -> tuple[np.ndarray, FloatArray, FloatArray, FloatArray,
                                      FloatArray] | None:
@@ -783,7 +784,7 @@ class _Drape:
         point before the first contact) and the saturation heights [m]."""
         if kernel_module() is None:
             return None
-        fronts = self._fronts if self._fronts is not None else self.seed_point[None]
+        fronts = self.clearance_fronts()
         if len(fronts) == 0:
             return None
         keep, every, cap = self._clearance_rows(ev)
@@ -800,7 +801,7 @@ class _Drape:
         ``(3, samples, fronts)`` [m] (the seed point before the first contact), the
         saturation height of the sample's span [m] and the squared distances to the fronts
         ``(samples, fronts)`` [m^2]. Kept for the last evaluation (not to be changed)."""
-        fronts = self._fronts if self._fronts is not None else self.seed_point[None]
+        fronts = self.clearance_fronts()
         kept = self._clearance_kept
         if kept is not None and kept[0] is ev and kept[1] is fronts:
             return kept[2]
@@ -1354,21 +1355,21 @@ class _Drape:
                     message = "the model cannot be linearized here"
                     break
             model = lin
-            kept: list = [None, None, None]  # the last point: v's bytes, positions, outputs
-
-            def point(v: FloatArray, model: _Linear = model, kept: list = kept) -> tuple:
-                """Positions and linearized outputs at ``v`` (SLSQP asks for the objective
-                and then its gradient at the same point)."""
-                key = np.asarray(v, dtype=float).tobytes()
-                if kept[0] != key:
-                    xx = x0 + dg * v
-                    kept[:] = [key, cs.positions(xx), model.at(xx)]
-                return kept[1], kept[2]
-
             if _LinearDrapeObjective.applies(self, obj.phase):
                 fused = _LinearDrapeObjective(self, model, cs, x0, dg)
                 flin, glin = fused.value, fused.grad
             else:
+                kept: list = [None, None, None]  # the last point: v's bytes, P, outputs
+
+                def point(v: FloatArray, model: _Linear = model, kept: list = kept) -> tuple:
+                    """Positions and linearized outputs at ``v`` (SLSQP asks for the
+                    objective and then its gradient at the same point)."""
+                    key = np.asarray(v, dtype=float).tobytes()
+                    if kept[0] != key:
+                        xx = x0 + dg * v
+                        kept[:] = [key, cs.positions(xx), model.at(xx)]
+                    return kept[1], kept[2]
+
                 def flin(v: FloatArray) -> float:
                     return self.objective(*point(v), obj.phase)
 
