@@ -180,36 +180,45 @@ def test_workers_die_with_their_parent(tmp_path):
 
     if not sys.platform.startswith("linux"):
         pytest.skip("PR_SET_PDEATHSIG is Linux's")
-    pid_file = tmp_path / "pid"
+    # each worker writes its pid to a file of its own, whole (a rename): two workers
+    # writing one file raced (the reader saw it truncated by the second)
     script = f"""
+import os
 import time
 from pathlib import Path
 from flexplan.drape import parallel
 def slow(progress):
-    Path({str(pid_file)!r}).write_text(str(__import__("os").getpid()))
+    part = Path({str(tmp_path)!r}) / f"{{os.getpid()}}.part"
+    part.write_text(str(os.getpid()))
+    os.replace(part, part.with_suffix(".pid"))
     time.sleep(600)
 parallel.first_ok([slow, slow], lambda r: True, workers=2)
 """
     parent = subprocess.Popen([sys.executable, "-c", script])
+    workers = []
     try:
-        for _ in range(300):  # up to 30 s for the worker to start
-            if pid_file.exists() and pid_file.read_text():
+        for _ in range(300):  # up to 30 s for both workers to start
+            pid_files = sorted(tmp_path.glob("*.pid"))
+            if len(pid_files) == 2:
                 break
             time.sleep(0.1)
-        worker = int(pid_file.read_text())
-        os.kill(worker, 0)  # running
+        workers = [int(f.read_text()) for f in pid_files]
+        assert len(workers) == 2, "the two workers did not start"
+        for worker in workers:
+            os.kill(worker, 0)  # running
     finally:
         parent.kill()
         parent.wait()
-    for _ in range(300):  # up to 30 s for the kernel to end it
-        try:
-            os.kill(worker, 0)
-        except ProcessLookupError:
-            break
-        # a zombie until init reaps it: the state in /proc says
-        stat = Path(f"/proc/{worker}/stat")
-        if stat.exists() and stat.read_text().rsplit(")", 1)[1].split()[0] == "Z":
-            break
-        time.sleep(0.1)
-    else:
-        pytest.fail(f"worker {worker} still running after its parent was killed")
+    for worker in workers:
+        for _ in range(300):  # up to 30 s for the kernel to end it
+            try:
+                os.kill(worker, 0)
+            except ProcessLookupError:
+                break
+            # a zombie until init reaps it: the state in /proc says
+            stat = Path(f"/proc/{worker}/stat")
+            if stat.exists() and stat.read_text().rsplit(")", 1)[1].split()[0] == "Z":
+                break
+            time.sleep(0.1)
+        else:
+            pytest.fail(f"worker {worker} still running after its parent was killed")
