@@ -40,6 +40,7 @@ from flexplan.errors import (
     InfeasibleDrapeError,
     InputError,
 )
+from flexplan.heap import return_freed_memory
 
 app = typer.Typer(
     name="flexplan",
@@ -70,6 +71,7 @@ def _fail(message: str, code: int) -> NoReturn:
 
 def run_guarded(fn: Callable[[], int | None]) -> None:
     """Run a command body, turning exceptions into one-line messages and exit codes."""
+    return_freed_memory()  # this process's heap policy (``flexplan.heap``)
     signal.signal(signal.SIGTERM, _on_signal)
     signal.signal(signal.SIGINT, _on_signal)
     try:
