@@ -16,6 +16,7 @@ inside a daemonic worker) the plans run in turn in this process.
 
 from __future__ import annotations
 
+import gc
 import multiprocessing as mp
 import os
 import signal
@@ -178,6 +179,11 @@ def first_ok(tasks: list[Task[T]], ok: Callable[[T], bool], *, workers: int,
             front = len(results)  # the task whose result comes next
             while (started < len(tasks) and len(running) < workers
                    and (started == front or may_continue())):
+                # the objects so far out of the collector's sight: a worker's collections
+                # would otherwise write to every one of them (their headers), copying the
+                # pages it shares with this process (gentle 6x4's process tree: see
+                # ``benchmarks/bench_plan.py``)
+                gc.freeze()
                 running[started] = _Running(ctx, tasks[started], progress is not None)
                 started += 1
             by_conn = {r.conn: i for i, r in running.items()}
@@ -210,6 +216,7 @@ def first_ok(tasks: list[Task[T]], ok: Callable[[T], bool], *, workers: int,
     finally:
         for r in running.values():
             r.stop()
+        gc.unfreeze()
 
 
 def _in_turn(tasks, ok, progress, may_continue, on_next):

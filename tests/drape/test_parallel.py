@@ -222,3 +222,13 @@ parallel.first_ok([slow, slow], lambda r: True, workers=2)
             time.sleep(0.1)
         else:
             pytest.fail(f"worker {worker} still running after its parent was killed")
+
+
+def test_the_collector_sees_everything_again_once_the_workers_are_done():
+    # first_ok freezes the collector's objects before each fork (the workers would copy
+    # the pages they share with this process); this process must not keep them frozen
+    import gc
+
+    out = parallel.first_ok([task("a", False), task("b", True)], is_ok, workers=2)
+    assert [r[0] for r in out] == ["a", "b"]
+    assert gc.get_freeze_count() == 0
