@@ -1138,7 +1138,10 @@ class PlyModel:
         (``_joint_pattern``)."""
         dext = PlyModel._joint_factors(d)
         vals = (M.ravel()[pat.r_moment] * pat.r_sign) * dext[pat.r_dir]
-        R = np.bincount(pat.r_index, weights=vals, minlength=blocks * pat.m)
+        # (float: bincount of no entries is int64 whatever the weights, and the length
+        # rows set into it were truncated to integers)
+        R = np.bincount(pat.r_index, weights=vals, minlength=blocks * pat.m).astype(
+            float, copy=False)
         R[pat.rows] = r_len
         return R.reshape(blocks, pat.m)
 
@@ -1153,7 +1156,8 @@ class PlyModel:
         m = pat.m
         dext = PlyModel._joint_factors(d)
         vals = (sens.ravel()[pat.j_sens] * pat.j_sign) * dext[pat.j_a] * dext[pat.j_b]
-        J = np.bincount(pat.j_index, weights=vals, minlength=blocks * m * m)
+        J = np.bincount(pat.j_index, weights=vals, minlength=blocks * m * m).astype(
+            float, copy=False)  # (as in ``_joint_residual``)
         J[pat.diag] = np.where(taut, 1.0, sens[0])
         return J.reshape(blocks, m, m)
 
