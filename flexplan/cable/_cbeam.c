@@ -16,8 +16,11 @@
  * ``length_and_derivative``: length and d length / dH (the Newton of ``solve_length``).
  * ``joint_values``: length, end moments and the nine ``ShapeSensitivities`` rows (a step
  * of the ply model's joint Newton, and ``CableShape.sensitivity_rows``).
- * ``newton_loop``: the length solve's safeguarded Newton. ``beam.compiled_pays`` says
- * whether Python calls them: wherever the kernel is built and switched on.
+ * ``newton_loop``: the length solve's safeguarded Newton. ``joint_residual`` and
+ * ``joint_jacobian``: a step of the ply model's joint Newton from the end slopes to the
+ * stacked residual and Jacobian (``ply_model._JointKernel``, session 28: numpy's
+ * assembly of it, the same values). ``beam.compiled_pays`` says whether Python calls
+ * them: wherever the kernel is built and switched on.
  *
  * Only the grid differs from numpy's: numpy lets cables of a batch share the batch's
  * grid (the largest need, ``_SHARED_PANELS``), here each cable has its own. Both are
@@ -686,7 +689,318 @@ static PyObject *py_newton_loop(PyObject *self, PyObject *args)
     return PyBool_FromLong(gave_up);
 }
 
+/* ---- the joint Newton's system (ply_model.PlyModel._solve_joint) ----
+ *
+ * One step's residual and Jacobian of the stacked joint systems, from the pattern arrays
+ * of ``_joint_pattern``: numpy's operations (``_slopes``, ``joint_values``, the log
+ * length rows, ``_joint_residual``, ``_one_span_rows``, the sensitivities to the log
+ * variables, ``_joint_jacobian``, the empty tilt rows) in their order, one call each
+ * instead of some sixty numpy calls on arrays of a few rows. The sums of ``bincount``
+ * are taken in its order (entry by entry from 0.0). */
+
+typedef struct {
+    Py_buffer v[40];
+    int got;
+} bufs_t;
+
+/* ``obj``'s C-contiguous buffer of ``kind`` ('d' float64, 'i' int64, 'b' bool) items:
+ * ``n`` of them (n < 0: any number, written to *n_out) */
+static int take(bufs_t *b, PyObject *obj, char kind, Py_ssize_t n, int writable,
+                const char *name, void *ptr, Py_ssize_t *n_out)
+{
+    Py_buffer *v = &b->v[b->got];
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, v, flags) < 0)
+        return 0;
+    b->got++;
+    const char *f = v->format ? v->format : "B";
+    if (*f == '=' || *f == '<' || *f == '@')
+        ++f;
+    int ok = kind == 'd'   ? (*f == 'd' && v->itemsize == 8)
+             : kind == 'i' ? ((*f == 'l' || *f == 'q') && v->itemsize == 8)
+                           : (*f == '?' && v->itemsize == 1);
+    if (!ok) {
+        PyErr_Format(PyExc_TypeError, "%s: expected %s", name,
+                     kind == 'd' ? "float64" : kind == 'i' ? "int64" : "bool");
+        return 0;
+    }
+    Py_ssize_t count = v->len / v->itemsize;
+    if (n >= 0 && count != n) {
+        PyErr_Format(PyExc_ValueError, "%s: %zd items, expected %zd", name, count, n);
+        return 0;
+    }
+    if (n_out)
+        *n_out = count;
+    *(void **)ptr = v->buf;
+    return 1;
+}
+
+static void release_all(bufs_t *b)
+{
+    for (int i = 0; i < b->got; ++i)
+        PyBuffer_Release(&b->v[i]);
+    b->got = 0;
+}
+
+/* every index in [lo, hi) */
+static int indices_in(const long long *idx, Py_ssize_t n, long long lo, long long hi,
+                      const char *name)
+{
+    for (Py_ssize_t k = 0; k < n; ++k)
+        if (idx[k] < lo || idx[k] >= hi) {
+            PyErr_Format(PyExc_IndexError, "%s: index %lld outside [%lld, %lld)", name,
+                         idx[k], lo, hi);
+            return 0;
+        }
+    return 1;
+}
+
+/* the factor table of ``_joint_factors``: (1, d_0[, d_1]) per span */
+static inline double factor(const double *d, int dim, long long j)
+{
+    long long s = j / (dim + 1), c = j % (dim + 1);
+    return c == 0 ? 1.0 : d[s * dim + c - 1];
+}
+
+/* np.maximum.reduce's NaN rule: a NaN stays */
+static inline double nan_max(double acc, double a)
+{
+    if (isnan(acc))
+        return acc;
+    return (isnan(a) || a > acc) ? a : acc;
+}
+
+static PyObject *py_joint_residual(PyObject *self, PyObject *args)
+{
+    PyObject *fx, *o[11];
+    double EI, scale;
+    Py_ssize_t B, m;
+    if (!PyArg_ParseTuple(args, "O!ddnnOOOOOOOOOOO", &PyTuple_Type, &fx, &EI, &scale, &B, &m,
+                          &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6], &o[7], &o[8],
+                          &o[9], &o[10]))
+        return NULL;
+    if (PyTuple_GET_SIZE(fx) != 21) {
+        PyErr_SetString(PyExc_ValueError, "joint_residual: 21 fixed arrays expected");
+        return NULL;
+    }
+#define FX(k) PyTuple_GET_ITEM(fx, k)
+    bufs_t b = {.got = 0};
+    const double *span, *rise, *q, *fabric, *chord, *log_excess, *dir, *d, *r_sign, *H,
+        *tilt;
+    const unsigned char *fe0, *fe1, *taut, *is_fixed;
+    const long long *grip, *r_index, *r_moment, *r_dir, *rows, *one_row, *one_span,
+        *one_grip;
+    double *slopes, *L, *M, *S, *r_len, *oc, *R, *rel;
+    unsigned char *bad;
+    Py_ssize_t ns, nd, nr, no, nt;
+    int ok = take(&b, FX(0), 'd', -1, 0, "span", &span, &ns)
+             && take(&b, FX(1), 'd', ns, 0, "rise", &rise, NULL)
+             && take(&b, FX(2), 'd', ns, 0, "q", &q, NULL)
+             && take(&b, FX(3), 'b', ns, 0, "free0", &fe0, NULL)
+             && take(&b, FX(4), 'b', ns, 0, "free1", &fe1, NULL)
+             && take(&b, FX(5), 'd', ns, 0, "fabric", &fabric, NULL)
+             && take(&b, FX(6), 'd', ns, 0, "chord", &chord, NULL)
+             && take(&b, FX(7), 'b', ns, 0, "taut", &taut, NULL)
+             && take(&b, FX(8), 'd', ns, 0, "log_excess", &log_excess, NULL)
+             && take(&b, FX(9), 'i', 2 * ns, 0, "grip", &grip, NULL)
+             && take(&b, FX(10), 'b', 2 * ns, 0, "is_fixed", &is_fixed, NULL)
+             && take(&b, FX(11), 'd', 2 * ns, 0, "direction", &dir, NULL)
+             && take(&b, FX(12), 'd', -1, 0, "d", &d, &nd)
+             && take(&b, FX(13), 'i', -1, 0, "r_index", &r_index, &nr)
+             && take(&b, FX(14), 'i', nr, 0, "r_moment", &r_moment, NULL)
+             && take(&b, FX(15), 'd', nr, 0, "r_sign", &r_sign, NULL)
+             && take(&b, FX(16), 'i', nr, 0, "r_dir", &r_dir, NULL)
+             && take(&b, FX(17), 'i', ns, 0, "rows", &rows, NULL)
+             && take(&b, FX(18), 'i', -1, 0, "one_row", &one_row, &no)
+             && take(&b, FX(19), 'i', no, 0, "one_span", &one_span, NULL)
+             && take(&b, FX(20), 'i', no, 0, "one_grip", &one_grip, NULL)
+             && take(&b, o[0], 'd', ns, 0, "H", &H, NULL)
+             && take(&b, o[1], 'd', -1, 0, "tilt", &tilt, &nt)
+             && take(&b, o[2], 'd', 2 * ns, 1, "slopes", &slopes, NULL)
+             && take(&b, o[3], 'd', ns, 1, "length", &L, NULL)
+             && take(&b, o[4], 'd', 2 * ns, 1, "moments", &M, NULL)
+             && take(&b, o[5], 'd', 9 * ns, 1, "sensitivities", &S, NULL)
+             && take(&b, o[6], 'd', ns, 1, "r_len", &r_len, NULL)
+             && take(&b, o[7], 'd', ns, 1, "over_chord", &oc, NULL)
+             && take(&b, o[8], 'd', B * m, 1, "R", &R, NULL)
+             && take(&b, o[9], 'b', B, 1, "bad", &bad, NULL)
+             && take(&b, o[10], 'd', B, 1, "rel", &rel, NULL);
+#undef FX
+    int dim = ns > 0 ? (int)(nd / ns) : 1;
+    if (ok && (B < 1 || ns % B != 0 || nd != (Py_ssize_t)dim * ns || dim < 1 || dim > 2
+               || nt % 2 != 0 || (no > 0 && dim != 2))) {
+        PyErr_SetString(PyExc_ValueError, "joint_residual: inconsistent sizes");
+        ok = 0;
+    }
+    ok = ok && indices_in(grip, 2 * ns, 0, nt / 2, "grip")
+         && indices_in(r_index, nr, 0, B * m, "r_index")
+         && indices_in(r_moment, nr, 0, 2 * ns, "r_moment")
+         && indices_in(r_dir, nr, 0, ns * (dim + 1), "r_dir")
+         && indices_in(rows, ns, 0, B * m, "rows")
+         && indices_in(one_row, no, 0, B * m - 1, "one_row")
+         && indices_in(one_span, no, 0, ns, "one_span")
+         && indices_in(one_grip, no, 0, nt / 2, "one_grip");
+    if (!ok) {
+        release_all(&b);
+        return NULL;
+    }
+    Py_ssize_t n1 = ns / B;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < ns; ++i) {
+        for (int e = 0; e < 2; ++e) {
+            const double *t = tilt + 2 * grip[2 * i + e];
+            slopes[2 * i + e] = is_fixed[2 * i + e]
+                                    ? 0.0
+                                    : t[0] * dir[2 * i] + t[1] * dir[2 * i + 1];
+        }
+        joint_values(span[i], rise[i], q[i], EI, H[i], slopes[2 * i], slopes[2 * i + 1],
+                     fe0[i], fe1[i], &L[i], &M[2 * i], &S[i], ns);
+    }
+    for (Py_ssize_t k = 0; k < B; ++k) {
+        bad[k] = 0;
+        rel[k] = -INFINITY;
+    }
+    for (Py_ssize_t k = 0; k < B * m; ++k)
+        R[k] = 0.0;
+    for (Py_ssize_t i = 0; i < ns; ++i) { /* a taut span: no length row, no moments */
+        int t = taut[i];
+        r_len[i] = t ? 0.0 : L[i] - fabric[i];
+        oc[i] = L[i] - chord[i];
+        double r_log = t ? 0.0 : log(oc[i]) - log_excess[i];
+        if (t)
+            M[2 * i] = M[2 * i + 1] = 0.0; /* (the moments R reads, in place) */
+        Py_ssize_t c = i / n1;
+        if (!(isfinite(r_log) && isfinite(M[2 * i]) && isfinite(M[2 * i + 1])))
+            bad[c] = 1;
+        rel[c] = nan_max(rel[c], fabs(r_len[i] / fabric[i]));
+    }
+    for (Py_ssize_t k = 0; k < nr; ++k)
+        R[r_index[k]] += (M[r_moment[k]] * r_sign[k]) * factor(d, dim, r_dir[k]);
+    for (Py_ssize_t i = 0; i < ns; ++i)
+        R[rows[i]] = taut[i] ? 0.0 : log(oc[i]) - log_excess[i];
+    for (Py_ssize_t k = 0; k < no; ++k) {
+        long long rx = one_row[k], ry = rx + 1;
+        double ex = d[2 * one_span[k]], ey = d[2 * one_span[k] + 1];
+        const double *g = tilt + 2 * one_grip[k];
+        R[rx] = ex * R[rx] + ey * R[ry];
+        R[ry] = scale * (ex * g[1] - ey * g[0]);
+    }
+    Py_END_ALLOW_THREADS
+    release_all(&b);
+    Py_RETURN_NONE;
+}
+
+static PyObject *py_joint_jacobian(PyObject *self, PyObject *args)
+{
+    PyObject *fx, *o[4];
+    double scale;
+    Py_ssize_t B, m, n1;
+    if (!PyArg_ParseTuple(args, "O!dnnnOOOO", &PyTuple_Type, &fx, &scale, &B, &m, &n1, &o[0],
+                          &o[1], &o[2], &o[3]))
+        return NULL;
+    if (PyTuple_GET_SIZE(fx) != 12) {
+        PyErr_SetString(PyExc_ValueError, "joint_jacobian: 12 fixed arrays expected");
+        return NULL;
+    }
+#define FX(k) PyTuple_GET_ITEM(fx, k)
+    bufs_t b = {.got = 0};
+    const double *pole, *d, *j_sign, *H, *oc;
+    const unsigned char *taut;
+    const long long *j_index, *j_sens, *j_a, *j_b, *diag, *one_row, *one_col, *one_span;
+    double *S, *J;
+    Py_ssize_t ns, nd, nj, no;
+    int ok = take(&b, FX(0), 'd', -1, 0, "pole", &pole, &ns)
+             && take(&b, FX(1), 'b', ns, 0, "taut", &taut, NULL)
+             && take(&b, FX(2), 'd', -1, 0, "d", &d, &nd)
+             && take(&b, FX(3), 'i', -1, 0, "j_index", &j_index, &nj)
+             && take(&b, FX(4), 'i', nj, 0, "j_sens", &j_sens, NULL)
+             && take(&b, FX(5), 'd', nj, 0, "j_sign", &j_sign, NULL)
+             && take(&b, FX(6), 'i', nj, 0, "j_a", &j_a, NULL)
+             && take(&b, FX(7), 'i', nj, 0, "j_b", &j_b, NULL)
+             && take(&b, FX(8), 'i', ns, 0, "diag", &diag, NULL)
+             && take(&b, FX(9), 'i', -1, 0, "one_row", &one_row, &no)
+             && take(&b, FX(10), 'i', no, 0, "one_col", &one_col, NULL)
+             && take(&b, FX(11), 'i', no, 0, "one_span", &one_span, NULL)
+             && take(&b, o[0], 'd', ns, 0, "H", &H, NULL)
+             && take(&b, o[1], 'd', ns, 0, "over_chord", &oc, NULL)
+             && take(&b, o[2], 'd', 9 * ns, 1, "sensitivities", &S, NULL)
+             && take(&b, o[3], 'd', B * m * m, 1, "J", &J, NULL);
+#undef FX
+    int dim = ns > 0 ? (int)(nd / ns) : 1;
+    if (ok && (B < 1 || nd != (Py_ssize_t)dim * ns || dim < 1 || dim > 2 || n1 < 0
+               || n1 > m || (no > 0 && dim != 2))) {
+        PyErr_SetString(PyExc_ValueError, "joint_jacobian: inconsistent sizes");
+        ok = 0;
+    }
+    ok = ok && indices_in(j_index, nj, 0, B * m * m, "j_index")
+         && indices_in(j_sens, nj, 0, 9 * ns, "j_sens")
+         && indices_in(j_a, nj, 0, ns * (dim + 1), "j_a")
+         && indices_in(j_b, nj, 0, ns * (dim + 1), "j_b")
+         && indices_in(diag, ns, 0, B * m * m, "diag")
+         && indices_in(one_row, no, 0, B * m - 1, "one_row")
+         && indices_in(one_col, no, 0, m - 1, "one_col")
+         && indices_in(one_span, no, 0, ns, "one_span");
+    if (!ok) {
+        release_all(&b);
+        return NULL;
+    }
+    Py_BEGIN_ALLOW_THREADS
+    /* to the log variables: d/dw = (H - H_pole) d/dH, length rows / (length - chord) */
+    for (Py_ssize_t i = 0; i < ns; ++i) {
+        int t = taut[i];
+        double h_pole = t ? 1.0 : H[i] - pole[i];
+        double inv_oc = t ? 1.0 : 1.0 / oc[i];
+        S[i] *= h_pole * inv_oc;
+        S[ns + i] *= inv_oc;
+        S[2 * ns + i] *= inv_oc;
+        S[3 * ns + i] *= h_pole;
+        S[6 * ns + i] *= h_pole;
+    }
+    for (Py_ssize_t k = 0; k < B * m * m; ++k)
+        J[k] = 0.0;
+    for (Py_ssize_t k = 0; k < nj; ++k)
+        J[j_index[k]] += ((S[j_sens[k]] * j_sign[k]) * factor(d, dim, j_a[k]))
+                         * factor(d, dim, j_b[k]);
+    for (Py_ssize_t i = 0; i < ns; ++i)
+        J[diag[i]] = taut[i] ? 1.0 : S[i];
+    for (Py_ssize_t k = 0; k < no; ++k) { /* ``_one_span_rows`` */
+        double *Jx = J + one_row[k] * m, *Jy = Jx + m;
+        double ex = d[2 * one_span[k]], ey = d[2 * one_span[k] + 1];
+        for (Py_ssize_t c = 0; c < m; ++c)
+            Jx[c] = ex * Jx[c] + ey * Jy[c];
+        for (Py_ssize_t c = 0; c < m; ++c)
+            Jy[c] = 0.0;
+        Jy[one_col[k]] = -scale * ey;
+        Jy[one_col[k] + 1] = scale * ex;
+    }
+    /* a gripper whose edge spans are all taut carries no moment: its tilt stays */
+    for (Py_ssize_t c = 0; c < B; ++c)
+        for (Py_ssize_t r = n1; r < m; ++r) {
+            double *row = J + (c * m + r) * m;
+            Py_ssize_t j = 0;
+            while (j < m && row[j] == 0.0)
+                ++j;
+            if (j == m)
+                row[r] = 1.0;
+        }
+    Py_END_ALLOW_THREADS
+    release_all(&b);
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
+    {"joint_residual", py_joint_residual, METH_VARARGS,
+     "joint_residual(fixed, EI, scale, B, m, H, tilt, slopes, length, moments, "
+     "sensitivities, r_len, over_chord, R, bad, rel)\n\nOne step of the ply model's "
+     "joint Newton (PlyModel._solve_joint): end slopes, joint_values, the stacked "
+     "residual R (B*m,) with the one-span rows, per copy whether a value is not finite "
+     "(bad) and the largest |length - fabric| / fabric (rel). fixed: the 21 arrays of "
+     "the call (span .. one_grip, ply_model._JointKernel)."},
+    {"joint_jacobian", py_joint_jacobian, METH_VARARGS,
+     "joint_jacobian(fixed, scale, B, m, n1, H, over_chord, sensitivities, J)\n\nThe "
+     "stacked Jacobian J (B*m*m,) of joint_residual's step: the sensitivities scaled to "
+     "the log variables in place, scattered, the one-span rows, the empty tilt rows. "
+     "fixed: the 12 arrays (pole .. one_span, ply_model._JointKernel)."},
     {"joint_values", py_joint_values, METH_VARARGS,
      "joint_values(span, rise, q, EI, H, slope0, slope1, free0, free1, length, moments, "
      "sensitivities)\n\nArc length [m] (n,), end moments [N m] (n, 2) and their "

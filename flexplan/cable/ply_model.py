@@ -35,7 +35,6 @@ import numpy as np
 
 from flexplan.cable.beam import (
     compiled_pays,
-    joint_values,
     singular_loads,
     solve_length,
     solve_shape,
@@ -45,6 +44,11 @@ from flexplan.constants import LENGTH_RTOL, TAUT_H
 from flexplan.geometry.cells import cell_cos_angle, diagonal_lengths
 from flexplan.geometry.surface import FloatArray, Surface
 from flexplan.ply import Ply
+
+try:  # the compiled kernel (``_cbeam.c``); used where ``compiled_pays`` says so
+    from flexplan.cable import _cbeam
+except ImportError:  # not built: the numpy path
+    _cbeam = None
 
 #: Samples along every span for contact, penetration and output.
 SPAN_SAMPLES = 33
@@ -812,54 +816,45 @@ class PlyModel:
         fe0, fe1 = free_end[:, 0].copy(), free_end[:, 1].copy()
         shape, fresh = None, False
         J_full = R_full = None
+        # the compiled kernel: each step's residual and Jacobian in two calls, without a
+        # CableShape (the shape of the answer is then built once, below)
+        kernel = (_JointKernel(self, lay, pat, span, rise, q, fe0, fe1, fabric, chord, taut,
+                               log_excess, direction, d, pole, B)
+                  if compiled_pays(span, mat.EI, H) else None)
         for _ in range(JOINT_NEWTON):
-            slopes = self._slopes(lay, tilt, direction)
-            if compiled_pays(span, mat.EI, H):
-                # the compiled kernel: the step's values without a CableShape (the shape of
-                # the answer is then built once, below)
-                length, moments, sens_c = joint_values(span, rise, q, mat.EI, H, slopes[:, 0],
-                                                       slopes[:, 1], fe0, fe1)
-                shape, fresh = None, False
+            if kernel is not None:
+                r_len, over_chord, R, bad, rel, sens = kernel.residual(H, tilt)
             else:
+                slopes = self._slopes(lay, tilt, direction)
                 shape = solve_shape(span, rise, q, mat.EI, H, slopes[:, 0], slopes[:, 1], fe0,
                                     fe1)
-                fresh, sens_c = True, None
-                length, moments = shape.length(), shape.end_moments()
-            r_len = np.where(taut, 0.0, length - fabric)
-            over_chord = length - chord
-            r_log = np.where(taut, 0.0, np.log(np.where(taut, 1.0, over_chord)) - log_excess)
-            M = np.where(taut[:, None], 0.0, moments)
-            bad = _per_copy(~(np.isfinite(r_log) & np.all(np.isfinite(M), axis=1)), B)
+                fresh = True
+                length = shape.length()
+                r_len = np.where(taut, 0.0, length - fabric)
+                over_chord = length - chord
+                r_log = np.where(taut, 0.0,
+                                 np.log(np.where(taut, 1.0, over_chord)) - log_excess)
+                M = np.where(taut[:, None], 0.0, shape.end_moments())
+                bad = _per_copy(~(np.isfinite(r_log) & np.all(np.isfinite(M), axis=1)), B)
+                R = self._joint_residual(pat, r_log, M, d, B)
+                self._one_span_rows(pat.one_row, pat.one_col, d[pat.one_span], pat.one_grip,
+                                    R=R, tilt=tilt)
+                rel = np.maximum.reduce(np.abs(r_len / fabric).reshape(B, n1), axis=1)
             exits["not finite"] += int(np.add.reduce(bad & alive))
             alive &= ~bad
-            R = self._joint_residual(pat, r_log, M, d, B)
-            self._one_span_rows(pat.one_row, pat.one_col, d[pat.one_span], pat.one_grip,
-                                R=R, tilt=tilt)
             if len(held_local):
                 R_full = R.copy()
                 R[:, held_local] = 0.0
-            rel = np.maximum.reduce(np.abs(r_len / fabric).reshape(B, n1), axis=1)
             mom = np.maximum.reduce(np.abs(R[:, n1:]), axis=1, initial=0.0)
             conv = alive & ~done & (rel < 1e-11) & (mom < tol_m)
             if not len(held_local) and not (alive & ~done & ~conv).any():
                 done |= conv
                 break  # nothing left to step: the Jacobian is not needed
-            # to the log variables: d/dw = (H - H_pole) d/dH, length rows / (length - chord)
-            sens = shape.sensitivity_rows() if sens_c is None else sens_c
-            h_pole = np.where(taut, 1.0, H - pole)
-            inv_oc = np.where(taut, 1.0, 1.0 / np.where(taut, 1.0, over_chord))
-            sens[0] *= h_pole * inv_oc
-            sens[1:3] *= inv_oc
-            sens[3] *= h_pole
-            sens[6] *= h_pole
-            J = self._joint_jacobian(pat, sens, taut, d, B)
-            self._one_span_rows(pat.one_row, pat.one_col, d[pat.one_span], pat.one_grip,
-                                J=J.reshape(-1, J.shape[-1]))
-            # a gripper whose edge spans are all taut carries no moment: its tilt stays
-            empty = ~(J[:, n1:, :] != 0.0).any(axis=2)
-            if empty.any():
-                bb, rr = np.nonzero(empty)
-                J[bb, n1 + rr, n1 + rr] = 1.0
+            if kernel is not None:
+                J = kernel.jacobian(H, over_chord, sens)
+            else:
+                J = self._joint_jacobian_numpy(pat, shape.sensitivity_rows(), H, pole,
+                                               over_chord, taut, d, B)
             if len(held_local):
                 J_full = J.copy()
                 J[:, held_local] = 0.0
@@ -1144,6 +1139,30 @@ class PlyModel:
             float, copy=False)
         R[pat.rows] = r_len
         return R.reshape(blocks, pat.m)
+
+    def _joint_jacobian_numpy(self, pat: _JointPattern, sens: FloatArray, H: FloatArray,
+                              pole: FloatArray, over_chord: FloatArray, taut: np.ndarray,
+                              d: FloatArray, blocks: int) -> FloatArray:
+        """``_solve_joint``'s Jacobian ``(B, m, m)`` in numpy (``_JointKernel.jacobian``
+        where built): the sensitivity rows ``sens`` ``(9, n_s)`` to the log variables (in
+        place), ``_joint_jacobian``, the one-span rows, the empty tilt rows."""
+        # to the log variables: d/dw = (H - H_pole) d/dH, length rows / (length - chord)
+        h_pole = np.where(taut, 1.0, H - pole)
+        inv_oc = np.where(taut, 1.0, 1.0 / np.where(taut, 1.0, over_chord))
+        sens[0] *= h_pole * inv_oc
+        sens[1:3] *= inv_oc
+        sens[3] *= h_pole
+        sens[6] *= h_pole
+        J = self._joint_jacobian(pat, sens, taut, d, blocks)
+        self._one_span_rows(pat.one_row, pat.one_col, d[pat.one_span], pat.one_grip,
+                            J=J.reshape(-1, J.shape[-1]))
+        # a gripper whose edge spans are all taut carries no moment: its tilt stays
+        n1 = len(taut) // blocks
+        empty = ~(J[:, n1:, :] != 0.0).any(axis=2)
+        if empty.any():
+            bb, rr = np.nonzero(empty)
+            J[bb, n1 + rr, n1 + rr] = 1.0
+        return J
 
     @staticmethod
     def _joint_jacobian(pat: _JointPattern, sens: FloatArray, taut: np.ndarray,
@@ -1537,6 +1556,74 @@ def _fronts(spans, which, points, angles) -> tuple[Front, ...]:
     return tuple(Front(span=int(i), end=int(e), point=points[k].copy(), angle=float(a))
                  for k, (i, e, a) in enumerate(zip(spans.tolist(), which.tolist(),
                                                    angles.tolist(), strict=True)))
+
+
+class _JointKernel:
+    """``_solve_joint``'s step by the compiled kernel (``_cbeam.joint_residual`` and
+    ``joint_jacobian``): what numpy does from the end slopes to the stacked residual and
+    Jacobian (``_slopes``, ``joint_values``, the log length rows, ``_joint_residual``,
+    ``_one_span_rows``, the sensitivities to the log variables, ``_joint_jacobian``, the
+    empty tilt rows), in its order, in two calls. Holds the arrays fixed during one
+    solve and the step's output buffers (the step's R, J and sensitivities are new
+    arrays each step: the caller keeps or copies them)."""
+
+    def __init__(self, model: PlyModel, lay: Layout, pat: _JointPattern, span, rise, q,
+                 free0, free1, fabric, chord, taut, log_excess, direction, d, pole,
+                 blocks: int):
+        def f64(a):
+            return np.ascontiguousarray(a, dtype=float)
+
+        def i64(a):
+            return np.ascontiguousarray(a, dtype=np.int64)
+
+        def flag(a):
+            return np.ascontiguousarray(a, dtype=bool)
+
+        grip = lay.cache.get("slope_grip")
+        if grip is None:
+            grip = lay.cache["slope_grip"] = np.where(lay.is_fixed, 0, lay.grip)
+        d = f64(d)
+        one = (i64(pat.one_row), i64(pat.one_span))
+        self.fixed_r = (f64(span), f64(rise), f64(q), flag(free0), flag(free1), f64(fabric),
+                        f64(chord), flag(taut), f64(log_excess), i64(grip),
+                        flag(lay.is_fixed), f64(direction[:, :2]), d, i64(pat.r_index),
+                        i64(pat.r_moment), f64(pat.r_sign), i64(pat.r_dir), i64(pat.rows),
+                        *one, i64(pat.one_grip))
+        self.fixed_j = (f64(pole), flag(taut), d, i64(pat.j_index), i64(pat.j_sens),
+                        f64(pat.j_sign), i64(pat.j_a), i64(pat.j_b), i64(pat.diag),
+                        one[0], i64(pat.one_col), one[1])
+        self.EI = float(model.material.EI)
+        self.scale = model.material.EI / max(model.grid.pitch_x, 1e-3)
+        self.B, self.m, self.n_s = blocks, pat.m, len(span)
+        self.n1 = self.n_s // blocks
+
+    def residual(self, H: FloatArray, tilt: FloatArray
+                 ) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray, FloatArray,
+                            FloatArray]:
+        """At span forces ``H`` (n_s,) [N] and tilts ``tilt`` (N, 2) [-]: the length
+        residuals ``(n_s,)`` [m], length - chord ``(n_s,)`` [m], the stacked residual
+        ``(B, m)``, per copy whether a value is not finite and the largest relative
+        length residual, and the sensitivity rows ``(9, n_s)`` for ``jacobian``."""
+        n, B = self.n_s, self.B
+        out = (np.empty(n), np.empty(n), np.empty(B * self.m), np.empty(B, dtype=bool),
+               np.empty(B))
+        r_len, over_chord, R, bad, rel = out
+        sens = np.empty((9, n))
+        _cbeam.joint_residual(self.fixed_r, self.EI, self.scale, B, self.m,
+                              np.ascontiguousarray(H, dtype=float),
+                              np.ascontiguousarray(tilt, dtype=float), np.empty((n, 2)),
+                              np.empty(n), np.empty((n, 2)), sens, r_len, over_chord, R,
+                              bad, rel)
+        return r_len, over_chord, R.reshape(B, self.m), bad, rel, sens
+
+    def jacobian(self, H: FloatArray, over_chord: FloatArray, sens: FloatArray
+                 ) -> FloatArray:
+        """The stacked Jacobian ``(B, m, m)`` of the step whose ``residual`` gave
+        ``over_chord`` and ``sens`` (scaled here in place)."""
+        J = np.empty((self.B, self.m, self.m))
+        _cbeam.joint_jacobian(self.fixed_j, self.scale, self.B, self.m, self.n1,
+                              np.ascontiguousarray(H, dtype=float), over_chord, sens, J)
+        return J
 
 
 @dataclass(frozen=True)

@@ -1,13 +1,25 @@
-"""The joint Newton's stacked systems (``PlyModel._joint_residual`` /
-``_joint_jacobian``): a system with no moment entries."""
+"""The joint Newton's step by the compiled kernel (``ply_model._JointKernel``:
+``_cbeam.joint_residual`` / ``joint_jacobian``) against numpy's assembly of the same
+step (``_slopes``, ``joint_values``, ``_joint_residual``, ``_one_span_rows``,
+``_joint_jacobian_numpy``), and that assembly's own corner: a system with no moment
+entries (numpy alone)."""
 
 from __future__ import annotations
 
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
+from flexplan.cable import beam
+from flexplan.cable import ply_model as pm
 from flexplan.cable.ply_model import PlyModel
+from tests.cable.test_warm_and_batch import linear_states
+
+
+@pytest.fixture
+def cbeam():
+    return pytest.importorskip("flexplan.cable._cbeam", reason="built without a C compiler")
 
 
 def test_a_residual_without_moment_entries_keeps_its_length_rows():
@@ -28,3 +40,108 @@ def test_a_residual_without_moment_entries_keeps_its_length_rows():
     sens[0] = [0.37, 2.5]
     J = PlyModel._joint_jacobian(pat_j, sens, np.zeros(2, dtype=bool), np.ones((2, 2)), 1)
     np.testing.assert_array_equal(J, [[[0.37, 0.0], [0.0, 2.5]]])
+
+
+def _numpy_step(k: pm._JointKernel, H, tilt):
+    """numpy's assembly of the step ``k.residual`` / ``k.jacobian`` take."""
+    model, lay, pat, span, rise, q, f0, f1, fabric, chord, taut, log_excess, direction, d, \
+        pole, B = k.ctx
+    slopes = model._slopes(lay, tilt, direction)
+    length, moments, sens = beam.joint_values(span, rise, q, model.material.EI, H,
+                                              slopes[:, 0], slopes[:, 1], f0, f1)
+    r_len = np.where(taut, 0.0, length - fabric)
+    over_chord = length - chord
+    r_log = np.where(taut, 0.0, np.log(np.where(taut, 1.0, over_chord)) - log_excess)
+    M = np.where(taut[:, None], 0.0, moments)
+    R = model._joint_residual(pat, r_log, M, d, B)
+    model._one_span_rows(pat.one_row, pat.one_col, d[pat.one_span], pat.one_grip, R=R,
+                         tilt=tilt)
+    J = model._joint_jacobian_numpy(pat, sens, H, pole, over_chord, taut, d, B)
+    bad = pm._per_copy(~(np.isfinite(r_log) & np.all(np.isfinite(M), axis=1)), B)
+    rel = np.maximum.reduce(np.abs(r_len / fabric).reshape(B, -1), axis=1)
+    return r_len, over_chord, R, bad, rel, J, pat.rows
+
+
+@pytest.mark.parametrize("kit", [("krogh2019-2d", "krogh2019-2d", 4),
+                                 ("krogh2019-3d", "krogh2019-ex2", 6)])
+def test_the_kernels_step_is_numpys(monkeypatch, kit, cbeam):
+    """Along the paper's straight-line drapes (contact, placed grippers, taut spans, the
+    one-span grippers of Example 2), single evaluations and batches: every step of the
+    joint Newton by the kernel equals numpy's assembly of it (the length rows to
+    round-off: ``log`` may be numpy's own; the rest bit for bit)."""
+    monkeypatch.setattr(beam, "USE_COMPILED", True)  # (built: this module runs)
+    problem, states = linear_states(*kit)
+    steps = []
+    init = pm._JointKernel.__init__
+
+    def recording_init(self, *args):
+        init(self, *args)
+        self.ctx = args
+
+    def residual(self, H, tilt):
+        out = pm._JointKernel.__dict__["_residual"](self, H, tilt)
+        steps.append((self, H.copy(), tilt.copy(), out, None))
+        return out
+
+    def jacobian(self, H, over_chord, sens):
+        J = pm._JointKernel.__dict__["_jacobian"](self, H, over_chord, sens)
+        s, H0, tilt0, out, _ = steps[-1]
+        steps[-1] = (s, H0, tilt0, out, J)
+        return J
+
+    monkeypatch.setattr(pm._JointKernel, "_residual", pm._JointKernel.residual, raising=False)
+    monkeypatch.setattr(pm._JointKernel, "_jacobian", pm._JointKernel.jacobian, raising=False)
+    monkeypatch.setattr(pm._JointKernel, "__init__", recording_init)
+    monkeypatch.setattr(pm._JointKernel, "residual", residual)
+    monkeypatch.setattr(pm._JointKernel, "jacobian", jacobian)
+    rng = np.random.default_rng(5)
+    for P, state in states:
+        model = PlyModel(problem.ply, problem.surface)
+        model.evaluate(P, state)
+        Ps = P[None] + 1e-6 * rng.standard_normal((4, *P.shape))
+        if problem.surface.dim == 2:
+            Ps[:, :, 1] = 0.0
+        model.evaluate_batch(Ps, state)
+    assert len(steps) > 20
+    one_span = jacobians = 0
+    for k, H, tilt, (r_len, oc, R, bad, rel, _), J in steps:
+        ref_len, ref_oc, ref_R, ref_bad, ref_rel, ref_J, rows = _numpy_step(k, H, tilt)
+        np.testing.assert_array_equal(r_len, ref_len)
+        np.testing.assert_array_equal(oc, ref_oc)
+        np.testing.assert_array_equal(bad, ref_bad)
+        np.testing.assert_array_equal(rel, ref_rel)
+        Rf, ref_Rf = R.ravel(), ref_R.ravel()
+        moment_rows = np.setdiff1d(np.arange(Rf.size), rows)
+        np.testing.assert_array_equal(Rf[moment_rows], ref_Rf[moment_rows])
+        np.testing.assert_allclose(Rf[rows], ref_Rf[rows], rtol=1e-14, atol=1e-300)
+        if J is not None:
+            jacobians += 1
+            np.testing.assert_array_equal(J, ref_J)
+        one_span += len(k.ctx[2].one_row) > 0
+    assert jacobians > 10
+    if problem.surface.dim == 3:
+        assert one_span, "Example 2's drape should meet grippers with one slack edge span"
+
+
+def test_mismatched_arrays_are_refused(cbeam):
+    _cbeam = cbeam
+    f = np.zeros(3)
+    i = np.zeros(3, dtype=np.int64)
+    b = np.zeros(3, dtype=bool)
+    with pytest.raises(ValueError, match="21 fixed arrays"):
+        _cbeam.joint_residual((f,), 1.0, 1.0, 1, 3, f, f, f, f, f, f, f, f, f, b, f)
+    fixed = (f, f, f, b, b, f, f, b, f, np.zeros(6, dtype=np.int64), np.zeros(6, dtype=bool),
+             np.zeros(6), f, i, i, f, i, i, np.zeros(0, dtype=np.int64),
+             np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+    out = (np.zeros(6), f, np.zeros(6), np.zeros(27), f, f, np.zeros(3), np.zeros(1, bool),
+           np.zeros(1))
+    with pytest.raises(TypeError, match="grip: expected int64"):  # a float index array
+        bad = list(fixed)
+        bad[9] = np.zeros(6)
+        _cbeam.joint_residual(tuple(bad), 1.0, 1.0, 1, 3, f, np.zeros(4), *out)
+    with pytest.raises(IndexError, match="grip"):  # an index past the grippers
+        bad = list(fixed)
+        bad[9] = np.full(6, 7, dtype=np.int64)
+        _cbeam.joint_residual(tuple(bad), 1.0, 1.0, 1, 3, f, np.zeros(4), *out)
+    with pytest.raises(ValueError, match="R: 3 items, expected 6"):
+        _cbeam.joint_residual(fixed, 1.0, 1.0, 2, 3, f, np.zeros(4), *out)
