@@ -988,7 +988,146 @@ static PyObject *py_joint_jacobian(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+/* After the stacked solve: ``_solve_joint``'s step of the copies ``act`` (their steps
+ * ``step`` (len(act), m)): a copy whose step is too long ends, H and the tilts of the
+ * others move (the log variables: H = pole + (H - pole) exp(dw)), a free gripper over
+ * the tilt limit ends its copy, and a moving copy whose step was below ``accept`` is
+ * ``small``. numpy's operations in its order, with its NaN rules (a NaN step is not
+ * "too long"). The moved H and tilts go to ``H_new`` / ``tilt_new`` (copies of the
+ * step's start), written only when some copy moves. Returns (moving copies, H steps
+ * too long, tilt steps too long, copies over the tilt limit). */
+static PyObject *py_joint_update(PyObject *self, PyObject *args)
+{
+    PyObject *o[14];
+    Py_ssize_t m, n1, nc, N1;
+    double EI, max_slope, max_log, max_tilt, accept;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOOOnnnnddddd", &o[0], &o[1], &o[2], &o[3],
+                          &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &o[12],
+                          &o[13], &m, &n1, &nc, &N1, &EI, &max_slope, &max_log, &max_tilt,
+                          &accept))
+        return NULL;
+    bufs_t b = {.got = 0};
+    const double *step, *H, *pole, *span;
+    const long long *act, *all_grips, *free_grips;
+    const unsigned char *slack, *fresh;
+    unsigned char *alive, *went_over, *small;
+    double *H_new, *tilt_new;
+    Py_ssize_t na, nstep, ns, B, nt, nf, ng;
+    int ok = take(&b, o[0], 'd', -1, 0, "step", &step, &nstep)
+             && take(&b, o[1], 'i', -1, 0, "act", &act, &na)
+             && take(&b, o[2], 'b', -1, 1, "alive", &alive, &B)
+             && take(&b, o[3], 'd', -1, 0, "H", &H, &ns)
+             && take(&b, o[4], 'd', ns, 0, "pole", &pole, NULL)
+             && take(&b, o[5], 'd', ns, 0, "span", &span, NULL)
+             && take(&b, o[6], 'b', ns, 0, "slack", &slack, NULL)
+             && take(&b, o[7], 'b', ns, 0, "fresh", &fresh, NULL)
+             && take(&b, o[8], 'i', B * nc, 0, "all_grips", &all_grips, NULL)
+             && take(&b, o[9], 'i', -1, 0, "free_grips", &free_grips, &nf)
+             && take(&b, o[10], 'd', ns, 1, "H_new", &H_new, NULL)
+             && take(&b, o[11], 'd', -1, 1, "tilt_new", &tilt_new, &nt)
+             && take(&b, o[12], 'b', -1, 1, "went_over", &went_over, &ng)
+             && take(&b, o[13], 'b', B, 1, "small", &small, NULL);
+    int dim = nc > 0 ? (int)((m - n1) / nc) : 1;
+    if (ok && (n1 < 1 || N1 < 1 || nstep != na * m || ns != B * n1 || nt != 2 * ng
+               || ng != B * N1 || dim < 1 || dim > 2 || n1 + nc * dim != m)) {
+        PyErr_SetString(PyExc_ValueError, "joint_update: inconsistent sizes");
+        ok = 0;
+    }
+    ok = ok && indices_in(act, na, 0, B, "act")
+         && indices_in(all_grips, B * nc, 0, ng, "all_grips")
+         && indices_in(free_grips, nf, 0, ng, "free_grips");
+    unsigned char *hit = ok ? PyMem_Calloc(B > 0 ? B : 1, 1) : NULL;
+    if (ok && hit == NULL) {
+        PyErr_NoMemory();
+        ok = 0;
+    }
+    if (!ok) {
+        release_all(&b);
+        return NULL;
+    }
+    long long moving = 0, h_far = 0, t_far = 0, n_over = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t c = 0; c < B; ++c)
+        small[c] = 0;
+    /* steps too long: their copies are left to the nested solve */
+    for (Py_ssize_t a = 0; a < na; ++a) {
+        long long c = act[a];
+        const double *row = step + a * m;
+        int zero = !alive[c]; /* a copy dead by a singular solve steps by zero */
+        double mw = 0.0, mt = 0.0;
+        for (Py_ssize_t i = 0; i < n1; ++i) {
+            Py_ssize_t sp = c * n1 + i;
+            double dw = (zero || !slack[sp]) ? 0.0 : row[i];
+            mw = nan_max(mw, fabs(fresh[sp] ? 0.0 : dw));
+        }
+        for (Py_ssize_t j = n1; j < m; ++j)
+            mt = nan_max(mt, fabs(zero ? 0.0 : row[j]));
+        int far_H = mw > max_log, far_t = mt > max_tilt;
+        h_far += far_H && alive[c];
+        t_far += far_t && !far_H && alive[c];
+        if (far_H || far_t)
+            alive[c] = 0;
+        moving += alive[c];
+    }
+    if (moving > 0) {
+        for (Py_ssize_t a = 0; a < na; ++a) {
+            long long c = act[a];
+            if (!alive[c])
+                continue;
+            const double *row = step + a * m;
+            for (Py_ssize_t i = 0; i < n1; ++i) {
+                Py_ssize_t sp = c * n1 + i;
+                if (slack[sp])
+                    H_new[sp] = pole[sp] + (H[sp] - pole[sp]) * exp(row[i]);
+            }
+            for (Py_ssize_t j = 0; j < nc; ++j) {
+                double *t = tilt_new + 2 * all_grips[c * nc + j];
+                for (int k = 0; k < dim; ++k)
+                    t[k] += row[n1 + j * dim + k];
+            }
+        }
+        /* a free gripper over the tilt limit ends its copy */
+        for (Py_ssize_t f = 0; f < nf; ++f) {
+            const double *t = tilt_new + 2 * free_grips[f];
+            if (sqrt(t[0] * t[0] + t[1] * t[1]) > max_slope) {
+                long long c = free_grips[f] / N1;
+                went_over[free_grips[f]] |= alive[c];
+                hit[c] = 1;
+            }
+        }
+        for (Py_ssize_t c = 0; c < B; ++c)
+            if (hit[c]) {
+                n_over += alive[c];
+                alive[c] = 0;
+            }
+        /* small steps: converged (Newton's residuals are of the order of their square) */
+        for (Py_ssize_t a = 0; a < na; ++a) {
+            long long c = act[a];
+            const double *row = step + a * m;
+            double mh = -INFINITY, mt = 0.0;
+            for (Py_ssize_t i = 0; i < n1; ++i) {
+                Py_ssize_t sp = c * n1 + i;
+                double scale_H = fabs(H_new[sp]) + EI / (span[sp] * span[sp]);
+                mh = nan_max(mh, slack[sp] ? fabs(H_new[sp] - H[sp]) / scale_H : 0.0);
+            }
+            for (Py_ssize_t j = n1; j < m; ++j)
+                mt = nan_max(mt, fabs(row[j]));
+            small[c] = mh < accept && mt < accept && alive[c];
+        }
+    }
+    Py_END_ALLOW_THREADS
+    PyMem_Free(hit);
+    release_all(&b);
+    return Py_BuildValue("LLLL", moving, h_far, t_far, n_over);
+}
+
 static PyMethodDef methods[] = {
+    {"joint_update", py_joint_update, METH_VARARGS,
+     "joint_update(step, act, alive, H, pole, span, slack, fresh, all_grips, free_grips, "
+     "H_new, tilt_new, went_over, small, m, n1, nc, N1, EI, max_slope, max_log_step, "
+     "max_tilt_step, accept_step) -> (moving, H_far, tilt_far, over)\n\nThe step after "
+     "the joint Newton's stacked solve (PlyModel._solve_joint): alive, H_new, tilt_new, "
+     "went_over and small updated in place."},
     {"joint_residual", py_joint_residual, METH_VARARGS,
      "joint_residual(fixed, EI, scale, B, m, H, tilt, slopes, length, moments, "
      "sensitivities, r_len, over_chord, R, bad, rel)\n\nOne step of the ply model's "

@@ -774,7 +774,7 @@ class PlyModel:
         solved as one stack and every copy converges (or fails) on its own."""
         n_s = len(span)
         B = blocks
-        n1, N1 = n_s // B, self.grid.count // B
+        n1 = n_s // B
         dim = 1 if self.is_2d else 2
         mat = self.material
         chord = np.hypot(span, rise)
@@ -796,11 +796,9 @@ class PlyModel:
         exits = self.joint_exits
         exits["start below the pole"] += int(np.add.reduce(~alive))
         log_excess = np.log(excess)
-        fresh_b = fresh_span.reshape(B, n1)
         done = np.zeros(B, dtype=bool)
         pat = self._joint_pattern(lay, unknown, held, taut, B)
-        nc = pat.nc
-        all_grips, free_grips, held_local = pat.all_grips, pat.free_grips, pat.held_local
+        all_grips, held_local = pat.all_grips, pat.held_local
         max_slope = np.tan(self.grid.max_tilt)
         # a start (a prediction) never lies beyond the tilt limit, and held grippers on it
         norm = np.sqrt(np.add.reduce(tilt * tilt, axis=1))
@@ -819,7 +817,7 @@ class PlyModel:
         # the compiled kernel: each step's residual and Jacobian in two calls, without a
         # CableShape (the shape of the answer is then built once, below)
         kernel = (_JointKernel(self, lay, pat, span, rise, q, fe0, fe1, fabric, chord, taut,
-                               log_excess, direction, d, pole, B)
+                               log_excess, direction, d, pole, fresh_span, B)
                   if compiled_pays(span, mat.EI, H) else None)
         for _ in range(JOINT_NEWTON):
             if kernel is not None:
@@ -883,57 +881,32 @@ class PlyModel:
                     except np.linalg.LinAlgError:
                         exits["singular"] += 1
                         alive[act[k]] = False
-            step[~alive[act]] = 0.0
-            H_b = H.reshape(B, n1)
-            pole_b = pole.reshape(B, n1)
-            slack_b = slack.reshape(B, n1)
-            dw = np.where(slack_b[act], step[:, :n1], 0.0)
-            # a copy far from its warm start's solution is left to the nested solve: a
-            # long Newton step may land on another equilibrium (a buckled strip has
-            # several), where the damped nested solve stays on the warm start's
-            # (spans started from the parabola have no warm H to stay near)
-            dw_warm = np.where(fresh_b[act], 0.0, dw)
-            far_H = np.maximum.reduce(np.abs(dw_warm), axis=1, initial=0.0) > MAX_LOG_STEP
-            far_t = (np.maximum.reduce(np.abs(step[:, n1:]), axis=1, initial=0.0)
-                     > MAX_TILT_STEP)
-            far = far_H | far_t
-            exits["H step too long"] += int(np.add.reduce(far_H & alive[act]))
-            exits["tilt step too long"] += int(np.add.reduce(far_t & ~far_H & alive[act]))
-            alive[act[far]] = False
-            H_new = np.where(slack_b[act], pole_b[act] + (H_b[act] - pole_b[act]) * np.exp(dw),
-                             H_b[act])
-            moving = act[alive[act]]
-            if len(moving) == 0:
+            H_new, tilt_new = H.copy(), tilt.copy()
+            small = np.zeros(B, dtype=bool)
+            if kernel is not None and not len(held_local):
+                counts = kernel.update(step, act, alive, H, H_new, tilt_new, went_over, small,
+                                       max_slope)
+            else:
+                counts = self._joint_update_numpy(step, act, alive, H, pole, span, slack,
+                                                  fresh_span, pat, H_new, tilt_new,
+                                                  went_over, small, max_slope, B)
+            moving, h_far, t_far, n_over = counts
+            exits["H step too long"] += h_far
+            exits["tilt step too long"] += t_far
+            exits["over the tilt limit"] += n_over
+            if moving == 0:
                 break
-            keep = alive[act]
-            H = H.copy()
-            H.reshape(B, n1)[moving] = H_new[keep]
-            tilt = tilt.copy()
-            g_idx = all_grips.reshape(B, nc)[moving].ravel()
-            tilt[g_idx, :dim] += step[keep][:, n1:].reshape(-1, dim)  # held: zero step
-            fresh = False
-            t_free = tilt[free_grips]
-            over = np.sqrt(np.add.reduce(t_free * t_free, axis=1)) > max_slope
-            if over.any():
-                hit = np.unique(free_grips[over] // N1)
-                exits["over the tilt limit"] += int(np.add.reduce(alive[hit]))
-                went_over[free_grips[over]] |= alive[free_grips[over] // N1]
-                alive[hit] = False
-            scale_H = np.abs(H.reshape(B, n1)[moving]) + mat.EI / span.reshape(B, n1)[moving] ** 2
-            dH = np.where(slack_b[moving], np.abs(H_new[keep] - H_b[moving]) / scale_H, 0.0)
-            small = ((np.maximum.reduce(dH, axis=1) < JOINT_ACCEPT_STEP)
-                     & (np.maximum.reduce(np.abs(step[keep][:, n1:]), axis=1, initial=0.0)
-                        < JOINT_ACCEPT_STEP) & alive[moving])
+            H, tilt, fresh = H_new, tilt_new, False
             # Newton converges quadratically: after so small a step the residuals are of
             # the order of its square, far below the tolerances; only the shape is new
             if len(held_local) and small.any():
-                c = moving[small]
+                c = np.flatnonzero(small)
                 gone = c[self._releases(J_full[c], R_full[c], c, tilt, held_local, all_grips,
                                         n1, dim, max_slope)]
                 alive[gone] = False
                 exits["hold released"] += len(gone)
-                small &= alive[moving]
-            done[moving[small]] = True
+                small &= alive
+            done |= small
         finished = done & alive
         exits["not converged"] += int(np.add.reduce(alive & ~done))
         if not fresh:
@@ -942,6 +915,60 @@ class PlyModel:
             shape = self._shape(lay, span, rise, fabric, direction, H, tilt, taut, free_end)
         return _JointResult(tilt=tilt, H=H, taut=taut, finished=finished, shape=shape,
                             went_over=went_over)
+
+    def _joint_update_numpy(self, step, act, alive, H, pole, span, slack, fresh, pat,
+                            H_new, tilt_new, went_over, small, max_slope, blocks
+                            ) -> tuple[int, int, int, int]:
+        """``_solve_joint``'s step after the stacked solve in numpy (``_JointKernel.update``
+        where built, without held grippers): the steps ``step`` ``(len(act), m)`` of the
+        copies ``act``; ``alive``, ``H_new`` / ``tilt_new`` (copies of ``H`` and the
+        tilts), ``went_over`` and ``small`` (B,) in place. Returns (moving copies, H steps
+        too long, tilt steps too long, copies over the tilt limit)."""
+        B = blocks
+        n1, N1 = len(span) // B, self.grid.count // B
+        dim = 1 if self.is_2d else 2
+        step = step.copy()
+        step[~alive[act]] = 0.0
+        H_b = H.reshape(B, n1)
+        pole_b = pole.reshape(B, n1)
+        slack_b = slack.reshape(B, n1)
+        dw = np.where(slack_b[act], step[:, :n1], 0.0)
+        # a copy far from its warm start's solution is left to the nested solve: a long
+        # Newton step may land on another equilibrium (a buckled strip has several), where
+        # the damped nested solve stays on the warm start's (spans started from the
+        # parabola have no warm H to stay near)
+        dw_warm = np.where(fresh.reshape(B, n1)[act], 0.0, dw)
+        far_H = np.maximum.reduce(np.abs(dw_warm), axis=1, initial=0.0) > MAX_LOG_STEP
+        far_t = np.maximum.reduce(np.abs(step[:, n1:]), axis=1, initial=0.0) > MAX_TILT_STEP
+        far = far_H | far_t
+        h_far = int(np.add.reduce(far_H & alive[act]))
+        t_far = int(np.add.reduce(far_t & ~far_H & alive[act]))
+        alive[act[far]] = False
+        H_step = np.where(slack_b[act], pole_b[act] + (H_b[act] - pole_b[act]) * np.exp(dw),
+                          H_b[act])
+        moving = act[alive[act]]
+        if len(moving) == 0:
+            return 0, h_far, t_far, 0
+        keep = alive[act]
+        H_new.reshape(B, n1)[moving] = H_step[keep]
+        g_idx = pat.all_grips.reshape(B, pat.nc)[moving].ravel()
+        tilt_new[g_idx, :dim] += step[keep][:, n1:].reshape(-1, dim)  # held: zero step
+        free = pat.free_grips
+        t_free = tilt_new[free]
+        over = np.sqrt(np.add.reduce(t_free * t_free, axis=1)) > max_slope
+        n_over = 0
+        if over.any():
+            hit = np.unique(free[over] // N1)
+            n_over = int(np.add.reduce(alive[hit]))
+            went_over[free[over]] |= alive[free[over] // N1]
+            alive[hit] = False
+        scale_H = (np.abs(H_new.reshape(B, n1)[moving])
+                   + self.material.EI / span.reshape(B, n1)[moving] ** 2)
+        dH = np.where(slack_b[moving], np.abs(H_step[keep] - H_b[moving]) / scale_H, 0.0)
+        small[moving] = ((np.maximum.reduce(dH, axis=1) < JOINT_ACCEPT_STEP)
+                         & (np.maximum.reduce(np.abs(step[keep][:, n1:]), axis=1, initial=0.0)
+                            < JOINT_ACCEPT_STEP) & alive[moving])
+        return len(moving), h_far, t_far, n_over
 
     @staticmethod
     def _releases(J, R, copies, tilt, held_local, all_grips, n1, dim, max_slope
@@ -1568,7 +1595,7 @@ class _JointKernel:
     arrays each step: the caller keeps or copies them)."""
 
     def __init__(self, model: PlyModel, lay: Layout, pat: _JointPattern, span, rise, q,
-                 free0, free1, fabric, chord, taut, log_excess, direction, d, pole,
+                 free0, free1, fabric, chord, taut, log_excess, direction, d, pole, fresh,
                  blocks: int):
         def f64(a):
             return np.ascontiguousarray(a, dtype=float)
@@ -1592,10 +1619,12 @@ class _JointKernel:
         self.fixed_j = (f64(pole), flag(taut), d, i64(pat.j_index), i64(pat.j_sens),
                         f64(pat.j_sign), i64(pat.j_a), i64(pat.j_b), i64(pat.diag),
                         one[0], i64(pat.one_col), one[1])
+        self.fixed_u = (f64(pole), f64(span), flag(~np.asarray(taut)), flag(fresh),
+                        i64(pat.all_grips), i64(pat.free_grips))
         self.EI = float(model.material.EI)
         self.scale = model.material.EI / max(model.grid.pitch_x, 1e-3)
-        self.B, self.m, self.n_s = blocks, pat.m, len(span)
-        self.n1 = self.n_s // blocks
+        self.B, self.m, self.n_s, self.nc = blocks, pat.m, len(span), pat.nc
+        self.n1, self.N1 = self.n_s // blocks, model.grid.count // blocks
 
     def residual(self, H: FloatArray, tilt: FloatArray
                  ) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray, FloatArray,
@@ -1615,6 +1644,20 @@ class _JointKernel:
                               np.empty(n), np.empty((n, 2)), sens, r_len, over_chord, R,
                               bad, rel)
         return r_len, over_chord, R.reshape(B, self.m), bad, rel, sens
+
+    def update(self, step: FloatArray, act: np.ndarray, alive: np.ndarray, H: FloatArray,
+               H_new: FloatArray, tilt_new: FloatArray, went_over: np.ndarray,
+               small: np.ndarray, max_slope: float) -> tuple[int, int, int, int]:
+        """The step after the stacked solve (``step`` ``(len(act), m)`` of the copies
+        ``act``), without held grippers: ``alive``, ``H_new`` / ``tilt_new`` (copies of
+        ``H`` and the tilts), ``went_over`` and ``small`` (B,) in place; ``max_slope``
+        the tilt limit's tangent [-]. Returns (moving copies, H steps too long, tilt
+        steps too long, copies over the tilt limit)."""
+        return _cbeam.joint_update(
+            np.ascontiguousarray(step, dtype=float), np.ascontiguousarray(act, np.int64),
+            alive, H, *self.fixed_u, H_new, tilt_new, went_over, small, self.m, self.n1,
+            self.nc, self.N1, self.EI, float(max_slope), MAX_LOG_STEP, MAX_TILT_STEP,
+            JOINT_ACCEPT_STEP)
 
     def jacobian(self, H: FloatArray, over_chord: FloatArray, sens: FloatArray
                  ) -> FloatArray:

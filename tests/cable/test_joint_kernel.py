@@ -45,7 +45,7 @@ def test_a_residual_without_moment_entries_keeps_its_length_rows():
 def _numpy_step(k: pm._JointKernel, H, tilt):
     """numpy's assembly of the step ``k.residual`` / ``k.jacobian`` take."""
     model, lay, pat, span, rise, q, f0, f1, fabric, chord, taut, log_excess, direction, d, \
-        pole, B = k.ctx
+        pole, _, B = k.ctx
     slopes = model._slopes(lay, tilt, direction)
     length, moments, sens = beam.joint_values(span, rise, q, model.material.EI, H,
                                               slopes[:, 0], slopes[:, 1], f0, f1)
@@ -68,7 +68,9 @@ def test_the_kernels_step_is_numpys(monkeypatch, kit, cbeam):
     """Along the paper's straight-line drapes (contact, placed grippers, taut spans, the
     one-span grippers of Example 2), single evaluations and batches: every step of the
     joint Newton by the kernel equals numpy's assembly of it (the length rows to
-    round-off: ``log`` may be numpy's own; the rest bit for bit)."""
+    round-off: ``log`` may be numpy's own; the rest bit for bit), and so does the step
+    after the solve (``update``: ``exp`` likewise, but no plan of this machine told
+    them apart)."""
     monkeypatch.setattr(beam, "USE_COMPILED", True)  # (built: this module runs)
     problem, states = linear_states(*kit)
     steps = []
@@ -89,6 +91,22 @@ def test_the_kernels_step_is_numpys(monkeypatch, kit, cbeam):
         steps[-1] = (s, H0, tilt0, out, J)
         return J
 
+    updates = []
+
+    def update(self, step, act, alive, H, H_new, tilt_new, went_over, small, max_slope):
+        model, pat, span, pole, fresh, B = (self.ctx[0], self.ctx[2], self.ctx[3],
+                                            self.ctx[14], self.ctx[15], self.ctx[16])
+        ref = [a.copy() for a in (alive, H_new, tilt_new, went_over, small)]
+        ref_counts = model._joint_update_numpy(step, act, ref[0], H, pole, span,
+                                               ~self.ctx[10], fresh, pat, *ref[1:],
+                                               max_slope, B)
+        counts = pm._JointKernel.__dict__["_update"](self, step, act, alive, H, H_new,
+                                                      tilt_new, went_over, small, max_slope)
+        updates.append((counts, ref_counts, (alive, H_new, tilt_new, went_over, small), ref))
+        return counts
+
+    monkeypatch.setattr(pm._JointKernel, "_update", pm._JointKernel.update, raising=False)
+    monkeypatch.setattr(pm._JointKernel, "update", update)
     monkeypatch.setattr(pm._JointKernel, "_residual", pm._JointKernel.residual, raising=False)
     monkeypatch.setattr(pm._JointKernel, "_jacobian", pm._JointKernel.jacobian, raising=False)
     monkeypatch.setattr(pm._JointKernel, "__init__", recording_init)
@@ -119,6 +137,18 @@ def test_the_kernels_step_is_numpys(monkeypatch, kit, cbeam):
             np.testing.assert_array_equal(J, ref_J)
         one_span += len(k.ctx[2].one_row) > 0
     assert jacobians > 10
+    moved = 0
+    for counts, ref_counts, got, ref in updates:
+        assert counts == ref_counts
+        moved += counts[0] > 0
+        if counts[0] == 0:  # nothing moved: the caller drops H_new and tilt_new
+            got, ref = got[::3], ref[::3]  # alive, went_over (small: all False)
+        for a, b in zip(got, ref, strict=True):
+            if a.dtype == bool:
+                np.testing.assert_array_equal(a, b)
+            else:
+                np.testing.assert_allclose(a, b, rtol=1e-14, atol=0.0)
+    assert moved > 10
     if problem.surface.dim == 3:
         assert one_span, "Example 2's drape should meet grippers with one slack edge span"
 
