@@ -814,8 +814,9 @@ class PlyModel:
         fe0, fe1 = free_end[:, 0].copy(), free_end[:, 1].copy()
         shape, fresh = None, False
         J_full = R_full = None
-        # the compiled kernel: each step's residual and Jacobian in two calls, without a
-        # CableShape (the shape of the answer is then built once, below)
+        # the compiled kernel: each step's residual, Jacobian and update (no held grippers)
+        # in three calls, without a CableShape (the shape of the answer is then built
+        # once, below)
         kernel = (_JointKernel(self, lay, pat, span, rise, q, fe0, fe1, fabric, chord, taut,
                                log_excess, direction, d, pole, fresh_span, B)
                   if compiled_pays(span, mat.EI, H) else None)
@@ -1586,13 +1587,14 @@ def _fronts(spans, which, points, angles) -> tuple[Front, ...]:
 
 
 class _JointKernel:
-    """``_solve_joint``'s step by the compiled kernel (``_cbeam.joint_residual`` and
-    ``joint_jacobian``): what numpy does from the end slopes to the stacked residual and
-    Jacobian (``_slopes``, ``joint_values``, the log length rows, ``_joint_residual``,
-    ``_one_span_rows``, the sensitivities to the log variables, ``_joint_jacobian``, the
-    empty tilt rows), in its order, in two calls. Holds the arrays fixed during one
-    solve and the step's output buffers (the step's R, J and sensitivities are new
-    arrays each step: the caller keeps or copies them)."""
+    """``_solve_joint``'s step by the compiled kernel (``_cbeam.joint_residual``,
+    ``joint_jacobian``, ``joint_update``): what numpy does from the end slopes to the
+    stacked residual and Jacobian (``_slopes``, ``joint_values``, the log length rows,
+    ``_joint_residual``, ``_one_span_rows``, the sensitivities to the log variables,
+    ``_joint_jacobian_numpy``) and, after the stacked solve, the step itself
+    (``_joint_update_numpy``), in its order, in three calls. Holds the arrays fixed during
+    one solve; the step's R, J and sensitivities are new arrays each step (the caller
+    keeps or copies them)."""
 
     def __init__(self, model: PlyModel, lay: Layout, pat: _JointPattern, span, rise, q,
                  free0, free1, fabric, chord, taut, log_excess, direction, d, pole, fresh,
