@@ -160,6 +160,7 @@ def first_ok(tasks: list[Task[T]], ok: Callable[[T], bool], *, workers: int,
     if workers <= 1 or len(tasks) <= 1 or not can_fork():
         return _in_turn(tasks, ok, progress, may_continue, on_next)
     ctx = mp.get_context("fork")
+    host_froze = gc.get_freeze_count() > 0  # the caller's own freeze is left as it was
     running: dict[int, _Running[T]] = {}
     done: dict[int, T] = {}  # results that came in, by task, not yet taken in order
     results: list[T] = []
@@ -216,7 +217,8 @@ def first_ok(tasks: list[Task[T]], ok: Callable[[T], bool], *, workers: int,
     finally:
         for r in running.values():
             r.stop()
-        gc.unfreeze()
+        if not host_froze:
+            gc.unfreeze()
 
 
 def _in_turn(tasks, ok, progress, may_continue, on_next):

@@ -232,3 +232,12 @@ def test_the_collector_sees_everything_again_once_the_workers_are_done():
     out = parallel.first_ok([task("a", False), task("b", True)], is_ok, workers=2)
     assert [r[0] for r in out] == ["a", "b"]
     assert gc.get_freeze_count() == 0
+    # a caller that froze its own objects (a preloading server) keeps them frozen
+    gc.freeze()
+    try:
+        kept = gc.get_freeze_count()
+        assert kept > 0
+        parallel.first_ok([task("a", False), task("b", True)], is_ok, workers=2)
+        assert gc.get_freeze_count() >= kept
+    finally:
+        gc.unfreeze()
