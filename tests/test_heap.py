@@ -4,6 +4,7 @@ more freed goes back to the system, whatever was freed before it."""
 from __future__ import annotations
 
 import ctypes
+import os
 import subprocess
 import sys
 
@@ -46,7 +47,10 @@ print(libc.mallinfo2().hblks - before)
 
 
 def _new_mappings(mode: str) -> int:
-    out = subprocess.run([sys.executable, "-c", _PROBE, mode], check=True,
+    # (glibc's own tunables would set the thresholds for the "default" probe too)
+    env = {k: v for k, v in os.environ.items()
+           if not k.startswith("MALLOC_") and k != "GLIBC_TUNABLES"}
+    out = subprocess.run([sys.executable, "-c", _PROBE, mode], check=True, env=env,
                          capture_output=True, text=True).stdout
     return int(out)
 
