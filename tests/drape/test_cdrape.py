@@ -20,7 +20,18 @@ from flexplan.drape import incremental as inc
 from flexplan.geometry.polynomial import PolynomialSurface
 from tests.drape.test_constraints import ex1, positions, seed_placed
 
-pytest.importorskip("flexplan.drape._cdrape", reason="built without a C compiler")
+_cdrape = pytest.importorskip("flexplan.drape._cdrape", reason="built without a C compiler")
+
+
+@pytest.fixture(autouse=True)
+def kernel_on():
+    """The kernel answers in these tests even under ``FLEXPLAN_COMPILED=0`` (which the
+    README's both-ways run of the suite sets); not by ``monkeypatch``, which
+    ``plan_sets`` undoes."""
+    saved = constraints.cdrape
+    constraints.cdrape = _cdrape
+    yield
+    constraints.cdrape = saved
 
 ROOT = Path(__file__).resolve().parents[2]
 
