@@ -1828,7 +1828,8 @@ def _kernel_args(n: int, *cables) -> list[NDArray]:
         dt = _BOOL if k >= 7 else _F64
         if not (type(v) is np.ndarray and v.dtype == dt and v.shape == (n,)
                 and v.flags.c_contiguous):  # (the common case costs no numpy call)
-            v = np.ascontiguousarray(np.broadcast_to(v, (n,)), dtype=dt)
+            v = (np.full(n, v, dtype=dt) if np.ndim(v) == 0  # (a few times cheaper)
+                 else np.ascontiguousarray(np.broadcast_to(v, (n,)), dtype=dt))
         out.append(v)
     return out
 

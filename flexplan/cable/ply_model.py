@@ -1062,8 +1062,10 @@ class PlyModel:
 
         def entries(out, *parts):
             size = len(parts[0])
-            for lst, v in zip(out, parts, strict=True):
-                lst.append(np.broadcast_to(v, size))
+            for lst, v in zip(out, parts, strict=True):  # (scalars to arrays: np.full is
+                # several times cheaper than broadcast_to, which an array does not need)
+                lst.append(v if type(v) is np.ndarray and v.shape == (size,)
+                           else np.full(size, v))
 
         for f in (0, 1):  # d length / d slope_f, slope_f = g . d
             su = spans[ends[:, f] >= 0]
