@@ -493,18 +493,35 @@ static void joint_values(double span, double rise, double q, double EI, double H
     }
 }
 
-static int get(PyObject *obj, Py_buffer *view, int writable, Py_ssize_t item,
-               Py_ssize_t n, const char *name)
+/* ``obj``'s C-contiguous buffer into ``v``, of ``kind`` ('d' float64, 'i' int64, 'b'
+ * bool) items: ``n`` of them (n < 0: any number, written to *n_out). On failure the
+ * buffer is released and a Python error set. */
+static int buffer_of(PyObject *obj, Py_buffer *v, char kind, Py_ssize_t n, int writable,
+                     const char *name, Py_ssize_t *n_out)
 {
-    if (PyObject_GetBuffer(obj, view, (writable ? PyBUF_WRITABLE : PyBUF_SIMPLE)
-                                          | PyBUF_C_CONTIGUOUS) < 0)
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, v, flags) < 0)
         return 0;
-    if (view->len != n * item) {
-        PyErr_Format(PyExc_ValueError, "%s: %zd bytes, expected %zd", name, view->len,
-                     n * item);
-        PyBuffer_Release(view);
+    const char *f = v->format ? v->format : "B";
+    if (*f == '=' || *f == '<' || *f == '@')
+        ++f;
+    int ok = kind == 'd'   ? (*f == 'd' && v->itemsize == 8)
+             : kind == 'i' ? ((*f == 'l' || *f == 'q') && v->itemsize == 8)
+                           : (*f == '?' && v->itemsize == 1);
+    if (!ok) {
+        PyErr_Format(PyExc_TypeError, "%s: expected %s", name,
+                     kind == 'd' ? "float64" : kind == 'i' ? "int64" : "bool");
+        PyBuffer_Release(v);
         return 0;
     }
+    Py_ssize_t count = v->len / v->itemsize;
+    if (n >= 0 && count != n) {
+        PyErr_Format(PyExc_ValueError, "%s: %zd items, expected %zd", name, count, n);
+        PyBuffer_Release(v);
+        return 0;
+    }
+    if (n_out)
+        *n_out = count;
     return 1;
 }
 
@@ -525,9 +542,9 @@ static int get_all(PyObject *const *obj, Py_buffer *view, int nb, const char *co
     int got = 0;
     for (; got < nb; ++got) {
         char c = spec[got];
-        Py_ssize_t item = c == 'b' ? 1 : 8;
+        char kind = c == 'b' ? 'b' : (c == 'i' ? 'i' : 'd');
         Py_ssize_t count = c == 'F' ? 2 * n : (c == 'S' ? 9 * n : n);
-        if (!get(obj[got], &view[got], got >= out_from, item, count, names[got]))
+        if (!buffer_of(obj[got], &view[got], kind, count, got >= out_from, names[got], NULL))
             break;
     }
     return got;
@@ -703,42 +720,21 @@ typedef struct {
     int got;
 } bufs_t;
 
-/* ``obj``'s C-contiguous buffer of ``kind`` ('d' float64, 'i' int64, 'b' bool) items:
- * ``n`` of them (n < 0: any number, written to *n_out) */
+/* ``buffer_of`` into the next of ``b``'s buffers; its data pointer to ``*ptr`` */
 static int take(bufs_t *b, PyObject *obj, char kind, Py_ssize_t n, int writable,
                 const char *name, void *ptr, Py_ssize_t *n_out)
 {
     Py_buffer *v = &b->v[b->got];
-    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
-    if (PyObject_GetBuffer(obj, v, flags) < 0)
+    if (!buffer_of(obj, v, kind, n, writable, name, n_out))
         return 0;
     b->got++;
-    const char *f = v->format ? v->format : "B";
-    if (*f == '=' || *f == '<' || *f == '@')
-        ++f;
-    int ok = kind == 'd'   ? (*f == 'd' && v->itemsize == 8)
-             : kind == 'i' ? ((*f == 'l' || *f == 'q') && v->itemsize == 8)
-                           : (*f == '?' && v->itemsize == 1);
-    if (!ok) {
-        PyErr_Format(PyExc_TypeError, "%s: expected %s", name,
-                     kind == 'd' ? "float64" : kind == 'i' ? "int64" : "bool");
-        return 0;
-    }
-    Py_ssize_t count = v->len / v->itemsize;
-    if (n >= 0 && count != n) {
-        PyErr_Format(PyExc_ValueError, "%s: %zd items, expected %zd", name, count, n);
-        return 0;
-    }
-    if (n_out)
-        *n_out = count;
     *(void **)ptr = v->buf;
     return 1;
 }
 
 static void release_all(bufs_t *b)
 {
-    for (int i = 0; i < b->got; ++i)
-        PyBuffer_Release(&b->v[i]);
+    release(b->v, b->got);
     b->got = 0;
 }
 

@@ -112,6 +112,11 @@ def test_wrong_lengths_are_refused():
     cables[3] = cables[3][:5]
     with pytest.raises(ValueError, match="EI"):
         _compiled(*cables)
+    # and arrays of another type, which would be read as bytes of the wrong meaning
+    cables = list(_random_cables(6, 2))
+    cables[7] = cables[7].astype(float)
+    with pytest.raises(TypeError, match="free0: expected bool"):
+        _compiled(*cables)
 
 
 def _joint(*cables: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
