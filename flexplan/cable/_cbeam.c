@@ -19,7 +19,7 @@
  * ``newton_loop``: the length solve's safeguarded Newton. ``joint_residual`` and
  * ``joint_jacobian``: a step of the ply model's joint Newton from the end slopes to the
  * stacked residual and Jacobian (``ply_model._JointKernel``, session 28: numpy's
- * assembly of it, the same values). ``beam.compiled_pays`` says whether Python calls
+ * assembly of it, the same values). ``beam.USE_COMPILED`` says whether Python calls
  * them: wherever the kernel is built and switched on.
  *
  * Only the grid differs from numpy's: numpy lets cables of a batch share the batch's

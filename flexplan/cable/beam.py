@@ -1758,10 +1758,10 @@ try:  # the compiled kernel (``_cbeam.c``), built at install where a C compiler 
     from flexplan.cable import _cbeam
 except ImportError:  # an install without one: the numpy path, the same to ~1e-13
     _cbeam = None
-#: Whether the compiled kernel answers where it pays (``compiled_pays``): wherever it is
-#: built, unless the environment variable ``FLEXPLAN_COMPILED`` is ``0`` (or ``false``,
-#: ``no``, ``off``; read at import). Its round-off sends the optimizer down other paths
-#: than numpy's (the same model to ~1e-13), so a plan.json says which one made it
+#: Whether the compiled kernel answers (``USE_COMPILED``): wherever it is built, unless
+#: the environment variable ``FLEXPLAN_COMPILED`` is ``0`` (or ``false``, ``no``, ``off``;
+#: read at import). Its round-off sends the optimizer down other paths than numpy's (the
+#: same model to ~1e-13), so a plan.json says which one made it
 #: (``diagnostics.compiled_kernel``); the default since session 22 (README, Performance).
 _SWITCHED_OFF = ("0", "false", "no", "off")
 
@@ -1772,31 +1772,23 @@ def compiled_allowed() -> bool:
     return os.environ.get("FLEXPLAN_COMPILED", "1").strip().lower() not in _SWITCHED_OFF
 
 
+#: Since session 27 the kernel answers every batch: its tension path is real arithmetic
+#: with the derivatives in closed form (numpy's all-tension formulas, cable by cable), and
+#: beats numpy's vectorised tension path on the batches the ply model solves (the joint
+#: Newton's 14- and 252-cable batches of ``bench_ply.py``'s state: 27 against 236 us and
+#: 412 against 447 us a call); with a span in compression or near H = 0 numpy's general
+#: path (complex steps over the whole batch) is slower still. Read at each call (tests
+#: switch it).
 USE_COMPILED = _cbeam is not None and compiled_allowed()
-
-
-def compiled_pays(span: FloatArray, EI: FloatArray | float, H: FloatArray) -> bool:
-    """Whether the compiled kernel should answer for these ``(n,)`` cables: wherever it is
-    built and switched on (``USE_COMPILED``). Since session 27 it takes cables in tension
-    in real arithmetic with the derivatives in closed form (numpy's all-tension formulas,
-    cable by cable), and beats numpy's vectorised tension path on every batch the ply
-    model solves: the joint Newton's 14- and 252-cable batches of ``bench_ply.py``'s
-    state (length, end moments and their nine derivatives) 27 against 236 us and 412
-    against 447 us a call. (Before, with complex steps in tension too, it answered only
-    where some cable was not in tension: 252 and 2,717 us.) With a span in compression or
-    near H = 0, numpy's general path (complex steps over the whole batch) is slower
-    still. The arguments are kept for callers that decide per batch."""
-    return USE_COMPILED
 
 
 def _length_and_derivative(
     span, rise, q, EI, H, s0, s1, f0, f1
 ) -> tuple[FloatArray, FloatArray]:
     """Arc length [m] and d length / dH [m/N] of ``(n,)`` cables: by the compiled kernel
-    where it pays (``compiled_pays``: the general closed form and a complex step per
-    cable, each on its own quadrature grid), else in numpy
-    (``_length_and_derivative_numpy``)."""
-    if not compiled_pays(span, EI, H):
+    where it answers (``USE_COMPILED``: each cable on its own quadrature grid), else in
+    numpy (``_length_and_derivative_numpy``)."""
+    if not USE_COMPILED:
         return _length_and_derivative_numpy(span, rise, q, EI, H, s0, s1, f0, f1)
     n = span.shape[0]
     length, dlength = np.empty(n), np.empty(n)

@@ -33,8 +33,8 @@ from functools import cached_property
 
 import numpy as np
 
+from flexplan.cable import beam
 from flexplan.cable.beam import (
-    compiled_pays,
     singular_loads,
     solve_length,
     solve_shape,
@@ -45,7 +45,7 @@ from flexplan.geometry.cells import cell_cos_angle, diagonal_lengths
 from flexplan.geometry.surface import FloatArray, Surface
 from flexplan.ply import Ply
 
-try:  # the compiled kernel (``_cbeam.c``); used where ``compiled_pays`` says so
+try:  # the compiled kernel (``_cbeam.c``); used where ``beam.USE_COMPILED`` says so
     from flexplan.cable import _cbeam
 except ImportError:  # not built: the numpy path
     _cbeam = None
@@ -819,7 +819,7 @@ class PlyModel:
         # once, below)
         kernel = (_JointKernel(self, lay, pat, span, rise, q, fe0, fe1, fabric, chord, taut,
                                log_excess, direction, d, pole, fresh_span, B)
-                  if compiled_pays(span, mat.EI, H) else None)
+                  if beam.USE_COMPILED else None)
         for _ in range(JOINT_NEWTON):
             if kernel is not None:
                 r_len, over_chord, R, bad, rel, sens = kernel.residual(H, tilt)

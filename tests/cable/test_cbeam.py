@@ -189,17 +189,23 @@ def test_pinned_end_moments_are_zero_and_clamped_slopes_are_kept():
 
 def test_the_kernel_answers_wherever_it_is_on(monkeypatch):
     """Since its tension path is real arithmetic in closed form, all-tension batches too
-    (before, numpy's vectorised tension path answered them)."""
+    (before, numpy's vectorised tension path answered them): the dispatch gives the
+    kernel's values for every batch when it is on, numpy's when it is off."""
+    _, rise, q, _, _, s0, s1, f0, f1 = _random_cables(3, 4)
     span, EI = np.full(3, 0.1), np.full(3, 1e-4)
     tension = np.full(3, 5.0) * EI / (0.5 * span) ** 2  # lambda a^2 = 5
     one_compressed = tension * np.array([1.0, -0.1, 1.0])
-    monkeypatch.setattr(beam, "USE_COMPILED", True)
-    assert beam.compiled_pays(span, EI, tension)
-    assert beam.compiled_pays(span, EI, one_compressed)
-    assert beam.compiled_pays(span, EI, tension * np.array([1.0, np.nan, 1.0]))
-    monkeypatch.setattr(beam, "USE_COMPILED", False)
-    assert not beam.compiled_pays(span, EI, one_compressed)
-    assert not beam.compiled_pays(span, EI, tension)
+    batches = (tension, one_compressed, tension * np.array([1.0, np.nan, 1.0]))
+    for on in (True, False):
+        monkeypatch.setattr(beam, "USE_COMPILED", on)
+        for H in batches:
+            cables = (span, rise, q, EI, H, s0, s1, f0, f1)
+            with np.errstate(invalid="ignore"):  # (the NaN cable)
+                got = beam._length_and_derivative(*cables)
+                want = (_compiled(*cables) if on
+                        else beam._length_and_derivative_numpy(*cables))
+            for a, b in zip(got, want, strict=True):
+                np.testing.assert_array_equal(a, b)
 
 
 @pytest.mark.parametrize("seed", [0, 1])
