@@ -495,9 +495,7 @@ class CableShape:
     def _compiled_derivs(self) -> FloatArray:
         """``sensitivity_rows`` by the compiled kernel (``joint_values``: each cable on
         its own grid, in tension in closed form, else by complex steps)."""
-        n = self.span.shape[0]
-        EI = np.broadcast_to(np.asarray(self.EI, dtype=float), (n,))
-        return joint_values(self.span, self.rise, self.q, EI, self.H, self.slope0,
+        return joint_values(self.span, self.rise, self.q, self.EI, self.H, self.slope0,
                             self.slope1, self.free0, self.free1)[2]
 
     @_cached

@@ -387,13 +387,19 @@ class PlyModel:
         rise = ends[:, 1, 2] - ends[:, 0, 2]
         return ends, fabric, span, direction, rise
 
-    def _slopes(self, lay: Layout, tilt: FloatArray, direction: FloatArray) -> FloatArray:
-        """End slopes ``(n_s, 2)`` [-] of the spans: the gripper tilt along the span
-        direction at a gripper end, zero at a pinned end (front or placed gripper)."""
+    @staticmethod
+    def _slope_grip(lay: Layout) -> np.ndarray:
+        """The gripper whose tilt sets each span end's slope ``(n_s, 2)``, 0 at a pinned
+        end (whose slope is then set to zero); cached per layout."""
         grip = lay.cache.get("slope_grip")
         if grip is None:
             grip = lay.cache["slope_grip"] = np.where(lay.is_fixed, 0, lay.grip)
-        s = np.einsum("ijk,ik->ij", tilt[grip], direction)
+        return grip
+
+    def _slopes(self, lay: Layout, tilt: FloatArray, direction: FloatArray) -> FloatArray:
+        """End slopes ``(n_s, 2)`` [-] of the spans: the gripper tilt along the span
+        direction at a gripper end, zero at a pinned end (front or placed gripper)."""
+        s = np.einsum("ijk,ik->ij", tilt[self._slope_grip(lay)], direction)
         s[lay.is_fixed] = 0.0
         return s
 
@@ -1610,9 +1616,7 @@ class _JointKernel:
         def flag(a):
             return np.ascontiguousarray(a, dtype=bool)
 
-        grip = lay.cache.get("slope_grip")
-        if grip is None:
-            grip = lay.cache["slope_grip"] = np.where(lay.is_fixed, 0, lay.grip)
+        grip = PlyModel._slope_grip(lay)
         d = f64(d)
         one = (i64(pat.one_row), i64(pat.one_span))
         self.fixed_r = (f64(span), f64(rise), f64(q), flag(free0), flag(free1), f64(fabric),
