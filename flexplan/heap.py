@@ -18,7 +18,6 @@ nothing is changed.
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
 
 #: Arrays of this many bytes or more get a mapping of their own [B]: 1 MiB (at 128 kiB,
 #: glibc's starting value, Example 1's plan was ~10% slower for the page faults of every
@@ -37,7 +36,8 @@ def return_freed_memory() -> bool:
     this process. Returns whether they were set (False where the C library is not glibc).
     """
     try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or None)
+        libc = ctypes.CDLL(None)  # the process's own symbols, the C library's among them
+        # (``ctypes.util.find_library`` runs ldconfig: ~4 ms of every command's start)
         mallopt = libc.mallopt
     except (OSError, AttributeError):
         return False
