@@ -442,7 +442,7 @@ class PlyModel:
             fronts=_fronts(*fronts), **hung)
 
     def evaluate_batch(self, positions: FloatArray, state: ContactState | None = None,
-                       predict: bool = True) -> list[PlyEvaluation]:
+                       predict: bool = True, nested: bool = True) -> list[PlyEvaluation]:
         """``evaluate`` of several gripper configurations ``(B, N, 3)`` [m] with one contact
         state, each equal to what ``evaluate`` gives (to the solvers' tolerances).
 
@@ -455,13 +455,15 @@ class PlyModel:
         finite-difference copies become the state's predictor of the next trial points
         (``_Predictor``), unless ``predict`` is False (a second, smaller batch around the
         same point), which also solves a single configuration as a batch of one, so as to
-        leave the warm start alone.
+        leave the warm start alone. ``nested`` False: a copy whose joint Newton does not
+        finish is left out (None in its place) instead of taking the nested solve (where
+        the batch is solved as one; without a warm start every copy is evaluated alone).
         """
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            return self._evaluate_batch(positions, state, predict)
+            return self._evaluate_batch(positions, state, predict, nested)
 
     def _evaluate_batch(self, positions: FloatArray, state: ContactState | None,
-                        predict: bool = True) -> list[PlyEvaluation]:
+                        predict: bool = True, nested: bool = True) -> list[PlyEvaluation]:
         state = state or ContactState()
         N = self.grid.count
         Pb = np.asarray(positions, dtype=float).reshape(-1, N, 3)
@@ -478,7 +480,7 @@ class PlyModel:
         out: list[PlyEvaluation] = []
         found: list[tuple] = []
         for part in np.array_split(Pb, chunks) if chunks > 1 else (Pb,):
-            evs, solved = self._solve_copies(part, state, lay1, warm_tilt, warm_H)
+            evs, solved = self._solve_copies(part, state, lay1, warm_tilt, warm_H, nested)
             out += evs
             found.append(solved)
         warm_P = self._warm.get((state, "P"))
@@ -493,7 +495,7 @@ class PlyModel:
         return out
 
     def _solve_copies(self, Pb: FloatArray, state: ContactState, lay1: Layout,
-                      warm_tilt: FloatArray, warm_H: FloatArray
+                      warm_tilt: FloatArray, warm_H: FloatArray, nested: bool = True
                       ) -> tuple[list[PlyEvaluation], tuple]:
         """One chunk of ``evaluate_batch``: the evaluations of the configurations ``Pb``
         (B, N, 3) [m], solved as one replica, and what ``_Predictor.from_batch`` takes of
@@ -525,7 +527,7 @@ class PlyModel:
         self.batch_fast += int(res.finished.sum())
         n1 = len(lay1.cable)
         shape = res.shape
-        for b in np.flatnonzero(~res.finished):
+        for b in np.flatnonzero(~res.finished) if nested else ():
             sl, gl = slice(b * n1, (b + 1) * n1), slice(b * N, (b + 1) * N)
             t_b, lim_b, sol_b = self._solve_tilts(lay1, state, span[sl], rise[sl], fabric[sl],
                                                   direction[sl], free_end[sl],
@@ -540,7 +542,10 @@ class PlyModel:
         ok = ~taut
         hung = rep._hang(lay, rstate, P, ends, fabric, span, direction, tilt,
                          _JointSolution(H=H, shape=shape, ok=ok, taut=taut))
-        return _split_batch(self, lay1, B, P, cos, limited, converged, hung), solved
+        evs = _split_batch(self, lay1, B, P, cos, limited, converged, hung)
+        if not nested:
+            evs = [ev if f else None for ev, f in zip(evs, res.finished, strict=True)]
+        return evs, solved
 
     def _with_placed(self, positions: FloatArray, state: ContactState) -> FloatArray:
         """Gripper positions ``(N, 3)`` [m] with the placed ones where they were laid."""

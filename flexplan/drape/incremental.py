@@ -252,14 +252,38 @@ class _Objective:
         lands in it would carry ``UNCONVERGED_PENALTY`` / ``FD_STEP`` into the gradient and
         leave the step without a linearization (``_Linear.of``), to SLSQP on the model
         (Example 2's first plan: three such steps, 60 iterations and 377-576 evaluations
-        each, 25 of its 95 s)."""
+        each, 25 of its 95 s).
+
+        The first batch is solved by the joint Newton alone (``evaluate_batch(...,
+        nested=False)``). A forward copy it does not finish from the point's own solution
+        lies beyond a jump of the model (Example 1's plan: 114 such copies of 1,638, the
+        nested solve's answer a median 0.24 in gripper slope away from the point's, some
+        span's H changed by its own size: a span gone taut or slack, another equilibrium),
+        so its quotient over ``FD_STEP`` is no derivative; the copy is taken a step
+        backward, by the joint Newton too, when that one finishes (the one-sided
+        derivative on the point's own side), else forward by the nested solve as before.
+        The nested solve of those copies had been a quarter of Example 2's plan (1,430
+        copies, 16.7 of 70 s)."""
         f0 = self.value(x)
         if self._g is None:
             steps = FD_STEP * np.eye(len(x))
             h = np.full(len(x), FD_STEP)
             Ps = np.array([self.cs.positions(self._x + e) for e in steps])
-            evs = self.d.model.evaluate_batch(Ps, self.state)
-            back = [j for j, ev in enumerate(evs) if not ev.converged]
+            model = self.d.model
+            evs = model.evaluate_batch(Ps, self.state, nested=False)
+            jumped = [j for j, ev in enumerate(evs) if ev is None]
+            if jumped and self.ev is not None and self.ev.converged:
+                Pb = np.array([self.cs.positions(self._x - steps[j]) for j in jumped])
+                for j, P, ev in zip(jumped, Pb, model.evaluate_batch(
+                        Pb, self.state, predict=False, nested=False), strict=True):
+                    if ev is not None:
+                        Ps[j], evs[j], h[j] = P, ev, -FD_STEP
+                jumped = [j for j in jumped if evs[j] is None]
+            if jumped:
+                for j, ev in zip(jumped, model.evaluate_batch(Ps[jumped], self.state,
+                                                              predict=False), strict=True):
+                    evs[j] = ev
+            back = [j for j, ev in enumerate(evs) if not ev.converged and h[j] > 0]
             if back and self.ev is not None and self.ev.converged:
                 Pb = np.array([self.cs.positions(self._x - steps[j]) for j in back])
                 # a second batch must not replace the first one's predictor of trial points

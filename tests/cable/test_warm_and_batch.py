@@ -132,6 +132,32 @@ def test_batch_equals_single_evaluations(kit, scale):
     assert checked >= 5
 
 
+def test_a_batch_without_the_nested_solve_leaves_out_only_what_the_joint_newton_left():
+    """``nested=False`` (the optimizer's first try of a gradient): a copy whose joint
+    Newton does not finish comes back as None, and the rest are what the batch with the
+    nested solve gives them. Copies 0.1 mm off an Example 2 state: some of each."""
+    problem, states = linear_states("krogh2019-3d", "krogh2019-ex2", 12)
+    rng = np.random.default_rng(3)
+    left = kept = 0
+    for P, state in states:
+        model = PlyModel(problem.ply, problem.surface)
+        model.evaluate(P, state)
+        if model._warm.get((state, "tilt")) is None:
+            continue
+        Ps = P[None] + 1e-4 * rng.standard_normal((6, *P.shape))
+        before = model.batch_fast
+        lean = model.evaluate_batch(Ps, state, predict=False, nested=False)
+        finished = model.batch_fast - before
+        full = model.evaluate_batch(Ps, state, predict=False)
+        assert sum(ev is not None for ev in lean) == finished
+        for a, b in zip(lean, full, strict=True):
+            if a is not None:
+                same(a, b, atol=1e-12)
+        left += lean.count(None)
+        kept += finished
+    assert left > 0 and kept > 0, "the set-up must have copies of both kinds"
+
+
 def test_batch_without_warm_start_falls_back_to_single_evaluations():
     p = ply(3, 2)
     model = PlyModel(p, flat(3))

@@ -374,8 +374,8 @@ def test_a_forward_copy_that_does_not_converge_is_taken_backward(monkeypatch):
     real = d.model.evaluate_batch
     calls = []
 
-    def batch(Ps, state=None, predict=True):
-        evs = real(Ps, state, predict)
+    def batch(Ps, state=None, predict=True, nested=True):
+        evs = real(Ps, state, predict, nested)
         calls.append(predict)
         if len(calls) == 1:
             evs[1] = replace(evs[1], converged=False)
@@ -397,3 +397,44 @@ def test_a_forward_copy_that_does_not_converge_is_taken_backward(monkeypatch):
     for name in ("gap", "points", "crossover_gap"):
         np.testing.assert_allclose(getattr(back, name), getattr(obj.batch[1], name),
                                    rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("backward_finishes", [True, False])
+def test_a_forward_copy_the_joint_newton_does_not_finish_is_tried_backward(
+        monkeypatch, backward_finishes):
+    # the first batch (without the nested solve) leaves copy 1 out, as it does a copy
+    # beyond a jump of the model: the backward copy by the joint Newton is taken when it
+    # finishes (the backward difference), else the forward copy by the nested solve (the
+    # forward difference of a clean run, to the solvers' tolerances)
+    clean = drape("ex1")
+    obj0, x0 = first_objective(clean)
+    g_fwd = obj0.grad(x0).copy()
+    e1 = np.eye(len(x0))[1]
+    g_back = (obj0.value(x0) - obj0.value(x0 - inc.FD_STEP * e1)) / inc.FD_STEP
+    d = drape("ex1")
+    obj, x0 = first_objective(d)
+    real = d.model.evaluate_batch
+    calls = []
+
+    def batch(Ps, state=None, predict=True, nested=True):
+        evs = real(Ps, state, predict, nested)
+        calls.append((len(Ps), predict, nested))
+        if not nested and (len(calls) == 1 or not backward_finishes):
+            evs[1 if len(calls) == 1 else 0] = None
+        return evs
+
+    monkeypatch.setattr(d.model, "evaluate_batch", batch)
+    g = obj.grad(x0)
+    n = len(x0)
+    steps = np.full(n, inc.FD_STEP)
+    if backward_finishes:
+        assert calls == [(n, True, False), (1, False, False)]
+        steps[1] = -inc.FD_STEP
+        assert g[1] == pytest.approx(g_back, rel=1e-6)
+    else:
+        assert calls == [(n, True, False), (1, False, False), (1, False, True)]
+        assert g[1] == pytest.approx(g_fwd[1], rel=1e-4)
+    assert abs(g_back - g_fwd[1]) > 1e-3 * abs(g_fwd[1])  # (the test can tell them apart)
+    np.testing.assert_array_equal(obj.steps, steps)
+    assert all(ev is not None and ev.converged for ev in obj.batch)
+    np.testing.assert_array_equal(np.delete(g, 1), np.delete(g_fwd, 1))
