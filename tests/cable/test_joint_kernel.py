@@ -82,13 +82,15 @@ def test_the_kernels_step_is_numpys(monkeypatch, kit, cbeam):
 
     def residual(self, H, tilt):
         out = pm._JointKernel.__dict__["_residual"](self, H, tilt)
-        steps.append((self, H.copy(), tilt.copy(), out, None))
+        # copies: the solver zeroes the rows of held grippers in place
+        kept = tuple(a.copy() if isinstance(a, np.ndarray) else a for a in out)
+        steps.append((self, H.copy(), tilt.copy(), kept, None))
         return out
 
     def jacobian(self, H, over_chord, sens):
         J = pm._JointKernel.__dict__["_jacobian"](self, H, over_chord, sens)
         s, H0, tilt0, out, _ = steps[-1]
-        steps[-1] = (s, H0, tilt0, out, J)
+        steps[-1] = (s, H0, tilt0, out, J.copy())
         return J
 
     updates = []
