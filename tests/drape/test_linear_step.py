@@ -359,11 +359,10 @@ def test_the_objective_reusing_kept_rows_and_lines_is_that_of_a_fresh_start(kit)
     assert d.front_alignment(P_of(x0), obj.ev, obj.cs.free) > 0.0 or kit == "2d"
 
 
-def test_a_forward_copy_that_does_not_converge_is_taken_backward(monkeypatch):
-    # the first batch's copy 1 comes back unconverged (as one in the branch-switch band
-    # of the ply model does): the gradient takes that coordinate a step backward (the
-    # backward difference of single evaluations, the other coordinates as in a clean
-    # run), and the linearization, made with the signed steps, passes through that copy
+def differences_of_copy_1():
+    """Example 1's first objective: the forward-difference gradient of a clean run, the
+    backward difference of coordinate 1 (single evaluations), and a fresh drape, its
+    objective and start (for a run whose batches a test tampers with)."""
     clean = drape("ex1")
     obj0, x0 = first_objective(clean)
     g_fwd = obj0.grad(x0).copy()
@@ -371,6 +370,15 @@ def test_a_forward_copy_that_does_not_converge_is_taken_backward(monkeypatch):
     g_back = (obj0.value(x0) - obj0.value(x0 - inc.FD_STEP * e1)) / inc.FD_STEP
     d = drape("ex1")
     obj, x0 = first_objective(d)
+    return g_fwd, g_back, e1, d, obj, x0
+
+
+def test_a_forward_copy_that_does_not_converge_is_taken_backward(monkeypatch):
+    # the first batch's copy 1 comes back unconverged (as one in the branch-switch band
+    # of the ply model does): the gradient takes that coordinate a step backward (the
+    # backward difference of single evaluations, the other coordinates as in a clean
+    # run), and the linearization, made with the signed steps, passes through that copy
+    g_fwd, g_back, e1, d, obj, x0 = differences_of_copy_1()
     real = d.model.evaluate_batch
     calls = []
 
@@ -406,13 +414,7 @@ def test_a_forward_copy_the_joint_newton_does_not_finish_is_tried_backward(
     # beyond a jump of the model: the backward copy by the joint Newton is taken when it
     # finishes (the backward difference), else the forward copy by the nested solve (the
     # forward difference of a clean run, to the solvers' tolerances)
-    clean = drape("ex1")
-    obj0, x0 = first_objective(clean)
-    g_fwd = obj0.grad(x0).copy()
-    e1 = np.eye(len(x0))[1]
-    g_back = (obj0.value(x0) - obj0.value(x0 - inc.FD_STEP * e1)) / inc.FD_STEP
-    d = drape("ex1")
-    obj, x0 = first_objective(d)
+    g_fwd, g_back, _, d, obj, x0 = differences_of_copy_1()
     real = d.model.evaluate_batch
     calls = []
 
