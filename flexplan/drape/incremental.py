@@ -263,7 +263,11 @@ class _Objective:
         backward, by the joint Newton too, when that one finishes (the one-sided
         derivative on the point's own side), else forward by the nested solve as before.
         The nested solve of those copies had been a quarter of Example 2's plan (1,430
-        copies, 16.7 of 70 s)."""
+        copies, 16.7 of 70 s). A converged copy of another structure than the point's
+        (another diagonal re-hung, other fronts: ``_same_structure``) is taken backward
+        too, where that one has the point's structure: else no linearization can be made
+        there (the gentle 6x4 kit: three in its first 60 s, each left to SLSQP on the
+        model, ~3 s)."""
         f0 = self.value(x)
         if self._g is None:
             steps = FD_STEP * np.eye(len(x))
@@ -283,18 +287,32 @@ class _Objective:
                 for j, ev in zip(jumped, model.evaluate_batch(Ps[jumped], self.state,
                                                               predict=False), strict=True):
                     evs[j] = ev
+            ev0 = self.ev
+            flipped = ([] if ev0 is None or not ev0.converged else
+                       [j for j, ev in enumerate(evs) if ev.converged and h[j] > 0
+                        and not _same_structure(ev, ev0)])
             back = [j for j, ev in enumerate(evs) if not ev.converged and h[j] > 0]
-            if back and self.ev is not None and self.ev.converged:
+            back = sorted(back + flipped)
+            if back and ev0 is not None and ev0.converged:
                 Pb = np.array([self.cs.positions(self._x - steps[j]) for j in back])
                 # a second batch must not replace the first one's predictor of trial points
                 for j, P, ev in zip(back, Pb, self.d.model.evaluate_batch(
                         Pb, self.state, predict=False), strict=True):
-                    if ev.converged:
+                    if ev.converged and (j not in flipped or _same_structure(ev, ev0)):
                         Ps[j], evs[j], h[j] = P, ev, -FD_STEP
             self.batch, self.steps = evs, h
             self._g = np.array([(self.d.objective(P, ev, self.phase) - f0) / hj
                                 for P, ev, hj in zip(Ps, evs, h, strict=True)])
         return self._g
+
+
+def _same_structure(e: PlyEvaluation, ev0: PlyEvaluation) -> bool:
+    """Whether ``e`` has the spans, re-hung halves and fronts of ``ev0`` (what a
+    linearization from copies needs, ``_Linear.of``)."""
+    return (e.points.shape == ev0.points.shape and len(e.fronts) == len(ev0.fronts)
+            and np.array_equal(e.replaced, ev0.replaced)
+            and all(f.span == g.span and f.end == g.end
+                    for f, g in zip(e.fronts, ev0.fronts, strict=True)))
 
 
 class _Linear:
@@ -343,13 +361,8 @@ class _Linear:
         its samples stay linearized (a span going taut straightens continuously)."""
         if ev0 is None or not ev0.converged or len(evs) != len(x0):
             return None
-        for e in evs:
-            if (not e.converged or e.points.shape != ev0.points.shape
-                    or len(e.fronts) != len(ev0.fronts)
-                    or not np.array_equal(e.replaced, ev0.replaced)
-                    or any(f.span != g.span or f.end != g.end
-                           for f, g in zip(e.fronts, ev0.fronts, strict=True))):
-                return None
+        if not all(e.converged and _same_structure(e, ev0) for e in evs):
+            return None
         return _Linear(x0, ev0, evs, steps)
 
     def pullback(self, g: dict[str, FloatArray]) -> FloatArray:

@@ -440,3 +440,30 @@ def test_a_forward_copy_the_joint_newton_does_not_finish_is_tried_backward(
     np.testing.assert_array_equal(obj.steps, steps)
     assert all(ev is not None and ev.converged for ev in obj.batch)
     np.testing.assert_array_equal(np.delete(g, 1), np.delete(g_fwd, 1))
+
+
+def test_a_forward_copy_of_another_structure_is_taken_backward(monkeypatch):
+    # copy 1 of the first batch re-hangs another diagonal than the point itself (as a
+    # nearly level cell's two diagonals may, 1 um apart: the gentle 6x4 kit, where three
+    # of its first linearizations failed so and fell to SLSQP on the model, ~3 s each):
+    # the copy is taken a step backward, and the linearization is made
+    g_fwd, g_back, _, d, obj, x0 = differences_of_copy_1()
+    real = d.model.evaluate_batch
+    calls = []
+
+    def batch(Ps, state=None, predict=True, nested=True):
+        evs = real(Ps, state, predict, nested)
+        calls.append(len(Ps))
+        if len(calls) == 1:
+            flip = evs[1].replaced.copy()
+            flip[0] = not flip[0]
+            evs[1] = replace(evs[1], replaced=flip)
+        return evs
+
+    monkeypatch.setattr(d.model, "evaluate_batch", batch)
+    g = obj.grad(x0)
+    assert calls == [len(x0), 1]
+    assert obj.steps[1] == -inc.FD_STEP and np.all(np.delete(obj.steps, 1) == inc.FD_STEP)
+    assert g[1] == pytest.approx(g_back, rel=1e-6)
+    np.testing.assert_array_equal(np.delete(g, 1), np.delete(g_fwd, 1))
+    assert inc._Linear.of(x0, obj.ev, obj.batch, obj.steps) is not None
