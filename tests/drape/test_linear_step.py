@@ -373,25 +373,35 @@ def differences_of_copy_1():
     return g_fwd, g_back, e1, d, obj, x0
 
 
+def tamper(monkeypatch, model, change) -> list[tuple[int, bool, bool]]:
+    """``model.evaluate_batch`` with ``change(k, evs, nested)`` applied to the answers of
+    its k-th call (from 1); returns the list of calls, (copies, predict, nested)."""
+    real = model.evaluate_batch
+    calls: list[tuple[int, bool, bool]] = []
+
+    def batch(Ps, state=None, predict=True, nested=True):
+        evs = real(Ps, state, predict, nested)
+        calls.append((len(Ps), predict, nested))
+        change(len(calls), evs, nested)
+        return evs
+
+    monkeypatch.setattr(model, "evaluate_batch", batch)
+    return calls
+
+
 def test_a_forward_copy_that_does_not_converge_is_taken_backward(monkeypatch):
     # the first batch's copy 1 comes back unconverged (as one in the branch-switch band
     # of the ply model does): the gradient takes that coordinate a step backward (the
     # backward difference of single evaluations, the other coordinates as in a clean
     # run), and the linearization, made with the signed steps, passes through that copy
     g_fwd, g_back, e1, d, obj, x0 = differences_of_copy_1()
-    real = d.model.evaluate_batch
-    calls = []
-
-    def batch(Ps, state=None, predict=True, nested=True):
-        evs = real(Ps, state, predict, nested)
-        calls.append(predict)
-        if len(calls) == 1:
+    def unconverged(k, evs, nested):
+        if k == 1:
             evs[1] = replace(evs[1], converged=False)
-        return evs
 
-    monkeypatch.setattr(d.model, "evaluate_batch", batch)
+    calls = tamper(monkeypatch, d.model, unconverged)
     g = obj.grad(x0)
-    assert calls == [True, False]
+    assert [predict for _, predict, _ in calls] == [True, False]
     steps = np.full(len(x0), inc.FD_STEP)
     steps[1] = -inc.FD_STEP
     np.testing.assert_array_equal(obj.steps, steps)
@@ -415,17 +425,11 @@ def test_a_forward_copy_the_joint_newton_does_not_finish_is_tried_backward(
     # finishes (the backward difference), else the forward copy by the nested solve (the
     # forward difference of a clean run, to the solvers' tolerances)
     g_fwd, g_back, _, d, obj, x0 = differences_of_copy_1()
-    real = d.model.evaluate_batch
-    calls = []
+    def left_out(k, evs, nested):
+        if not nested and (k == 1 or not backward_finishes):
+            evs[1 if k == 1 else 0] = None
 
-    def batch(Ps, state=None, predict=True, nested=True):
-        evs = real(Ps, state, predict, nested)
-        calls.append((len(Ps), predict, nested))
-        if not nested and (len(calls) == 1 or not backward_finishes):
-            evs[1 if len(calls) == 1 else 0] = None
-        return evs
-
-    monkeypatch.setattr(d.model, "evaluate_batch", batch)
+    calls = tamper(monkeypatch, d.model, left_out)
     g = obj.grad(x0)
     n = len(x0)
     steps = np.full(n, inc.FD_STEP)
@@ -448,21 +452,15 @@ def test_a_forward_copy_of_another_structure_is_taken_backward(monkeypatch):
     # of its first linearizations failed so and fell to SLSQP on the model, ~3 s each):
     # the copy is taken a step backward, and the linearization is made
     g_fwd, g_back, _, d, obj, x0 = differences_of_copy_1()
-    real = d.model.evaluate_batch
-    calls = []
-
-    def batch(Ps, state=None, predict=True, nested=True):
-        evs = real(Ps, state, predict, nested)
-        calls.append(len(Ps))
-        if len(calls) == 1:
+    def rehung(k, evs, nested):
+        if k == 1:
             flip = evs[1].replaced.copy()
             flip[0] = not flip[0]
             evs[1] = replace(evs[1], replaced=flip)
-        return evs
 
-    monkeypatch.setattr(d.model, "evaluate_batch", batch)
+    calls = tamper(monkeypatch, d.model, rehung)
     g = obj.grad(x0)
-    assert calls == [len(x0), 1]
+    assert [size for size, _, _ in calls] == [len(x0), 1]
     assert obj.steps[1] == -inc.FD_STEP and np.all(np.delete(obj.steps, 1) == inc.FD_STEP)
     assert g[1] == pytest.approx(g_back, rel=1e-6)
     np.testing.assert_array_equal(np.delete(g, 1), np.delete(g_fwd, 1))
