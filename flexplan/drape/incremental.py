@@ -1407,10 +1407,11 @@ class _Drape:
                         kept[:] = [key, cs.positions(xx), model.at(xx)]
                     return kept[1], kept[2]
 
-                def flin(v: FloatArray) -> float:
+                # this round's point and model bound (a later round redefines them)
+                def flin(v: FloatArray, point=point) -> float:
                     return self.objective(*point(v), obj.phase)
 
-                def glin(v: FloatArray, model: _Linear = model) -> FloatArray:
+                def glin(v: FloatArray, model: _Linear = model, point=point) -> FloatArray:
                     gP, g = self.objective_gradient(*point(v), obj.phase)
                     return dg * (model.pullback(g) + cs.design(gP))
 
