@@ -273,37 +273,42 @@ class _Objective:
             steps = FD_STEP * np.eye(len(x))
             h = np.full(len(x), FD_STEP)
             Ps = np.array([self.cs.positions(self._x + e) for e in steps])
-            model = self.d.model
+            model, ev0 = self.d.model, self.ev
+            at_solution = ev0 is not None and ev0.converged
             evs = model.evaluate_batch(Ps, self.state, nested=False)
             jumped = [j for j, ev in enumerate(evs) if ev is None]
-            if jumped and self.ev is not None and self.ev.converged:
-                Pb = np.array([self.cs.positions(self._x - steps[j]) for j in jumped])
-                for j, P, ev in zip(jumped, Pb, model.evaluate_batch(
-                        Pb, self.state, predict=False, nested=False), strict=True):
-                    if ev is not None:
-                        Ps[j], evs[j], h[j] = P, ev, -FD_STEP
+            if jumped and at_solution:
+                self._take_back(jumped, steps, Ps, evs, h, nested=False,
+                                keep=lambda j, ev: ev is not None)
                 jumped = [j for j in jumped if evs[j] is None]
             if jumped:
                 for j, ev in zip(jumped, model.evaluate_batch(Ps[jumped], self.state,
                                                               predict=False), strict=True):
                     evs[j] = ev
-            ev0 = self.ev
-            flipped = ([] if ev0 is None or not ev0.converged else
-                       [j for j, ev in enumerate(evs) if ev.converged and h[j] > 0
-                        and not _same_structure(ev, ev0)])
-            back = [j for j, ev in enumerate(evs) if not ev.converged and h[j] > 0]
-            back = sorted(back + flipped)
-            if back and ev0 is not None and ev0.converged:
-                Pb = np.array([self.cs.positions(self._x - steps[j]) for j in back])
-                # a second batch must not replace the first one's predictor of trial points
-                for j, P, ev in zip(back, Pb, self.d.model.evaluate_batch(
-                        Pb, self.state, predict=False), strict=True):
-                    if ev.converged and (j not in flipped or _same_structure(ev, ev0)):
-                        Ps[j], evs[j], h[j] = P, ev, -FD_STEP
+            if at_solution:
+                flipped = {j for j, ev in enumerate(evs) if ev.converged and h[j] > 0
+                           and not _same_structure(ev, ev0)}
+                back = sorted(flipped | {j for j, ev in enumerate(evs)
+                                         if not ev.converged and h[j] > 0})
+                if back:
+                    self._take_back(back, steps, Ps, evs, h, nested=True, keep=lambda j, ev: (
+                        ev.converged and (j not in flipped or _same_structure(ev, ev0))))
             self.batch, self.steps = evs, h
             self._g = np.array([(self.d.objective(P, ev, self.phase) - f0) / hj
                                 for P, ev, hj in zip(Ps, evs, h, strict=True)])
         return self._g
+
+    def _take_back(self, js: list[int], steps: FloatArray, Ps: FloatArray,
+                   evs: list[PlyEvaluation], h: FloatArray, *, nested: bool,
+                   keep: Callable[[int, PlyEvaluation], bool]) -> None:
+        """The gradient's copies ``js`` a step backward, in a second batch (which must not
+        replace the first one's predictor of trial points); each kept in ``Ps``, ``evs``
+        and ``h`` (with minus ``FD_STEP``) where ``keep(j, ev)``."""
+        Pb = np.array([self.cs.positions(self._x - steps[j]) for j in js])
+        for j, P, ev in zip(js, Pb, self.d.model.evaluate_batch(
+                Pb, self.state, predict=False, nested=nested), strict=True):
+            if keep(j, ev):
+                Ps[j], evs[j], h[j] = P, ev, -FD_STEP
 
 
 def _same_structure(e: PlyEvaluation, ev0: PlyEvaluation) -> bool:
