@@ -1622,18 +1622,18 @@ class _JointKernel:
             return np.ascontiguousarray(a, dtype=bool)
 
         grip = PlyModel._slope_grip(lay)
-        d = f64(d)
-        one = (i64(pat.one_row), i64(pat.one_span))
-        self.fixed_r = (f64(span), f64(rise), f64(q), flag(free0), flag(free1), f64(fabric),
-                        f64(chord), flag(taut), f64(log_excess), i64(grip),
-                        flag(lay.is_fixed), f64(direction[:, :2]), d, i64(pat.r_index),
-                        i64(pat.r_moment), f64(pat.r_sign), i64(pat.r_dir), i64(pat.rows),
-                        *one, i64(pat.one_grip))
-        self.fixed_j = (f64(pole), flag(taut), d, i64(pat.j_index), i64(pat.j_sens),
-                        f64(pat.j_sign), i64(pat.j_a), i64(pat.j_b), i64(pat.diag),
-                        one[0], i64(pat.one_col), one[1])
-        self.fixed_u = (f64(pole), f64(span), flag(~np.asarray(taut)), flag(fresh),
-                        i64(pat.all_grips), i64(pat.free_grips))
+        span, pole, taut, d = f64(span), f64(pole), flag(taut), f64(d)
+        one_row, one_span = i64(pat.one_row), i64(pat.one_span)
+        self.fixed_r = (span, f64(rise), f64(q), flag(free0), flag(free1), f64(fabric),
+                        f64(chord), taut, f64(log_excess), i64(grip), flag(lay.is_fixed),
+                        f64(direction[:, :2]), d, i64(pat.r_index), i64(pat.r_moment),
+                        f64(pat.r_sign), i64(pat.r_dir), i64(pat.rows), one_row, one_span,
+                        i64(pat.one_grip))
+        self.fixed_j = (pole, taut, d, i64(pat.j_index), i64(pat.j_sens), f64(pat.j_sign),
+                        i64(pat.j_a), i64(pat.j_b), i64(pat.diag), one_row, i64(pat.one_col),
+                        one_span)
+        self.fixed_u = (pole, span, ~taut, flag(fresh), i64(pat.all_grips),
+                        i64(pat.free_grips))
         self.EI = float(model.material.EI)
         self.scale = model.material.EI / max(model.grid.pitch_x, 1e-3)
         self.B, self.m, self.n_s, self.nc = blocks, pat.m, len(span), pat.nc
