@@ -465,3 +465,45 @@ def test_a_forward_copy_of_another_structure_is_taken_backward(monkeypatch):
     assert g[1] == pytest.approx(g_back, rel=1e-6)
     np.testing.assert_array_equal(np.delete(g, 1), np.delete(g_fwd, 1))
     assert inc._Linear.of(x0, obj.ev, obj.batch, obj.steps) is not None
+
+
+def box(u: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    return np.maximum(-1.0, u - radius), np.minimum(1.0, u + radius)
+
+
+@pytest.mark.parametrize("radius", [0.25, 1.0])
+def test_a_constraint_row_left_out_of_the_subproblem_holds_everywhere_in_its_box(radius):
+    # _within_reach leaves out the rows too far from binding for the trust box to reach;
+    # sampled all over the box (its corners included), every one of them still holds
+    d = drape("ex1")
+    obj, x0 = first_objective(d)
+    cons = inc._scaled_constraints(obj.cs, x0, d.settings.move_limit)
+    fun = cons[0]["fun"]
+    u = np.zeros(len(x0))
+    lo, hi = box(u, radius)
+    near, keep = inc._within_reach(cons, u, lo, hi)
+    assert keep is not None and 0 < keep.sum() < len(keep)
+    np.testing.assert_array_equal(near[0]["fun"](u), fun(u)[keep])
+    np.testing.assert_array_equal(near[0]["jac"](u), cons[0]["jac"](u)[keep])
+    rng = np.random.default_rng(0)
+    corners = np.where(rng.random((500, len(u))) < 0.5, lo, hi)
+    inside = lo + rng.random((1500, len(u))) * (hi - lo)
+    worst = min(float(np.min(fun(v)[~keep])) for v in np.vstack([corners, inside]))
+    assert worst > 0.0
+
+
+def test_a_subproblem_whose_left_out_row_binds_is_solved_again_with_every_row(monkeypatch):
+    # with no margin every row not binding at the round's start is left out; where one
+    # of them binds at SLSQP's answer the round is solved again with all: the step ends
+    # feasible, as low as the step with every row (the same rounds; round-off apart)
+    out = {}
+    for margin in (1e300, 0.0):
+        monkeypatch.setattr(inc, "REACH_MARGIN", margin)
+        monkeypatch.setattr(inc, "REACH_FLOOR", 0.0)
+        d = drape("ex1", step_method="linearized")
+        _, res, f, viol, _ = d._step(d.start, ContactState(), "seed")
+        assert viol <= inc.FEASIBILITY_TOL
+        out[margin] = (f, res.nit, d.reach_misses)
+    assert out[1e300][2] == 0
+    assert out[0.0][2] > 0
+    assert out[0.0][0] == pytest.approx(out[1e300][0], rel=1e-6)
