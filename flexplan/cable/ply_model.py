@@ -1615,9 +1615,9 @@ class _JointKernel:
     stacked residual and Jacobian (``_slopes``, ``joint_values``, the log length rows,
     ``_joint_residual``, ``_one_span_rows``, the sensitivities to the log variables,
     ``_joint_jacobian_numpy``) and, after the stacked solve, the step itself
-    (``_joint_update_numpy``), in its order, in three calls. Holds the arrays fixed during
-    one solve; the step's R, J and sensitivities are new arrays each step (the caller
-    keeps or copies them)."""
+    (``_joint_update_numpy``), in its order, in three calls; without held grippers the
+    whole loop in one (``solve``). Holds the arrays fixed during one solve; the step's R,
+    J and sensitivities are new arrays each step (the caller keeps or copies them)."""
 
     def __init__(self, model: PlyModel, lay: Layout, pat: _JointPattern, span, rise, q,
                  free0, free1, fabric, chord, taut, log_excess, direction, d, pole, fresh,
