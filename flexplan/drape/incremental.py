@@ -1451,7 +1451,11 @@ class _Drape:
                     return dg * (model.pullback(g) + cs.design(gP))
 
             lo, hi = np.maximum(-1.0, u - radius), np.minimum(1.0, u + radius)
-            near, keep = _within_reach(cons, u, lo, hi)
+            # from an infeasible start SLSQP's relaxed subproblems read every row (a
+            # far one binds there once relaxed): the rows are left out only from a
+            # feasible one
+            near, keep = (_within_reach(cons, u, lo, hi) if viol <= FEASIBILITY_TOL
+                          else (cons, None))
             bounds = list(zip(lo, hi, strict=True))
             options = {"maxiter": 100, "ftol": LINEAR_SUBPROBLEM_FTOL}
             r = minimize(flin, u, jac=glin, method="SLSQP", bounds=bounds, constraints=near,
