@@ -69,11 +69,6 @@ LINEAR_ACCEPT = 0.1
 LINEAR_FTOL = 1e-6
 LINEAR_MIN_STEP = 1e-7
 LINEAR_SUBPROBLEM_FTOL = 1e-9
-#: A constraint row farther from binding than this many times the change the trust region
-#: allows it, plus the floor [move limits], is left out of the linearized subproblem and
-#: checked at its answer (``_within_reach``).
-REACH_MARGIN = 2.0
-REACH_FLOOR = 1e-3
 #: The first trust radii [move limits] of ``step_method`` "auto"'s further linearized
 #: plans, each tried when the plans before are not ok, before SLSQP's (``_plan_auto``).
 RETRY_LINEAR_RADII = (0.125, 0.0625)
@@ -168,29 +163,6 @@ def _scaled_constraints(cs: ConstraintSet, x0: FloatArray, radius: float,
         return last[1]
 
     return [{"type": "ineq", "fun": lambda v: both(v)[0], "jac": lambda v: both(v)[1]}]
-
-
-def _within_reach(cons: list[dict[str, Any]], u: FloatArray, lo: FloatArray,
-                  hi: FloatArray) -> tuple[list[dict[str, Any]], np.ndarray | None]:
-    """The rows of the scaled constraints ``cons`` (``_scaled_constraints``) that can
-    become active in the box ``lo`` <= v <= ``hi`` around ``u`` [move limits]: those whose
-    value at ``u`` is at most ``REACH_MARGIN`` times the largest change the box allows to
-    first order (sum of |dc/dv| times the box's reach per coordinate), plus
-    ``REACH_FLOOR``. Returns the constraints of those rows and which rows they are (None
-    when every row is kept). The rest cannot bind within the box (the constraints are
-    cheap, smooth and far less curved than the margin allows for), so SLSQP goes without
-    them; the caller checks them at its answer (``_Drape._linear_step``). Why: SLSQP's
-    quadratic subproblem costs about rows x variables^2 an iteration (the gentle 6x4
-    kit's seed phase: 206 rows, ~80 of them within reach, 6.0 -> 4.5 ms an iteration)."""
-    fun, jac = cons[0]["fun"], cons[0]["jac"]
-    reach = np.abs(jac(u)) @ np.maximum(hi - u, u - lo)
-    keep = fun(u) <= REACH_MARGIN * reach + REACH_FLOOR
-    if keep.all():
-        return cons, None
-    if not keep.any():
-        return [], keep
-    return [{"type": "ineq", "fun": lambda v: fun(v)[keep],
-             "jac": lambda v: jac(v)[keep]}], keep
 
 
 def _project(cs: ConstraintSet, x0: FloatArray, u: FloatArray, radius: float,
@@ -547,8 +519,6 @@ class _Drape:
                  linear_radius: float = LINEAR_RADIUS):
         self.problem = problem
         self.linear_radius = linear_radius  #: first trust radius of a linearized step
-        #: linearized subproblems solved again because a row ``_within_reach`` left out bound
-        self.reach_misses = 0
         self.surface = problem.surface
         self.ply = problem.ply
         self.grid = problem.ply.grid
@@ -1451,20 +1421,9 @@ class _Drape:
                     return dg * (model.pullback(g) + cs.design(gP))
 
             lo, hi = np.maximum(-1.0, u - radius), np.minimum(1.0, u + radius)
-            # from an infeasible start SLSQP's relaxed subproblems read every row (a
-            # far one binds there once relaxed): the rows are left out only from a
-            # feasible one
-            near, keep = (_within_reach(cons, u, lo, hi) if viol <= FEASIBILITY_TOL
-                          else (cons, None))
-            bounds = list(zip(lo, hi, strict=True))
-            options = {"maxiter": 100, "ftol": LINEAR_SUBPROBLEM_FTOL}
-            r = minimize(flin, u, jac=glin, method="SLSQP", bounds=bounds, constraints=near,
-                         options=options)
-            if keep is not None and np.min(cons[0]["fun"](r.x)[~keep]) < 0.0:
-                # a row left out binds after all: the subproblem again with every row
-                self.reach_misses += 1
-                r = minimize(flin, u, jac=glin, method="SLSQP", bounds=bounds,
-                             constraints=cons, options=options)
+            r = minimize(flin, u, jac=glin, method="SLSQP", bounds=list(zip(lo, hi, strict=True)),
+                         constraints=cons,
+                         options={"maxiter": 100, "ftol": LINEAR_SUBPROBLEM_FTOL})
             v = np.clip(r.x, lo, hi)
             step = float(np.max(np.abs(v - u), initial=0.0))
             pred = f - flin(v)
