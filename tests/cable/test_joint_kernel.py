@@ -72,7 +72,6 @@ def test_the_kernels_step_is_numpys(monkeypatch, kit, cbeam):
     after the solve (``update``: ``exp`` likewise, but no plan of this machine told
     them apart)."""
     monkeypatch.setattr(beam, "USE_COMPILED", True)  # (built: this module runs)
-    monkeypatch.setattr(pm, "FUSED_JOINT", False)  # the kernel's steps one by one
     problem, states = linear_states(*kit)
     steps = []
     init = pm._JointKernel.__init__
@@ -156,52 +155,6 @@ def test_the_kernels_step_is_numpys(monkeypatch, kit, cbeam):
         assert one_span, "Example 2's drape should meet grippers with one slack edge span"
 
 
-@pytest.mark.parametrize("kit", [("krogh2019-2d", "krogh2019-2d", 4),
-                                 ("krogh2019-3d", "krogh2019-ex2", 6)])
-def test_the_fused_joint_newton_ends_where_the_loop_of_kernel_steps_ends(monkeypatch, kit,
-                                                                         cbeam):
-    """Along the same drapes, single evaluations and batches from the same warm starts:
-    the joint Newton in one call (``_JointKernel.solve``) and the loop of the kernel's
-    steps end in the same place: the same evaluations by it (and the same exits of the
-    rest), the same span forces and tilts to the solve's tolerance (its own solver of
-    each copy's system differs from numpy's LAPACK by round-off)."""
-    monkeypatch.setattr(beam, "USE_COMPILED", True)
-    problem, states = linear_states(*kit)
-    calls = []
-    solve = pm._JointKernel.solve
-
-    def counting(self, *args):
-        calls.append(self.B)
-        return solve(self, *args)
-
-    monkeypatch.setattr(pm._JointKernel, "solve", counting)
-    rng = np.random.default_rng(3)
-    compared = 0
-    for P, state in states:
-        Ps = P[None] + 1e-6 * rng.standard_normal((4, *P.shape))
-        if problem.surface.dim == 2:
-            Ps[:, :, 1] = 0.0
-        out = {}
-        for fused in (True, False):
-            monkeypatch.setattr(pm, "FUSED_JOINT", fused)
-            model = PlyModel(problem.ply, problem.surface)
-            evs = [model.evaluate(P, state), model.evaluate(Ps[0], state),
-                   *model.evaluate_batch(Ps[1:], state)]
-            out[fused] = (evs, model.fast_solves, +model.joint_exits)  # (no zero counts)
-        (evs, fast, exits), (ref, ref_fast, ref_exits) = out[True], out[False]
-        assert fast == ref_fast
-        assert exits == ref_exits
-        for e, r in zip(evs, ref, strict=True):
-            assert e.converged == r.converged
-            np.testing.assert_array_equal(e.taut, r.taut)
-            np.testing.assert_allclose(e.H, r.H, rtol=1e-9, atol=1e-12)
-            np.testing.assert_allclose(e.tilt, r.tilt, rtol=0, atol=1e-10)
-            np.testing.assert_allclose(e.points, r.points, rtol=0, atol=1e-10)
-            compared += 1
-    assert len(calls) > 10 and max(calls) > 1  # singles and batches went through it
-    assert compared > 20
-
-
 def test_mismatched_arrays_are_refused(cbeam):
     _cbeam = cbeam
     f = np.zeros(3)
@@ -224,16 +177,3 @@ def test_mismatched_arrays_are_refused(cbeam):
         _cbeam.joint_residual(tuple(bad), 1.0, 1.0, 1, 3, f, np.zeros(4), *out)
     with pytest.raises(ValueError, match="R: 3 items, expected 6"):
         _cbeam.joint_residual(fixed, 1.0, 1.0, 2, 3, f, np.zeros(4), *out)
-    # the whole solve reads the same tuples: a short one, or state arrays of the wrong
-    # size, are refused before any step
-    jac = (f, b, f, i, i, f, i, i, i, np.zeros(0, dtype=np.int64),
-           np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
-    upd = (f, f, b, b, np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
-    state = (f.copy(), np.zeros(4), np.ones(1, bool), np.zeros(1, bool), np.zeros(2, bool))
-    with pytest.raises(ValueError, match="21 fixed arrays"):
-        _cbeam.joint_solve((f,), jac, upd, 1.0, 1.0, 1, 3, 0, 2, 1.0, 1.0, 0.25, 1e-7, 10,
-                           1e-9, *state)
-    state = (f.copy(), np.zeros(4), np.ones(2, bool), np.zeros(1, bool), np.zeros(2, bool))
-    with pytest.raises(ValueError, match="alive: 2 items, expected 1"):
-        _cbeam.joint_solve(fixed, jac, upd, 1.0, 1.0, 1, 3, 0, 2, 1.0, 1.0, 0.25, 1e-7, 10,
-                           1e-9, *state)
