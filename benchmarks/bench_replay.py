@@ -35,16 +35,16 @@ def record(args: argparse.Namespace) -> None:
     problem = load_problem(ROOT / f"molds/{args.mold}.yaml", ROOT / f"plies/{args.ply}.yaml")
     problem = replace(problem, settings=replace(problem.settings,
                                                 max_iterations=args.iterations))
-    calls: list[tuple[str, np.ndarray, object, bool]] = []
+    calls: list[tuple[str, np.ndarray, object, bool, bool]] = []
     single, batch = PlyModel.evaluate, PlyModel.evaluate_batch
 
     def rec_single(self, positions, state=None):
-        calls.append(("single", np.array(positions, dtype=float), state, False))
+        calls.append(("single", np.array(positions, dtype=float), state, False, True))
         return single(self, positions, state)
 
-    def rec_batch(self, positions, state=None, predict=True):
-        calls.append(("batch", np.array(positions, dtype=float), state, predict))
-        return batch(self, positions, state, predict)
+    def rec_batch(self, positions, state=None, predict=True, nested=True):
+        calls.append(("batch", np.array(positions, dtype=float), state, predict, nested))
+        return batch(self, positions, state, predict, nested)
 
     PlyModel.evaluate, PlyModel.evaluate_batch = rec_single, rec_batch  # type: ignore
     try:
@@ -64,22 +64,23 @@ def replay(args: argparse.Namespace) -> None:
     with Path(args.file).open("rb") as f:
         rec = pickle.load(f)
     problem = load_problem(ROOT / f"molds/{rec['mold']}.yaml", ROOT / f"plies/{rec['ply']}.yaml")
-    # (kind, positions, state, predict); recordings before the predictor: no predict
-    calls = [c if len(c) == 4 else (*c, True) for c in rec["calls"][: args.calls]]
+    # (kind, positions, state, predict, nested); recordings before the predictor have
+    # neither, before session 29's batches without the nested solve no nested flag
+    calls = [(*c, True, True)[:5] for c in rec["calls"][: args.calls]]
     n = sum(1 if c[0] == "single" else len(c[1]) for c in calls)
     n_single = sum(1 for c in calls if c[0] == "single")
     for run in range(args.runs):
         model = PlyModel(problem.ply, problem.surface)
         t_single = t_batch = 0.0
         unconverged = 0
-        for kind, P, state, predict in calls:
+        for kind, P, state, predict, nested in calls:
             t0 = time.perf_counter()
             if kind == "single":
                 ev = model.evaluate(P, state)
                 t_single += time.perf_counter() - t0
                 unconverged += not ev.converged
             else:
-                model.evaluate_batch(P, state, predict)
+                model.evaluate_batch(P, state, predict, nested)
                 t_batch += time.perf_counter() - t0
         total = t_single + t_batch
         print(f"run {run + 1}: {n} evaluations in {total:.1f} s ({n / total:.0f}/s); "
@@ -113,10 +114,10 @@ def paths(problem, calls) -> None:
     spent: dict[str, float] = {}
     t_batch = 0.0
     try:
-        for kind, P, state, predict in calls:
+        for kind, P, state, predict, nested in calls:
             t0 = time.perf_counter()
             if kind == "batch":
-                model.evaluate_batch(P, state, predict)
+                model.evaluate_batch(P, state, predict, nested)
                 t_batch += time.perf_counter() - t0
                 continue
             fast, inherited = model.fast_solves, model.inherited_solves
