@@ -32,6 +32,7 @@
 #include <Python.h>
 #include <complex.h>
 #include <math.h>
+#include <stdint.h>
 
 #define SERIES 0
 #define COMPRESSION 1
@@ -716,7 +717,7 @@ static PyObject *py_newton_loop(PyObject *self, PyObject *args)
  * are taken in its order (entry by entry from 0.0). */
 
 typedef struct {
-    Py_buffer v[40];
+    Py_buffer v[48];
     int got;
 } bufs_t;
 
@@ -766,6 +767,123 @@ static inline double nan_max(double acc, double a)
     return (isnan(a) || a > acc) ? a : acc;
 }
 
+/* The fixed arrays of ``joint_residual`` (``_JointKernel.fixed_r``): span .. one_grip */
+typedef struct {
+    const double *span, *rise, *q, *fabric, *chord, *log_excess, *dir, *d, *r_sign;
+    const unsigned char *fe0, *fe1, *taut, *is_fixed;
+    const long long *grip, *r_index, *r_moment, *r_dir, *rows, *one_row, *one_span,
+        *one_grip;
+    Py_ssize_t ns, nd, nr, no;
+    int dim;
+} res_fixed_t;
+
+static int take_res_fixed(bufs_t *b, PyObject *fx, res_fixed_t *f)
+{
+    if (!PyTuple_Check(fx) || PyTuple_GET_SIZE(fx) != 21) {
+        PyErr_SetString(PyExc_ValueError, "joint_residual: 21 fixed arrays expected");
+        return 0;
+    }
+#define FX(k) PyTuple_GET_ITEM(fx, k)
+    Py_ssize_t ns;
+    int ok = take(b, FX(0), 'd', -1, 0, "span", &f->span, &ns)
+             && take(b, FX(1), 'd', ns, 0, "rise", &f->rise, NULL)
+             && take(b, FX(2), 'd', ns, 0, "q", &f->q, NULL)
+             && take(b, FX(3), 'b', ns, 0, "free0", &f->fe0, NULL)
+             && take(b, FX(4), 'b', ns, 0, "free1", &f->fe1, NULL)
+             && take(b, FX(5), 'd', ns, 0, "fabric", &f->fabric, NULL)
+             && take(b, FX(6), 'd', ns, 0, "chord", &f->chord, NULL)
+             && take(b, FX(7), 'b', ns, 0, "taut", &f->taut, NULL)
+             && take(b, FX(8), 'd', ns, 0, "log_excess", &f->log_excess, NULL)
+             && take(b, FX(9), 'i', 2 * ns, 0, "grip", &f->grip, NULL)
+             && take(b, FX(10), 'b', 2 * ns, 0, "is_fixed", &f->is_fixed, NULL)
+             && take(b, FX(11), 'd', 2 * ns, 0, "direction", &f->dir, NULL)
+             && take(b, FX(12), 'd', -1, 0, "d", &f->d, &f->nd)
+             && take(b, FX(13), 'i', -1, 0, "r_index", &f->r_index, &f->nr)
+             && take(b, FX(14), 'i', f->nr, 0, "r_moment", &f->r_moment, NULL)
+             && take(b, FX(15), 'd', f->nr, 0, "r_sign", &f->r_sign, NULL)
+             && take(b, FX(16), 'i', f->nr, 0, "r_dir", &f->r_dir, NULL)
+             && take(b, FX(17), 'i', ns, 0, "rows", &f->rows, NULL)
+             && take(b, FX(18), 'i', -1, 0, "one_row", &f->one_row, &f->no)
+             && take(b, FX(19), 'i', f->no, 0, "one_span", &f->one_span, NULL)
+             && take(b, FX(20), 'i', f->no, 0, "one_grip", &f->one_grip, NULL);
+#undef FX
+    f->ns = ok ? ns : 0;
+    f->dim = ok && ns > 0 ? (int)(f->nd / ns) : 1;
+    return ok;
+}
+
+/* sizes and indices of ``f`` against B copies of m unknowns and nt tilt entries */
+static int check_res(const res_fixed_t *f, Py_ssize_t B, Py_ssize_t m, Py_ssize_t nt)
+{
+    Py_ssize_t ns = f->ns;
+    int dim = f->dim;
+    if (B < 1 || ns % B != 0 || f->nd != (Py_ssize_t)dim * ns || dim < 1 || dim > 2
+        || nt % 2 != 0 || (f->no > 0 && dim != 2)) {
+        PyErr_SetString(PyExc_ValueError, "joint_residual: inconsistent sizes");
+        return 0;
+    }
+    return indices_in(f->grip, 2 * ns, 0, nt / 2, "grip")
+           && indices_in(f->r_index, f->nr, 0, B * m, "r_index")
+           && indices_in(f->r_moment, f->nr, 0, 2 * ns, "r_moment")
+           && indices_in(f->r_dir, f->nr, 0, ns * (dim + 1), "r_dir")
+           && indices_in(f->rows, ns, 0, B * m, "rows")
+           && indices_in(f->one_row, f->no, 0, B * m - 1, "one_row")
+           && indices_in(f->one_span, f->no, 0, ns, "one_span")
+           && indices_in(f->one_grip, f->no, 0, nt / 2, "one_grip");
+}
+
+/* One step's residual: end slopes, joint_values, the stacked residual R (B*m,) with
+ * the one-span rows, per copy whether a value is not finite and the largest relative
+ * length residual. Work arrays: slopes (2 ns), L (ns), M (2 ns); S (9 ns) is kept for
+ * the Jacobian. */
+static void residual_core(const res_fixed_t *f, double EI, double scale, Py_ssize_t B,
+                          Py_ssize_t m, const double *H, const double *tilt, double *slopes,
+                          double *L, double *M, double *S, double *r_len, double *oc,
+                          double *R, unsigned char *bad, double *rel)
+{
+    Py_ssize_t ns = f->ns, n1 = ns / B;
+    int dim = f->dim;
+    for (Py_ssize_t i = 0; i < ns; ++i) {
+        for (int e = 0; e < 2; ++e) {
+            const double *t = tilt + 2 * f->grip[2 * i + e];
+            slopes[2 * i + e] = f->is_fixed[2 * i + e]
+                                    ? 0.0
+                                    : t[0] * f->dir[2 * i] + t[1] * f->dir[2 * i + 1];
+        }
+        joint_values(f->span[i], f->rise[i], f->q[i], EI, H[i], slopes[2 * i],
+                     slopes[2 * i + 1], f->fe0[i], f->fe1[i], &L[i], &M[2 * i], &S[i], ns);
+    }
+    for (Py_ssize_t k = 0; k < B; ++k) {
+        bad[k] = 0;
+        rel[k] = -INFINITY;
+    }
+    for (Py_ssize_t k = 0; k < B * m; ++k)
+        R[k] = 0.0;
+    for (Py_ssize_t i = 0; i < ns; ++i) { /* a taut span: no length row, no moments */
+        int t = f->taut[i];
+        r_len[i] = t ? 0.0 : L[i] - f->fabric[i];
+        oc[i] = L[i] - f->chord[i];
+        double r_log = t ? 0.0 : log(oc[i]) - f->log_excess[i];
+        if (t)
+            M[2 * i] = M[2 * i + 1] = 0.0; /* (the moments R reads, in place) */
+        Py_ssize_t c = i / n1;
+        if (!(isfinite(r_log) && isfinite(M[2 * i]) && isfinite(M[2 * i + 1])))
+            bad[c] = 1;
+        rel[c] = nan_max(rel[c], fabs(r_len[i] / f->fabric[i]));
+    }
+    for (Py_ssize_t k = 0; k < f->nr; ++k)
+        R[f->r_index[k]] += (M[f->r_moment[k]] * f->r_sign[k]) * factor(f->d, dim, f->r_dir[k]);
+    for (Py_ssize_t i = 0; i < ns; ++i)
+        R[f->rows[i]] = f->taut[i] ? 0.0 : log(oc[i]) - f->log_excess[i];
+    for (Py_ssize_t k = 0; k < f->no; ++k) {
+        long long rx = f->one_row[k], ry = rx + 1;
+        double ex = f->d[2 * f->one_span[k]], ey = f->d[2 * f->one_span[k] + 1];
+        const double *g = tilt + 2 * f->one_grip[k];
+        R[rx] = ex * R[rx] + ey * R[ry];
+        R[ry] = scale * (ex * g[1] - ey * g[0]);
+    }
+}
+
 static PyObject *py_joint_residual(PyObject *self, PyObject *args)
 {
     PyObject *fx, *o[11];
@@ -775,176 +893,103 @@ static PyObject *py_joint_residual(PyObject *self, PyObject *args)
                           &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6], &o[7], &o[8],
                           &o[9], &o[10]))
         return NULL;
-    if (PyTuple_GET_SIZE(fx) != 21) {
-        PyErr_SetString(PyExc_ValueError, "joint_residual: 21 fixed arrays expected");
-        return NULL;
-    }
-#define FX(k) PyTuple_GET_ITEM(fx, k)
     bufs_t b = {.got = 0};
-    const double *span, *rise, *q, *fabric, *chord, *log_excess, *dir, *d, *r_sign, *H,
-        *tilt;
-    const unsigned char *fe0, *fe1, *taut, *is_fixed;
-    const long long *grip, *r_index, *r_moment, *r_dir, *rows, *one_row, *one_span,
-        *one_grip;
+    res_fixed_t f;
+    const double *H, *tilt;
     double *slopes, *L, *M, *S, *r_len, *oc, *R, *rel;
     unsigned char *bad;
-    Py_ssize_t ns, nd, nr, no, nt;
-    int ok = take(&b, FX(0), 'd', -1, 0, "span", &span, &ns)
-             && take(&b, FX(1), 'd', ns, 0, "rise", &rise, NULL)
-             && take(&b, FX(2), 'd', ns, 0, "q", &q, NULL)
-             && take(&b, FX(3), 'b', ns, 0, "free0", &fe0, NULL)
-             && take(&b, FX(4), 'b', ns, 0, "free1", &fe1, NULL)
-             && take(&b, FX(5), 'd', ns, 0, "fabric", &fabric, NULL)
-             && take(&b, FX(6), 'd', ns, 0, "chord", &chord, NULL)
-             && take(&b, FX(7), 'b', ns, 0, "taut", &taut, NULL)
-             && take(&b, FX(8), 'd', ns, 0, "log_excess", &log_excess, NULL)
-             && take(&b, FX(9), 'i', 2 * ns, 0, "grip", &grip, NULL)
-             && take(&b, FX(10), 'b', 2 * ns, 0, "is_fixed", &is_fixed, NULL)
-             && take(&b, FX(11), 'd', 2 * ns, 0, "direction", &dir, NULL)
-             && take(&b, FX(12), 'd', -1, 0, "d", &d, &nd)
-             && take(&b, FX(13), 'i', -1, 0, "r_index", &r_index, &nr)
-             && take(&b, FX(14), 'i', nr, 0, "r_moment", &r_moment, NULL)
-             && take(&b, FX(15), 'd', nr, 0, "r_sign", &r_sign, NULL)
-             && take(&b, FX(16), 'i', nr, 0, "r_dir", &r_dir, NULL)
-             && take(&b, FX(17), 'i', ns, 0, "rows", &rows, NULL)
-             && take(&b, FX(18), 'i', -1, 0, "one_row", &one_row, &no)
-             && take(&b, FX(19), 'i', no, 0, "one_span", &one_span, NULL)
-             && take(&b, FX(20), 'i', no, 0, "one_grip", &one_grip, NULL)
-             && take(&b, o[0], 'd', ns, 0, "H", &H, NULL)
-             && take(&b, o[1], 'd', -1, 0, "tilt", &tilt, &nt)
-             && take(&b, o[2], 'd', 2 * ns, 1, "slopes", &slopes, NULL)
-             && take(&b, o[3], 'd', ns, 1, "length", &L, NULL)
-             && take(&b, o[4], 'd', 2 * ns, 1, "moments", &M, NULL)
-             && take(&b, o[5], 'd', 9 * ns, 1, "sensitivities", &S, NULL)
-             && take(&b, o[6], 'd', ns, 1, "r_len", &r_len, NULL)
-             && take(&b, o[7], 'd', ns, 1, "over_chord", &oc, NULL)
-             && take(&b, o[8], 'd', B * m, 1, "R", &R, NULL)
-             && take(&b, o[9], 'b', B, 1, "bad", &bad, NULL)
-             && take(&b, o[10], 'd', B, 1, "rel", &rel, NULL);
-#undef FX
-    int dim = ns > 0 ? (int)(nd / ns) : 1;
-    if (ok && (B < 1 || ns % B != 0 || nd != (Py_ssize_t)dim * ns || dim < 1 || dim > 2
-               || nt % 2 != 0 || (no > 0 && dim != 2))) {
-        PyErr_SetString(PyExc_ValueError, "joint_residual: inconsistent sizes");
-        ok = 0;
-    }
-    ok = ok && indices_in(grip, 2 * ns, 0, nt / 2, "grip")
-         && indices_in(r_index, nr, 0, B * m, "r_index")
-         && indices_in(r_moment, nr, 0, 2 * ns, "r_moment")
-         && indices_in(r_dir, nr, 0, ns * (dim + 1), "r_dir")
-         && indices_in(rows, ns, 0, B * m, "rows")
-         && indices_in(one_row, no, 0, B * m - 1, "one_row")
-         && indices_in(one_span, no, 0, ns, "one_span")
-         && indices_in(one_grip, no, 0, nt / 2, "one_grip");
+    Py_ssize_t nt;
+    int ok = take_res_fixed(&b, fx, &f);
+    Py_ssize_t ns = f.ns;
+    ok = ok && take(&b, o[0], 'd', ns, 0, "H", &H, NULL)
+         && take(&b, o[1], 'd', -1, 0, "tilt", &tilt, &nt)
+         && take(&b, o[2], 'd', 2 * ns, 1, "slopes", &slopes, NULL)
+         && take(&b, o[3], 'd', ns, 1, "length", &L, NULL)
+         && take(&b, o[4], 'd', 2 * ns, 1, "moments", &M, NULL)
+         && take(&b, o[5], 'd', 9 * ns, 1, "sensitivities", &S, NULL)
+         && take(&b, o[6], 'd', ns, 1, "r_len", &r_len, NULL)
+         && take(&b, o[7], 'd', ns, 1, "over_chord", &oc, NULL)
+         && take(&b, o[8], 'd', B * m, 1, "R", &R, NULL)
+         && take(&b, o[9], 'b', B, 1, "bad", &bad, NULL)
+         && take(&b, o[10], 'd', B, 1, "rel", &rel, NULL) && check_res(&f, B, m, nt);
     if (!ok) {
         release_all(&b);
         return NULL;
     }
-    Py_ssize_t n1 = ns / B;
     Py_BEGIN_ALLOW_THREADS
-    for (Py_ssize_t i = 0; i < ns; ++i) {
-        for (int e = 0; e < 2; ++e) {
-            const double *t = tilt + 2 * grip[2 * i + e];
-            slopes[2 * i + e] = is_fixed[2 * i + e]
-                                    ? 0.0
-                                    : t[0] * dir[2 * i] + t[1] * dir[2 * i + 1];
-        }
-        joint_values(span[i], rise[i], q[i], EI, H[i], slopes[2 * i], slopes[2 * i + 1],
-                     fe0[i], fe1[i], &L[i], &M[2 * i], &S[i], ns);
-    }
-    for (Py_ssize_t k = 0; k < B; ++k) {
-        bad[k] = 0;
-        rel[k] = -INFINITY;
-    }
-    for (Py_ssize_t k = 0; k < B * m; ++k)
-        R[k] = 0.0;
-    for (Py_ssize_t i = 0; i < ns; ++i) { /* a taut span: no length row, no moments */
-        int t = taut[i];
-        r_len[i] = t ? 0.0 : L[i] - fabric[i];
-        oc[i] = L[i] - chord[i];
-        double r_log = t ? 0.0 : log(oc[i]) - log_excess[i];
-        if (t)
-            M[2 * i] = M[2 * i + 1] = 0.0; /* (the moments R reads, in place) */
-        Py_ssize_t c = i / n1;
-        if (!(isfinite(r_log) && isfinite(M[2 * i]) && isfinite(M[2 * i + 1])))
-            bad[c] = 1;
-        rel[c] = nan_max(rel[c], fabs(r_len[i] / fabric[i]));
-    }
-    for (Py_ssize_t k = 0; k < nr; ++k)
-        R[r_index[k]] += (M[r_moment[k]] * r_sign[k]) * factor(d, dim, r_dir[k]);
-    for (Py_ssize_t i = 0; i < ns; ++i)
-        R[rows[i]] = taut[i] ? 0.0 : log(oc[i]) - log_excess[i];
-    for (Py_ssize_t k = 0; k < no; ++k) {
-        long long rx = one_row[k], ry = rx + 1;
-        double ex = d[2 * one_span[k]], ey = d[2 * one_span[k] + 1];
-        const double *g = tilt + 2 * one_grip[k];
-        R[rx] = ex * R[rx] + ey * R[ry];
-        R[ry] = scale * (ex * g[1] - ey * g[0]);
-    }
+    residual_core(&f, EI, scale, B, m, H, tilt, slopes, L, M, S, r_len, oc, R, bad, rel);
     Py_END_ALLOW_THREADS
     release_all(&b);
     Py_RETURN_NONE;
 }
 
-static PyObject *py_joint_jacobian(PyObject *self, PyObject *args)
-{
-    PyObject *fx, *o[4];
-    double scale;
-    Py_ssize_t B, m, n1;
-    if (!PyArg_ParseTuple(args, "O!dnnnOOOO", &PyTuple_Type, &fx, &scale, &B, &m, &n1, &o[0],
-                          &o[1], &o[2], &o[3]))
-        return NULL;
-    if (PyTuple_GET_SIZE(fx) != 12) {
-        PyErr_SetString(PyExc_ValueError, "joint_jacobian: 12 fixed arrays expected");
-        return NULL;
-    }
-#define FX(k) PyTuple_GET_ITEM(fx, k)
-    bufs_t b = {.got = 0};
-    const double *pole, *d, *j_sign, *H, *oc;
+/* The fixed arrays of ``joint_jacobian`` (``_JointKernel.fixed_j``): pole .. one_span */
+typedef struct {
+    const double *pole, *d, *j_sign;
     const unsigned char *taut;
     const long long *j_index, *j_sens, *j_a, *j_b, *diag, *one_row, *one_col, *one_span;
-    double *S, *J;
     Py_ssize_t ns, nd, nj, no;
-    int ok = take(&b, FX(0), 'd', -1, 0, "pole", &pole, &ns)
-             && take(&b, FX(1), 'b', ns, 0, "taut", &taut, NULL)
-             && take(&b, FX(2), 'd', -1, 0, "d", &d, &nd)
-             && take(&b, FX(3), 'i', -1, 0, "j_index", &j_index, &nj)
-             && take(&b, FX(4), 'i', nj, 0, "j_sens", &j_sens, NULL)
-             && take(&b, FX(5), 'd', nj, 0, "j_sign", &j_sign, NULL)
-             && take(&b, FX(6), 'i', nj, 0, "j_a", &j_a, NULL)
-             && take(&b, FX(7), 'i', nj, 0, "j_b", &j_b, NULL)
-             && take(&b, FX(8), 'i', ns, 0, "diag", &diag, NULL)
-             && take(&b, FX(9), 'i', -1, 0, "one_row", &one_row, &no)
-             && take(&b, FX(10), 'i', no, 0, "one_col", &one_col, NULL)
-             && take(&b, FX(11), 'i', no, 0, "one_span", &one_span, NULL)
-             && take(&b, o[0], 'd', ns, 0, "H", &H, NULL)
-             && take(&b, o[1], 'd', ns, 0, "over_chord", &oc, NULL)
-             && take(&b, o[2], 'd', 9 * ns, 1, "sensitivities", &S, NULL)
-             && take(&b, o[3], 'd', B * m * m, 1, "J", &J, NULL);
+    int dim;
+} jac_fixed_t;
+
+static int take_jac_fixed(bufs_t *b, PyObject *fx, jac_fixed_t *f)
+{
+    if (!PyTuple_Check(fx) || PyTuple_GET_SIZE(fx) != 12) {
+        PyErr_SetString(PyExc_ValueError, "joint_jacobian: 12 fixed arrays expected");
+        return 0;
+    }
+#define FX(k) PyTuple_GET_ITEM(fx, k)
+    Py_ssize_t ns;
+    int ok = take(b, FX(0), 'd', -1, 0, "pole", &f->pole, &ns)
+             && take(b, FX(1), 'b', ns, 0, "taut", &f->taut, NULL)
+             && take(b, FX(2), 'd', -1, 0, "d", &f->d, &f->nd)
+             && take(b, FX(3), 'i', -1, 0, "j_index", &f->j_index, &f->nj)
+             && take(b, FX(4), 'i', f->nj, 0, "j_sens", &f->j_sens, NULL)
+             && take(b, FX(5), 'd', f->nj, 0, "j_sign", &f->j_sign, NULL)
+             && take(b, FX(6), 'i', f->nj, 0, "j_a", &f->j_a, NULL)
+             && take(b, FX(7), 'i', f->nj, 0, "j_b", &f->j_b, NULL)
+             && take(b, FX(8), 'i', ns, 0, "diag", &f->diag, NULL)
+             && take(b, FX(9), 'i', -1, 0, "one_row", &f->one_row, &f->no)
+             && take(b, FX(10), 'i', f->no, 0, "one_col", &f->one_col, NULL)
+             && take(b, FX(11), 'i', f->no, 0, "one_span", &f->one_span, NULL);
 #undef FX
-    int dim = ns > 0 ? (int)(nd / ns) : 1;
-    if (ok && (B < 1 || nd != (Py_ssize_t)dim * ns || dim < 1 || dim > 2 || n1 < 0
-               || n1 > m || (no > 0 && dim != 2))) {
+    f->ns = ok ? ns : 0;
+    f->dim = ok && ns > 0 ? (int)(f->nd / ns) : 1;
+    return ok;
+}
+
+static int check_jac(const jac_fixed_t *f, Py_ssize_t B, Py_ssize_t m, Py_ssize_t n1)
+{
+    Py_ssize_t ns = f->ns;
+    int dim = f->dim;
+    if (B < 1 || f->nd != (Py_ssize_t)dim * ns || dim < 1 || dim > 2 || n1 < 0 || n1 > m
+        || (f->no > 0 && dim != 2)) {
         PyErr_SetString(PyExc_ValueError, "joint_jacobian: inconsistent sizes");
-        ok = 0;
+        return 0;
     }
-    ok = ok && indices_in(j_index, nj, 0, B * m * m, "j_index")
-         && indices_in(j_sens, nj, 0, 9 * ns, "j_sens")
-         && indices_in(j_a, nj, 0, ns * (dim + 1), "j_a")
-         && indices_in(j_b, nj, 0, ns * (dim + 1), "j_b")
-         && indices_in(diag, ns, 0, B * m * m, "diag")
-         && indices_in(one_row, no, 0, B * m - 1, "one_row")
-         && indices_in(one_col, no, 0, m - 1, "one_col")
-         && indices_in(one_span, no, 0, ns, "one_span");
-    if (!ok) {
-        release_all(&b);
-        return NULL;
-    }
-    Py_BEGIN_ALLOW_THREADS
+    return indices_in(f->j_index, f->nj, 0, B * m * m, "j_index")
+           && indices_in(f->j_sens, f->nj, 0, 9 * ns, "j_sens")
+           && indices_in(f->j_a, f->nj, 0, ns * (dim + 1), "j_a")
+           && indices_in(f->j_b, f->nj, 0, ns * (dim + 1), "j_b")
+           && indices_in(f->diag, ns, 0, B * m * m, "diag")
+           && indices_in(f->one_row, f->no, 0, B * m - 1, "one_row")
+           && indices_in(f->one_col, f->no, 0, m - 1, "one_col")
+           && indices_in(f->one_span, f->no, 0, ns, "one_span");
+}
+
+/* The stacked Jacobian J (B*m*m,) of the step whose residual gave ``oc`` and ``S``: the
+ * sensitivities scaled to the log variables in place, scattered, the one-span rows, the
+ * empty tilt rows. */
+static void jacobian_core(const jac_fixed_t *f, double scale, Py_ssize_t B, Py_ssize_t m,
+                          Py_ssize_t n1, const double *H, const double *oc, double *S,
+                          double *J)
+{
+    Py_ssize_t ns = f->ns;
+    int dim = f->dim;
     /* to the log variables: d/dw = (H - H_pole) d/dH, length rows / (length - chord) */
     for (Py_ssize_t i = 0; i < ns; ++i) {
-        int t = taut[i];
-        double h_pole = t ? 1.0 : H[i] - pole[i];
+        int t = f->taut[i];
+        double h_pole = t ? 1.0 : H[i] - f->pole[i];
         double inv_oc = t ? 1.0 : 1.0 / oc[i];
         S[i] *= h_pole * inv_oc;
         S[ns + i] *= inv_oc;
@@ -954,20 +999,20 @@ static PyObject *py_joint_jacobian(PyObject *self, PyObject *args)
     }
     for (Py_ssize_t k = 0; k < B * m * m; ++k)
         J[k] = 0.0;
-    for (Py_ssize_t k = 0; k < nj; ++k)
-        J[j_index[k]] += ((S[j_sens[k]] * j_sign[k]) * factor(d, dim, j_a[k]))
-                         * factor(d, dim, j_b[k]);
+    for (Py_ssize_t k = 0; k < f->nj; ++k)
+        J[f->j_index[k]] += ((S[f->j_sens[k]] * f->j_sign[k]) * factor(f->d, dim, f->j_a[k]))
+                            * factor(f->d, dim, f->j_b[k]);
     for (Py_ssize_t i = 0; i < ns; ++i)
-        J[diag[i]] = taut[i] ? 1.0 : S[i];
-    for (Py_ssize_t k = 0; k < no; ++k) { /* ``_one_span_rows`` */
-        double *Jx = J + one_row[k] * m, *Jy = Jx + m;
-        double ex = d[2 * one_span[k]], ey = d[2 * one_span[k] + 1];
+        J[f->diag[i]] = f->taut[i] ? 1.0 : S[i];
+    for (Py_ssize_t k = 0; k < f->no; ++k) { /* ``_one_span_rows`` */
+        double *Jx = J + f->one_row[k] * m, *Jy = Jx + m;
+        double ex = f->d[2 * f->one_span[k]], ey = f->d[2 * f->one_span[k] + 1];
         for (Py_ssize_t c = 0; c < m; ++c)
             Jx[c] = ex * Jx[c] + ey * Jy[c];
         for (Py_ssize_t c = 0; c < m; ++c)
             Jy[c] = 0.0;
-        Jy[one_col[k]] = -scale * ey;
-        Jy[one_col[k] + 1] = scale * ex;
+        Jy[f->one_col[k]] = -scale * ey;
+        Jy[f->one_col[k] + 1] = scale * ex;
     }
     /* a gripper whose edge spans are all taut carries no moment: its tilt stays */
     for (Py_ssize_t c = 0; c < B; ++c)
@@ -979,70 +1024,85 @@ static PyObject *py_joint_jacobian(PyObject *self, PyObject *args)
             if (j == m)
                 row[r] = 1.0;
         }
+}
+
+static PyObject *py_joint_jacobian(PyObject *self, PyObject *args)
+{
+    PyObject *fx, *o[4];
+    double scale;
+    Py_ssize_t B, m, n1;
+    if (!PyArg_ParseTuple(args, "O!dnnnOOOO", &PyTuple_Type, &fx, &scale, &B, &m, &n1, &o[0],
+                          &o[1], &o[2], &o[3]))
+        return NULL;
+    bufs_t b = {.got = 0};
+    jac_fixed_t f;
+    const double *H, *oc;
+    double *S, *J;
+    int ok = take_jac_fixed(&b, fx, &f);
+    Py_ssize_t ns = f.ns;
+    ok = ok && take(&b, o[0], 'd', ns, 0, "H", &H, NULL)
+         && take(&b, o[1], 'd', ns, 0, "over_chord", &oc, NULL)
+         && take(&b, o[2], 'd', 9 * ns, 1, "sensitivities", &S, NULL)
+         && take(&b, o[3], 'd', B * m * m, 1, "J", &J, NULL) && check_jac(&f, B, m, n1);
+    if (!ok) {
+        release_all(&b);
+        return NULL;
+    }
+    Py_BEGIN_ALLOW_THREADS
+    jacobian_core(&f, scale, B, m, n1, H, oc, S, J);
     Py_END_ALLOW_THREADS
     release_all(&b);
     Py_RETURN_NONE;
 }
 
-/* After the stacked solve: ``_solve_joint``'s step of the copies ``act`` (their steps
- * ``step`` (len(act), m)): a copy whose step is too long ends, H and the tilts of the
- * others move (the log variables: H = pole + (H - pole) exp(dw)), a free gripper over
- * the tilt limit ends its copy, and a moving copy whose step was below ``accept`` is
- * ``small``. numpy's operations in its order, with its NaN rules (a NaN step is not
- * "too long"). The moved H and tilts go to ``H_new`` / ``tilt_new`` (copies of the
- * step's start), written only when some copy moves. Returns (moving copies, H steps
- * too long, tilt steps too long, copies over the tilt limit). */
-static PyObject *py_joint_update(PyObject *self, PyObject *args)
-{
-    PyObject *o[14];
-    Py_ssize_t m, n1, nc, N1;
-    double EI, max_slope, max_log, max_tilt, accept;
-    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOOOnnnnddddd", &o[0], &o[1], &o[2], &o[3],
-                          &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &o[12],
-                          &o[13], &m, &n1, &nc, &N1, &EI, &max_slope, &max_log, &max_tilt,
-                          &accept))
-        return NULL;
-    bufs_t b = {.got = 0};
-    const double *step, *H, *pole, *span;
-    const long long *act, *all_grips, *free_grips;
+/* The fixed arrays of ``joint_update`` (``_JointKernel.fixed_u``) and its sizes */
+typedef struct {
+    const double *pole, *span;
     const unsigned char *slack, *fresh;
-    unsigned char *alive, *went_over, *small;
-    double *H_new, *tilt_new;
-    Py_ssize_t na, nstep, ns, B, nt, nf, ng;
-    int ok = take(&b, o[0], 'd', -1, 0, "step", &step, &nstep)
-             && take(&b, o[1], 'i', -1, 0, "act", &act, &na)
-             && take(&b, o[2], 'b', -1, 1, "alive", &alive, &B)
-             && take(&b, o[3], 'd', -1, 0, "H", &H, &ns)
-             && take(&b, o[4], 'd', ns, 0, "pole", &pole, NULL)
-             && take(&b, o[5], 'd', ns, 0, "span", &span, NULL)
-             && take(&b, o[6], 'b', ns, 0, "slack", &slack, NULL)
-             && take(&b, o[7], 'b', ns, 0, "fresh", &fresh, NULL)
-             && take(&b, o[8], 'i', B * nc, 0, "all_grips", &all_grips, NULL)
-             && take(&b, o[9], 'i', -1, 0, "free_grips", &free_grips, &nf)
-             && take(&b, o[10], 'd', ns, 1, "H_new", &H_new, NULL)
-             && take(&b, o[11], 'd', -1, 1, "tilt_new", &tilt_new, &nt)
-             && take(&b, o[12], 'b', -1, 1, "went_over", &went_over, &ng)
-             && take(&b, o[13], 'b', B, 1, "small", &small, NULL);
-    int dim = nc > 0 ? (int)((m - n1) / nc) : 1;
-    if (ok && (n1 < 1 || N1 < 1 || nstep != na * m || ns != B * n1 || nt != 2 * ng
-               || ng != B * N1 || dim < 1 || dim > 2 || n1 + nc * dim != m)) {
+    const long long *all_grips, *free_grips;
+    Py_ssize_t ns, nf, B, m, n1, nc, N1;
+    int dim;
+    double EI, max_slope, max_log, max_tilt, accept;
+} upd_fixed_t;
+
+/* pole, span, slack, fresh, all_grips, free_grips of ``fx`` (the fixed tuple) for B copies */
+static int take_upd_fixed(bufs_t *b, PyObject *const *fx, upd_fixed_t *f)
+{
+    Py_ssize_t ns = f->B * f->n1;
+    return take(b, fx[0], 'd', ns, 0, "pole", &f->pole, NULL)
+           && take(b, fx[1], 'd', ns, 0, "span", &f->span, NULL)
+           && take(b, fx[2], 'b', ns, 0, "slack", &f->slack, NULL)
+           && take(b, fx[3], 'b', ns, 0, "fresh", &f->fresh, NULL)
+           && take(b, fx[4], 'i', f->B * f->nc, 0, "all_grips", &f->all_grips, NULL)
+           && take(b, fx[5], 'i', -1, 0, "free_grips", &f->free_grips, &f->nf);
+}
+
+static int check_upd(upd_fixed_t *f, Py_ssize_t ns, Py_ssize_t nt, Py_ssize_t ng)
+{
+    f->ns = ns;
+    f->dim = f->nc > 0 ? (int)((f->m - f->n1) / f->nc) : 1;
+    if (f->n1 < 1 || f->N1 < 1 || ns != f->B * f->n1 || nt != 2 * ng || ng != f->B * f->N1
+        || f->dim < 1 || f->dim > 2 || f->n1 + f->nc * f->dim != f->m) {
         PyErr_SetString(PyExc_ValueError, "joint_update: inconsistent sizes");
-        ok = 0;
+        return 0;
     }
-    ok = ok && indices_in(act, na, 0, B, "act")
-         && indices_in(all_grips, B * nc, 0, ng, "all_grips")
-         && indices_in(free_grips, nf, 0, ng, "free_grips");
-    unsigned char *hit = ok ? PyMem_Calloc(B > 0 ? B : 1, 1) : NULL;
-    if (ok && hit == NULL) {
-        PyErr_NoMemory();
-        ok = 0;
-    }
-    if (!ok) {
-        release_all(&b);
-        return NULL;
-    }
+    return indices_in(f->all_grips, f->B * f->nc, 0, ng, "all_grips")
+           && indices_in(f->free_grips, f->nf, 0, ng, "free_grips");
+}
+
+/* After the stacked solve: the step of the copies ``act`` (``na`` of them, their steps
+ * ``step`` (na, m)); ``hit`` (B,) zeroed work. counts: moving copies, H steps too long,
+ * tilt steps too long, copies over the tilt limit. */
+static void update_core(const upd_fixed_t *f, const double *step, const long long *act,
+                        Py_ssize_t na, unsigned char *alive, const double *H, double *H_new,
+                        double *tilt_new, unsigned char *went_over, unsigned char *small,
+                        unsigned char *hit, long long counts[4])
+{
+    Py_ssize_t B = f->B, m = f->m, n1 = f->n1, nc = f->nc;
+    int dim = f->dim;
+    const double *pole = f->pole, *span = f->span;
+    const unsigned char *slack = f->slack, *fresh = f->fresh;
     long long moving = 0, h_far = 0, t_far = 0, n_over = 0;
-    Py_BEGIN_ALLOW_THREADS
     for (Py_ssize_t c = 0; c < B; ++c)
         small[c] = 0;
     /* steps too long: their copies are left to the nested solve */
@@ -1058,7 +1118,7 @@ static PyObject *py_joint_update(PyObject *self, PyObject *args)
         }
         for (Py_ssize_t j = n1; j < m; ++j)
             mt = nan_max(mt, fabs(zero ? 0.0 : row[j]));
-        int far_H = mw > max_log, far_t = mt > max_tilt;
+        int far_H = mw > f->max_log, far_t = mt > f->max_tilt;
         h_far += far_H && alive[c];
         t_far += far_t && !far_H && alive[c];
         if (far_H || far_t)
@@ -1077,17 +1137,17 @@ static PyObject *py_joint_update(PyObject *self, PyObject *args)
                     H_new[sp] = pole[sp] + (H[sp] - pole[sp]) * exp(row[i]);
             }
             for (Py_ssize_t j = 0; j < nc; ++j) {
-                double *t = tilt_new + 2 * all_grips[c * nc + j];
+                double *t = tilt_new + 2 * f->all_grips[c * nc + j];
                 for (int k = 0; k < dim; ++k)
                     t[k] += row[n1 + j * dim + k];
             }
         }
         /* a free gripper over the tilt limit ends its copy */
-        for (Py_ssize_t f = 0; f < nf; ++f) {
-            const double *t = tilt_new + 2 * free_grips[f];
-            if (sqrt(t[0] * t[0] + t[1] * t[1]) > max_slope) {
-                long long c = free_grips[f] / N1;
-                went_over[free_grips[f]] |= alive[c];
+        for (Py_ssize_t g = 0; g < f->nf; ++g) {
+            const double *t = tilt_new + 2 * f->free_grips[g];
+            if (sqrt(t[0] * t[0] + t[1] * t[1]) > f->max_slope) {
+                long long c = f->free_grips[g] / f->N1;
+                went_over[f->free_grips[g]] |= alive[c];
                 hit[c] = 1;
             }
         }
@@ -1103,21 +1163,260 @@ static PyObject *py_joint_update(PyObject *self, PyObject *args)
             double mh = -INFINITY, mt = 0.0;
             for (Py_ssize_t i = 0; i < n1; ++i) {
                 Py_ssize_t sp = c * n1 + i;
-                double scale_H = fabs(H_new[sp]) + EI / (span[sp] * span[sp]);
+                double scale_H = fabs(H_new[sp]) + f->EI / (span[sp] * span[sp]);
                 mh = nan_max(mh, slack[sp] ? fabs(H_new[sp] - H[sp]) / scale_H : 0.0);
             }
             for (Py_ssize_t j = n1; j < m; ++j)
                 mt = nan_max(mt, fabs(row[j]));
-            small[c] = mh < accept && mt < accept && alive[c];
+            small[c] = mh < f->accept && mt < f->accept && alive[c];
         }
     }
+    counts[0] = moving;
+    counts[1] = h_far;
+    counts[2] = t_far;
+    counts[3] = n_over;
+}
+
+/* After the stacked solve: ``_solve_joint``'s step of the copies ``act`` (their steps
+ * ``step`` (len(act), m)): a copy whose step is too long ends, H and the tilts of the
+ * others move (the log variables: H = pole + (H - pole) exp(dw)), a free gripper over
+ * the tilt limit ends its copy, and a moving copy whose step was below ``accept`` is
+ * ``small``. numpy's operations in its order, with its NaN rules (a NaN step is not
+ * "too long"). The moved H and tilts go to ``H_new`` / ``tilt_new`` (copies of the
+ * step's start), written only when some copy moves. Returns (moving copies, H steps
+ * too long, tilt steps too long, copies over the tilt limit). */
+static PyObject *py_joint_update(PyObject *self, PyObject *args)
+{
+    PyObject *o[14];
+    upd_fixed_t f;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOOOnnnnddddd", &o[0], &o[1], &o[2], &o[3],
+                          &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &o[12],
+                          &o[13], &f.m, &f.n1, &f.nc, &f.N1, &f.EI, &f.max_slope,
+                          &f.max_log, &f.max_tilt, &f.accept))
+        return NULL;
+    bufs_t b = {.got = 0};
+    const double *step, *H;
+    const long long *act;
+    unsigned char *alive, *went_over, *small;
+    double *H_new, *tilt_new;
+    Py_ssize_t na, nstep, ns, nt, ng;
+    int ok = take(&b, o[0], 'd', -1, 0, "step", &step, &nstep)
+             && take(&b, o[1], 'i', -1, 0, "act", &act, &na)
+             && take(&b, o[2], 'b', -1, 1, "alive", &alive, &f.B)
+             && take(&b, o[3], 'd', -1, 0, "H", &H, &ns);
+    if (ok && (f.n1 < 1 || ns != f.B * f.n1)) {
+        PyErr_SetString(PyExc_ValueError, "joint_update: inconsistent sizes");
+        ok = 0;
+    }
+    ok = ok && take_upd_fixed(&b, o + 4, &f)
+         && take(&b, o[10], 'd', ns, 1, "H_new", &H_new, NULL)
+         && take(&b, o[11], 'd', -1, 1, "tilt_new", &tilt_new, &nt)
+         && take(&b, o[12], 'b', -1, 1, "went_over", &went_over, &ng)
+         && take(&b, o[13], 'b', f.B, 1, "small", &small, NULL) && check_upd(&f, ns, nt, ng);
+    if (ok && nstep != na * f.m) {
+        PyErr_SetString(PyExc_ValueError, "joint_update: inconsistent sizes");
+        ok = 0;
+    }
+    ok = ok && indices_in(act, na, 0, f.B, "act");
+    unsigned char *hit = ok ? PyMem_Calloc(f.B > 0 ? f.B : 1, 1) : NULL;
+    if (ok && hit == NULL) {
+        PyErr_NoMemory();
+        ok = 0;
+    }
+    if (!ok) {
+        release_all(&b);
+        return NULL;
+    }
+    long long counts[4];
+    Py_BEGIN_ALLOW_THREADS
+    update_core(&f, step, act, na, alive, H, H_new, tilt_new, went_over, small, hit, counts);
     Py_END_ALLOW_THREADS
     PyMem_Free(hit);
     release_all(&b);
-    return Py_BuildValue("LLLL", moving, h_far, t_far, n_over);
+    return Py_BuildValue("LLLL", counts[0], counts[1], counts[2], counts[3]);
+}
+
+/* LAPACK's dgesv with 64-bit integers (ILP64), the one numpy's own ``linalg.solve``
+ * calls: set by ``set_dgesv`` from its address in numpy's bundled OpenBLAS. Called with
+ * the system in column-major order, as numpy hands it over, it gives numpy's answers bit
+ * for bit, so the joint Newton here takes the Python loop's steps exactly. */
+typedef void (*dgesv_t)(long long *n, long long *nrhs, double *a, long long *lda,
+                        long long *ipiv, double *b, long long *ldb, long long *info);
+static dgesv_t dgesv_fn = NULL;
+
+static PyObject *py_set_dgesv(PyObject *self, PyObject *args)
+{
+    unsigned long long address;
+    if (!PyArg_ParseTuple(args, "K", &address))
+        return NULL;
+    dgesv_fn = (dgesv_t)(uintptr_t)address;
+    Py_RETURN_NONE;
+}
+
+/* x = A^-1 b for one n x n system given row-major in ``A``, by ``dgesv_fn`` on its
+ * column-major copy ``work`` (n * n); b is overwritten by x. Returns 0 where LAPACK finds
+ * an exactly zero pivot (numpy's LinAlgError "Singular matrix"). */
+static int dgesv_solve(const double *A, double *b, Py_ssize_t n, double *work,
+                       long long *ipiv)
+{
+    for (Py_ssize_t i = 0; i < n; ++i)
+        for (Py_ssize_t j = 0; j < n; ++j)
+            work[j * n + i] = A[i * n + j];
+    long long nn = n, one = 1, info = 0;
+    dgesv_fn(&nn, &one, work, &nn, ipiv, b, &nn, &info);
+    return info == 0;
+}
+
+/* The joint Newton of ``PlyModel._solve_joint`` without held grippers, whole: per step
+ * the residual, the convergence test (|length - fabric| / fabric < 1e-11 and every
+ * moment below ``tol_m``), the Jacobian, each unfinished copy's solve and the update,
+ * up to ``newton`` steps; the order, the rules and the arithmetic of the numpy loop,
+ * step for step (each copy's system by numpy's dgesv; a copy whose solve meets an
+ * exactly zero pivot ends, as there per copy). H (ns,) and
+ * the tilts (N, 2) are updated in place to the last step's, ``alive``, ``done`` (B,)
+ * and ``went_over`` (N,) too. Returns the exits (not finite, H step too long, tilt
+ * step too long, over the tilt limit, singular). */
+static PyObject *py_joint_solve(PyObject *self, PyObject *args)
+{
+    PyObject *fxr, *fxj, *fxu, *o[5];
+    double scale, tol_m;
+    int newton;
+    upd_fixed_t u;
+    if (!PyArg_ParseTuple(args, "O!O!O!ddnnnnddddidOOOOO", &PyTuple_Type, &fxr, &PyTuple_Type,
+                          &fxj, &PyTuple_Type, &fxu, &u.EI, &scale, &u.B, &u.m, &u.nc, &u.N1,
+                          &u.max_slope, &u.max_log, &u.max_tilt, &u.accept, &newton, &tol_m,
+                          &o[0], &o[1], &o[2], &o[3], &o[4]))
+        return NULL;
+    if (PyTuple_GET_SIZE(fxu) != 6) {
+        PyErr_SetString(PyExc_ValueError, "joint_solve: 6 fixed update arrays expected");
+        return NULL;
+    }
+    if (dgesv_fn == NULL) {
+        PyErr_SetString(PyExc_RuntimeError, "joint_solve: no dgesv (set_dgesv)");
+        return NULL;
+    }
+    bufs_t b = {.got = 0};
+    res_fixed_t fr;
+    jac_fixed_t fj;
+    double *H, *tilt;
+    unsigned char *alive, *done, *went_over;
+    Py_ssize_t nt, ng, B = u.B, m = u.m;
+    int ok = take_res_fixed(&b, fxr, &fr) && take_jac_fixed(&b, fxj, &fj);
+    Py_ssize_t ns = fr.ns;
+    u.n1 = B > 0 ? ns / B : 0;
+    Py_ssize_t n1 = u.n1;
+    PyObject *fu[6];
+    for (int k = 0; k < 6; ++k)
+        fu[k] = PyTuple_GET_ITEM(fxu, k);
+    ok = ok && fj.ns == ns && B >= 1 && take_upd_fixed(&b, fu, &u)
+         && take(&b, o[0], 'd', ns, 1, "H", &H, NULL)
+         && take(&b, o[1], 'd', -1, 1, "tilt", &tilt, &nt)
+         && take(&b, o[2], 'b', B, 1, "alive", &alive, NULL)
+         && take(&b, o[3], 'b', B, 1, "done", &done, NULL)
+         && take(&b, o[4], 'b', -1, 1, "went_over", &went_over, &ng)
+         && check_res(&fr, B, m, nt) && check_jac(&fj, B, m, n1) && check_upd(&u, ns, nt, ng);
+    if (!ok) {
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "joint_solve: inconsistent sizes");
+        release_all(&b);
+        return NULL;
+    }
+    /* work: slopes, L, M, S, r_len, oc, H_new | R, rel, step | J, LU | tilt_new */
+    Py_ssize_t nd_work = 2 * ns + ns + 2 * ns + 9 * ns + ns + ns + ns + 2 * B * m + B
+                         + B * m * m + m * m + nt;
+    double *work = PyMem_Malloc((size_t)(nd_work > 0 ? nd_work : 1) * sizeof(double));
+    unsigned char *flags = PyMem_Malloc((size_t)(4 * B));
+    long long *act = PyMem_Malloc((size_t)(B + m) * sizeof(long long)), *ipiv = act + B;
+    if (work == NULL || flags == NULL || act == NULL) {
+        PyMem_Free(work);
+        PyMem_Free(flags);
+        PyMem_Free(act);
+        release_all(&b);
+        return PyErr_NoMemory();
+    }
+    double *slopes = work, *L = slopes + 2 * ns, *M = L + ns, *S = M + 2 * ns,
+           *r_len = S + 9 * ns, *oc = r_len + ns, *H_new = oc + ns, *R = H_new + ns,
+           *step = R + B * m, *rel = step + B * m, *J = rel + B, *A = J + B * m * m,
+           *tilt_new = A + m * m;
+    unsigned char *bad = flags, *conv = flags + B, *small = flags + 2 * B,
+                  *hit = flags + 3 * B;
+    long long exits[5] = {0, 0, 0, 0, 0}, counts[4];
+    Py_BEGIN_ALLOW_THREADS
+    for (int it = 0; it < newton; ++it) {
+        residual_core(&fr, u.EI, scale, B, m, H, tilt, slopes, L, M, S, r_len, oc, R, bad,
+                      rel);
+        int left = 0;
+        for (Py_ssize_t c = 0; c < B; ++c) {
+            exits[0] += bad[c] && alive[c];
+            if (bad[c])
+                alive[c] = 0;
+            double mom = 0.0;
+            for (Py_ssize_t j = n1; j < m; ++j)
+                mom = nan_max(mom, fabs(R[c * m + j]));
+            conv[c] = alive[c] && !done[c] && rel[c] < 1e-11 && mom < tol_m;
+            left |= alive[c] && !done[c] && !conv[c];
+        }
+        if (!left) {
+            for (Py_ssize_t c = 0; c < B; ++c)
+                done[c] |= conv[c];
+            break; /* nothing left to step: the Jacobian is not needed */
+        }
+        jacobian_core(&fj, scale, B, m, n1, H, oc, S, J);
+        Py_ssize_t na = 0;
+        for (Py_ssize_t c = 0; c < B; ++c) {
+            done[c] |= conv[c];
+            if (alive[c] && !done[c])
+                act[na++] = c;
+        }
+        if (na == 0)
+            break;
+        for (Py_ssize_t a = 0; a < na; ++a) {
+            long long c = act[a];
+            double *x = step + a * m;
+            for (Py_ssize_t j = 0; j < m; ++j)
+                x[j] = -R[c * m + j];
+            if (!dgesv_solve(J + c * m * m, x, m, A, ipiv)) {
+                exits[4] += 1;
+                alive[c] = 0;
+                for (Py_ssize_t j = 0; j < m; ++j)
+                    x[j] = 0.0;
+            }
+        }
+        memcpy(H_new, H, (size_t)ns * sizeof(double));
+        memcpy(tilt_new, tilt, (size_t)nt * sizeof(double));
+        memset(hit, 0, (size_t)B);
+        update_core(&u, step, act, na, alive, H, H_new, tilt_new, went_over, small, hit,
+                    counts);
+        exits[1] += counts[1];
+        exits[2] += counts[2];
+        exits[3] += counts[3];
+        if (counts[0] == 0)
+            break;
+        memcpy(H, H_new, (size_t)ns * sizeof(double));
+        memcpy(tilt, tilt_new, (size_t)nt * sizeof(double));
+        for (Py_ssize_t c = 0; c < B; ++c)
+            done[c] |= small[c];
+    }
+    Py_END_ALLOW_THREADS
+    PyMem_Free(work);
+    PyMem_Free(flags);
+    PyMem_Free(act);
+    release_all(&b);
+    return Py_BuildValue("LLLLL", exits[0], exits[1], exits[2], exits[3], exits[4]);
 }
 
 static PyMethodDef methods[] = {
+    {"set_dgesv", py_set_dgesv, METH_VARARGS,
+     "set_dgesv(address)\n\nThe address of the ILP64 LAPACK dgesv joint_solve calls (numpy's "
+     "own: ply_model finds it in numpy's bundled OpenBLAS and checks its answers)."},
+    {"joint_solve", py_joint_solve, METH_VARARGS,
+     "joint_solve(fixed_r, fixed_j, fixed_u, EI, scale, B, m, nc, N1, max_slope, "
+     "max_log_step, max_tilt_step, accept_step, newton, tol_m, H, tilt, alive, done, "
+     "went_over) -> (not finite, H far, tilt far, over, singular)\n\nThe joint Newton "
+     "of PlyModel._solve_joint without held grippers, whole (joint_residual, the "
+     "convergence test, joint_jacobian, each copy's solve by numpy's dgesv (set_dgesv), "
+     "joint_update, up to newton steps): H, tilt, alive, done and went_over updated in "
+     "place."},
     {"joint_update", py_joint_update, METH_VARARGS,
      "joint_update(step, act, alive, H, pole, span, slack, fresh, all_grips, free_grips, "
      "H_new, tilt_new, went_over, small, m, n1, nc, N1, EI, max_slope, max_log_step, "

@@ -27,9 +27,11 @@ All positions [m], forces [N], moments [N m]; 2D problems lie in the plane y = 0
 
 from __future__ import annotations
 
+import ctypes
 from collections import Counter
 from dataclasses import dataclass, field, replace
 from functools import cached_property
+from pathlib import Path
 
 import numpy as np
 
@@ -74,6 +76,12 @@ JOINT_ACCEPT_STEP = 1e-7
 MAX_LOG_STEP = 1.0
 #: Largest Newton change of a gripper slope per step [-] (keeps Newton on one branch).
 MAX_TILT_STEP = 0.25
+#: The joint Newton without held grippers in one call of the kernel where it is built
+#: and numpy's own LAPACK solve is found for it (``_JointKernel.solve``, ``_numpy_dgesv``):
+#: the same steps bit for bit, ~300 us less per evaluation than the Python loop (three
+#: kernel calls and numpy's solve a step), which stays for held grippers, without the
+#: kernel, and as the reference the tests compare it with (False: the loop always).
+FUSED_JOINT = True
 #: Contact states whose layouts (with their joint Newton patterns) a model keeps, the
 #: oldest dropped first; a batch replica keeps fewer, its patterns being ``copies`` times
 #: larger (the 6x4 kit's batch of 69 copies: ~25 MB a state; every state was kept
@@ -831,94 +839,99 @@ class PlyModel:
         kernel = (_JointKernel(self, lay, pat, span, rise, q, fe0, fe1, fabric, chord, taut,
                                log_excess, direction, d, pole, fresh_span, B)
                   if beam.USE_COMPILED else None)
-        for _ in range(JOINT_NEWTON):
-            if kernel is not None:
-                r_len, over_chord, R, bad, rel, sens = kernel.residual(H, tilt)
-            else:
-                slopes = self._slopes(lay, tilt, direction)
-                shape = solve_shape(span, rise, q, mat.EI, H, slopes[:, 0], slopes[:, 1], fe0,
-                                    fe1)
-                fresh = True
-                length = shape.length()
-                r_len = np.where(taut, 0.0, length - fabric)
-                over_chord = length - chord
-                r_log = np.where(taut, 0.0,
-                                 np.log(np.where(taut, 1.0, over_chord)) - log_excess)
-                M = np.where(taut[:, None], 0.0, shape.end_moments())
-                bad = _per_copy(~(np.isfinite(r_log) & np.all(np.isfinite(M), axis=1)), B)
-                R = self._joint_residual(pat, r_log, M, d, B)
-                self._one_span_rows(pat.one_row, pat.one_col, d[pat.one_span], pat.one_grip,
-                                    R=R, tilt=tilt)
-                rel = np.maximum.reduce(np.abs(r_len / fabric).reshape(B, n1), axis=1)
-            exits["not finite"] += int(np.add.reduce(bad & alive))
-            alive &= ~bad
-            if len(held_local):
-                R_full = R.copy()
-                R[:, held_local] = 0.0
-            mom = np.maximum.reduce(np.abs(R[:, n1:]), axis=1, initial=0.0)
-            conv = alive & ~done & (rel < 1e-11) & (mom < tol_m)
-            if not len(held_local) and not (alive & ~done & ~conv).any():
+        if kernel is not None and not len(held_local) and FUSED_JOINT and _DGESV_SET:
+            # the whole loop in one call: the same steps and rules (the Python loop below
+            # holds grippers and is the reference the tests compare it with)
+            H, tilt = kernel.solve(H, tilt, alive, done, went_over, max_slope, tol_m, exits)
+        else:
+            for _ in range(JOINT_NEWTON):
+                if kernel is not None:
+                    r_len, over_chord, R, bad, rel, sens = kernel.residual(H, tilt)
+                else:
+                    slopes = self._slopes(lay, tilt, direction)
+                    shape = solve_shape(span, rise, q, mat.EI, H, slopes[:, 0], slopes[:, 1], fe0,
+                                        fe1)
+                    fresh = True
+                    length = shape.length()
+                    r_len = np.where(taut, 0.0, length - fabric)
+                    over_chord = length - chord
+                    r_log = np.where(taut, 0.0,
+                                     np.log(np.where(taut, 1.0, over_chord)) - log_excess)
+                    M = np.where(taut[:, None], 0.0, shape.end_moments())
+                    bad = _per_copy(~(np.isfinite(r_log) & np.all(np.isfinite(M), axis=1)), B)
+                    R = self._joint_residual(pat, r_log, M, d, B)
+                    self._one_span_rows(pat.one_row, pat.one_col, d[pat.one_span], pat.one_grip,
+                                        R=R, tilt=tilt)
+                    rel = np.maximum.reduce(np.abs(r_len / fabric).reshape(B, n1), axis=1)
+                exits["not finite"] += int(np.add.reduce(bad & alive))
+                alive &= ~bad
+                if len(held_local):
+                    R_full = R.copy()
+                    R[:, held_local] = 0.0
+                mom = np.maximum.reduce(np.abs(R[:, n1:]), axis=1, initial=0.0)
+                conv = alive & ~done & (rel < 1e-11) & (mom < tol_m)
+                if not len(held_local) and not (alive & ~done & ~conv).any():
+                    done |= conv
+                    break  # nothing left to step: the Jacobian is not needed
+                if kernel is not None:
+                    J = kernel.jacobian(H, over_chord, sens)
+                else:
+                    J = self._joint_jacobian_numpy(pat, shape.sensitivity_rows(), H, pole,
+                                                   over_chord, taut, d, B)
+                if len(held_local):
+                    J_full = J.copy()
+                    J[:, held_local] = 0.0
+                    J[:, held_local, held_local] = 1.0
+                if len(held_local) and conv.any():
+                    c = np.flatnonzero(conv)
+                    gone = c[self._releases(J_full[c], R_full[c], c, tilt, held_local, all_grips,
+                                            n1, dim, max_slope)]
+                    conv[gone] = False
+                    alive[gone] = False
+                    exits["hold released"] += len(gone)
                 done |= conv
-                break  # nothing left to step: the Jacobian is not needed
-            if kernel is not None:
-                J = kernel.jacobian(H, over_chord, sens)
-            else:
-                J = self._joint_jacobian_numpy(pat, shape.sensitivity_rows(), H, pole,
-                                               over_chord, taut, d, B)
-            if len(held_local):
-                J_full = J.copy()
-                J[:, held_local] = 0.0
-                J[:, held_local, held_local] = 1.0
-            if len(held_local) and conv.any():
-                c = np.flatnonzero(conv)
-                gone = c[self._releases(J_full[c], R_full[c], c, tilt, held_local, all_grips,
-                                        n1, dim, max_slope)]
-                conv[gone] = False
-                alive[gone] = False
-                exits["hold released"] += len(gone)
-            done |= conv
-            act = np.flatnonzero(alive & ~done)
-            if len(act) == 0:
-                break
-            # dead and finished copies get identity blocks: one stacked solve for the rest
-            Ja = J[act]
-            Ra = R[act]
-            try:
-                step = np.linalg.solve(Ja, -Ra[:, :, None])[:, :, 0]
-            except np.linalg.LinAlgError:
-                step = np.zeros_like(Ra)
-                for k in range(len(act)):
-                    try:
-                        step[k] = np.linalg.solve(Ja[k], -Ra[k])
-                    except np.linalg.LinAlgError:
-                        exits["singular"] += 1
-                        alive[act[k]] = False
-            H_new, tilt_new = H.copy(), tilt.copy()
-            small = np.zeros(B, dtype=bool)
-            if kernel is not None and not len(held_local):
-                counts = kernel.update(step, act, alive, H, H_new, tilt_new, went_over, small,
-                                       max_slope)
-            else:
-                counts = self._joint_update_numpy(step, act, alive, H, pole, span, slack,
-                                                  fresh_span, pat, H_new, tilt_new,
-                                                  went_over, small, max_slope, B)
-            moving, h_far, t_far, n_over = counts
-            exits["H step too long"] += h_far
-            exits["tilt step too long"] += t_far
-            exits["over the tilt limit"] += n_over
-            if moving == 0:
-                break
-            H, tilt, fresh = H_new, tilt_new, False
-            # Newton converges quadratically: after so small a step the residuals are of
-            # the order of its square, far below the tolerances; only the shape is new
-            if len(held_local) and small.any():
-                c = np.flatnonzero(small)
-                gone = c[self._releases(J_full[c], R_full[c], c, tilt, held_local, all_grips,
-                                        n1, dim, max_slope)]
-                alive[gone] = False
-                exits["hold released"] += len(gone)
-                small &= alive
-            done |= small
+                act = np.flatnonzero(alive & ~done)
+                if len(act) == 0:
+                    break
+                # dead and finished copies get identity blocks: one stacked solve for the rest
+                Ja = J[act]
+                Ra = R[act]
+                try:
+                    step = np.linalg.solve(Ja, -Ra[:, :, None])[:, :, 0]
+                except np.linalg.LinAlgError:
+                    step = np.zeros_like(Ra)
+                    for k in range(len(act)):
+                        try:
+                            step[k] = np.linalg.solve(Ja[k], -Ra[k])
+                        except np.linalg.LinAlgError:
+                            exits["singular"] += 1
+                            alive[act[k]] = False
+                H_new, tilt_new = H.copy(), tilt.copy()
+                small = np.zeros(B, dtype=bool)
+                if kernel is not None and not len(held_local):
+                    counts = kernel.update(step, act, alive, H, H_new, tilt_new, went_over, small,
+                                           max_slope)
+                else:
+                    counts = self._joint_update_numpy(step, act, alive, H, pole, span, slack,
+                                                      fresh_span, pat, H_new, tilt_new,
+                                                      went_over, small, max_slope, B)
+                moving, h_far, t_far, n_over = counts
+                exits["H step too long"] += h_far
+                exits["tilt step too long"] += t_far
+                exits["over the tilt limit"] += n_over
+                if moving == 0:
+                    break
+                H, tilt, fresh = H_new, tilt_new, False
+                # Newton converges quadratically: after so small a step the residuals are of
+                # the order of its square, far below the tolerances; only the shape is new
+                if len(held_local) and small.any():
+                    c = np.flatnonzero(small)
+                    gone = c[self._releases(J_full[c], R_full[c], c, tilt, held_local, all_grips,
+                                            n1, dim, max_slope)]
+                    alive[gone] = False
+                    exits["hold released"] += len(gone)
+                    small &= alive
+                done |= small
         finished = done & alive
         exits["not converged"] += int(np.add.reduce(alive & ~done))
         if not fresh:
@@ -1599,15 +1612,58 @@ def _fronts(spans, which, points, angles) -> tuple[Front, ...]:
                                                    angles.tolist(), strict=True)))
 
 
+def _numpy_dgesv() -> int | None:
+    """The address of the LAPACK ``dgesv`` that numpy's own ``linalg.solve`` calls (the
+    ILP64 ``scipy_dgesv_64_`` of numpy's bundled OpenBLAS), if it answers a test system
+    exactly as ``np.linalg.solve`` does; else None (numpy built against another LAPACK:
+    the joint Newton keeps its Python loop). The kernel's joint Newton calls it so that
+    its steps are the Python loop's bit for bit: any other elimination changes the
+    optimizer's paths at round-off."""
+    if _cbeam is None:
+        return None
+    root = Path(np.__file__).resolve().parent
+    for path in sorted([*root.parent.glob("numpy.libs/libscipy_openblas64_*"),
+                        *root.glob(".dylibs/libscipy_openblas64_*")]):
+        try:
+            fn = ctypes.CDLL(str(path)).scipy_dgesv_64_
+        except (OSError, AttributeError):
+            continue
+        address = ctypes.cast(fn, ctypes.c_void_p).value
+        if address and _dgesv_agrees(address):
+            return address
+    return None
+
+
+def _dgesv_agrees(address: int) -> bool:
+    """Whether ``dgesv`` at ``address``, called as ``_cbeam`` calls it, solves a fixed
+    ill-scaled system exactly as ``np.linalg.solve`` does (every bit)."""
+    rng = np.random.default_rng(12)
+    A = rng.standard_normal((9, 9)) * np.exp(3.0 * rng.standard_normal((9, 1)))
+    b = rng.standard_normal(9)
+    fn = ctypes.CFUNCTYPE(None, *[ctypes.c_void_p] * 8)(address)
+    n, one, info = (ctypes.c_int64(9), ctypes.c_int64(1), ctypes.c_int64(0))
+    a, x, ipiv = np.asfortranarray(A), b.copy(), np.zeros(9, dtype=np.int64)
+    fn(ctypes.addressof(n), ctypes.addressof(one), a.ctypes.data, ctypes.addressof(n),
+       ipiv.ctypes.data, x.ctypes.data, ctypes.addressof(n), ctypes.addressof(info))
+    return info.value == 0 and np.array_equal(x, np.linalg.solve(A, b))
+
+
+_DGESV = _numpy_dgesv()
+if _DGESV is not None:
+    _cbeam.set_dgesv(_DGESV)
+#: whether ``_cbeam.joint_solve`` has numpy's dgesv (``FUSED_JOINT``)
+_DGESV_SET = _DGESV is not None
+
+
 class _JointKernel:
     """``_solve_joint``'s step by the compiled kernel (``_cbeam.joint_residual``,
     ``joint_jacobian``, ``joint_update``): what numpy does from the end slopes to the
     stacked residual and Jacobian (``_slopes``, ``joint_values``, the log length rows,
     ``_joint_residual``, ``_one_span_rows``, the sensitivities to the log variables,
     ``_joint_jacobian_numpy``) and, after the stacked solve, the step itself
-    (``_joint_update_numpy``), in its order, in three calls. Holds the arrays fixed during
-    one solve; the step's R, J and sensitivities are new arrays each step (the caller
-    keeps or copies them)."""
+    (``_joint_update_numpy``), in its order, in three calls; without held grippers the
+    whole loop in one (``solve``). Holds the arrays fixed during one solve; the step's R,
+    J and sensitivities are new arrays each step (the caller keeps or copies them)."""
 
     def __init__(self, model: PlyModel, lay: Layout, pat: _JointPattern, span, rise, q,
                  free0, free1, fabric, chord, taut, log_excess, direction, d, pole, fresh,
@@ -1671,6 +1727,29 @@ class _JointKernel:
             alive, H, *self.fixed_u, H_new, tilt_new, went_over, small, self.m, self.n1,
             self.nc, self.N1, self.EI, float(max_slope), MAX_LOG_STEP, MAX_TILT_STEP,
             JOINT_ACCEPT_STEP)
+
+    def solve(self, H: FloatArray, tilt: FloatArray, alive: np.ndarray, done: np.ndarray,
+              went_over: np.ndarray, max_slope: float, tol_m: float, exits: Counter
+              ) -> tuple[FloatArray, FloatArray]:
+        """The joint Newton from ``H`` (n_s,) [N] and ``tilt`` (N, 2) [-], without held
+        grippers, whole (``_cbeam.joint_solve``: ``residual``, the convergence test,
+        ``jacobian``, each unfinished copy's solve, ``update``, up to ``JOINT_NEWTON``
+        steps, as ``_solve_joint``'s loop takes them; each copy's system solved by
+        Gaussian elimination with partial pivoting, numpy's LAPACK solve to round-off).
+        ``alive``, ``done`` (B,) and ``went_over`` (N,) are updated in place, ``exits``
+        counted; returns the last step's H and tilts (new arrays). ``tol_m``: the
+        moment tolerance [N m]; ``max_slope`` the tilt limit's tangent [-]."""
+        H = np.array(H, dtype=float)
+        tilt = np.array(tilt, dtype=float)
+        counts = _cbeam.joint_solve(
+            self.fixed_r, self.fixed_j, self.fixed_u, self.EI, self.scale, self.B, self.m,
+            self.nc, self.N1, float(max_slope), MAX_LOG_STEP, MAX_TILT_STEP,
+            JOINT_ACCEPT_STEP, JOINT_NEWTON, float(tol_m), H, tilt, alive, done, went_over)
+        for name, n in zip(("not finite", "H step too long", "tilt step too long",
+                            "over the tilt limit", "singular"), counts, strict=True):
+            if n:
+                exits[name] += n
+        return H, tilt
 
     def jacobian(self, H: FloatArray, over_chord: FloatArray, sens: FloatArray
                  ) -> FloatArray:

@@ -72,6 +72,7 @@ def test_the_kernels_step_is_numpys(monkeypatch, kit, cbeam):
     after the solve (``update``: ``exp`` likewise, but no plan of this machine told
     them apart)."""
     monkeypatch.setattr(beam, "USE_COMPILED", True)  # (built: this module runs)
+    monkeypatch.setattr(pm, "FUSED_JOINT", False)  # the kernel's steps one by one
     problem, states = linear_states(*kit)
     steps = []
     init = pm._JointKernel.__init__
@@ -155,6 +156,70 @@ def test_the_kernels_step_is_numpys(monkeypatch, kit, cbeam):
         assert one_span, "Example 2's drape should meet grippers with one slack edge span"
 
 
+@pytest.mark.parametrize("kit", [("krogh2019-2d", "krogh2019-2d", 4),
+                                 ("krogh2019-3d", "krogh2019-ex2", 6)])
+def test_the_fused_joint_newton_takes_the_loops_steps_bit_for_bit(monkeypatch, kit, cbeam):
+    """Along the same drapes, single evaluations and batches from the same warm starts:
+    the joint Newton in one call (``_JointKernel.solve``, each copy's system by numpy's
+    own dgesv) and the loop of the kernel's steps with numpy's solve give the same
+    evaluations, every bit, with the same exits."""
+    if not pm._DGESV_SET:
+        pytest.skip("numpy's dgesv not found: the joint Newton keeps its Python loop")
+    monkeypatch.setattr(beam, "USE_COMPILED", True)
+    problem, states = linear_states(*kit)
+    calls = []
+    solve = pm._JointKernel.solve
+
+    def counting(self, *args):
+        calls.append(self.B)
+        return solve(self, *args)
+
+    monkeypatch.setattr(pm._JointKernel, "solve", counting)
+    rng = np.random.default_rng(3)
+    compared = 0
+    for P, state in states:
+        Ps = P[None] + 1e-6 * rng.standard_normal((4, *P.shape))
+        if problem.surface.dim == 2:
+            Ps[:, :, 1] = 0.0
+        out = {}
+        for fused in (True, False):
+            monkeypatch.setattr(pm, "FUSED_JOINT", fused)
+            model = PlyModel(problem.ply, problem.surface)
+            evs = [model.evaluate(P, state), model.evaluate(Ps[0], state),
+                   *model.evaluate_batch(Ps[1:], state)]
+            out[fused] = (evs, model.fast_solves, +model.joint_exits)  # (no zero counts)
+        (evs, fast, exits), (ref, ref_fast, ref_exits) = out[True], out[False]
+        assert fast == ref_fast
+        assert exits == ref_exits
+        for e, r in zip(evs, ref, strict=True):
+            assert e.converged == r.converged
+            for name in ("H", "tilt", "points", "taut", "end_slopes"):
+                np.testing.assert_array_equal(getattr(e, name), getattr(r, name))
+            compared += 1
+    assert len(calls) > 10 and max(calls) > 1  # singles and batches went through it
+    assert compared > 20
+
+
+def test_the_kernel_calls_numpys_own_dgesv(cbeam):
+    # the address found answers as np.linalg.solve does, to the bit, on systems other
+    # than the one it was checked with at import (where none is found: no fused loop)
+    if not pm._DGESV_SET:
+        pytest.skip("numpy's dgesv not found: the joint Newton keeps its Python loop")
+    import ctypes
+    fn = ctypes.CFUNCTYPE(None, *[ctypes.c_void_p] * 8)(pm._DGESV)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        n = int(rng.integers(2, 40))
+        A = rng.standard_normal((n, n)) * np.exp(3.0 * rng.standard_normal((n, 1)))
+        b = rng.standard_normal(n)
+        nn, one, info = ctypes.c_int64(n), ctypes.c_int64(1), ctypes.c_int64(0)
+        a, x, ipiv = np.asfortranarray(A), b.copy(), np.zeros(n, dtype=np.int64)
+        fn(ctypes.addressof(nn), ctypes.addressof(one), a.ctypes.data, ctypes.addressof(nn),
+           ipiv.ctypes.data, x.ctypes.data, ctypes.addressof(nn), ctypes.addressof(info))
+        assert info.value == 0
+        np.testing.assert_array_equal(x, np.linalg.solve(A, b))
+
+
 def test_mismatched_arrays_are_refused(cbeam):
     _cbeam = cbeam
     f = np.zeros(3)
@@ -177,3 +242,16 @@ def test_mismatched_arrays_are_refused(cbeam):
         _cbeam.joint_residual(tuple(bad), 1.0, 1.0, 1, 3, f, np.zeros(4), *out)
     with pytest.raises(ValueError, match="R: 3 items, expected 6"):
         _cbeam.joint_residual(fixed, 1.0, 1.0, 2, 3, f, np.zeros(4), *out)
+    # the whole solve reads the same tuples: a short one, or state arrays of the wrong
+    # size, are refused before any step
+    jac = (f, b, f, i, i, f, i, i, i, np.zeros(0, dtype=np.int64),
+           np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+    upd = (f, f, b, b, np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+    state = (f.copy(), np.zeros(4), np.ones(1, bool), np.zeros(1, bool), np.zeros(2, bool))
+    with pytest.raises(ValueError, match="21 fixed arrays"):
+        _cbeam.joint_solve((f,), jac, upd, 1.0, 1.0, 1, 3, 0, 2, 1.0, 1.0, 0.25, 1e-7, 10,
+                           1e-9, *state)
+    state = (f.copy(), np.zeros(4), np.ones(2, bool), np.zeros(1, bool), np.zeros(2, bool))
+    with pytest.raises(ValueError, match="alive: 2 items, expected 1"):
+        _cbeam.joint_solve(fixed, jac, upd, 1.0, 1.0, 1, 3, 0, 2, 1.0, 1.0, 0.25, 1e-7, 10,
+                           1e-9, *state)
