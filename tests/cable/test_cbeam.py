@@ -13,7 +13,7 @@ import pytest
 
 from flexplan.cable import beam
 from flexplan.cable.ply_model import PlyModel
-from tests.cable.test_warm_and_batch import linear_states
+from tests.cable.test_warm_and_batch import linear_states, perturbed
 
 cbeam = pytest.importorskip("flexplan.cable._cbeam", reason="built without a C compiler")
 
@@ -270,9 +270,7 @@ def test_ply_evaluations_with_the_kernel_match_numpy(monkeypatch, kit):
     rng = np.random.default_rng(3)
     compressed = 0
     for P, state in states:
-        Ps = P[None] + 1e-6 * rng.standard_normal((4, *P.shape))
-        if problem.surface.dim == 2:
-            Ps[:, :, 1] = 0.0
+        Ps = perturbed(problem, P, rng)
         out = {}
         for on in (False, True):
             monkeypatch.setattr(beam, "USE_COMPILED", on)

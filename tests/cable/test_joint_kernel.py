@@ -14,7 +14,7 @@ import pytest
 from flexplan.cable import beam
 from flexplan.cable import ply_model as pm
 from flexplan.cable.ply_model import PlyModel
-from tests.cable.test_warm_and_batch import linear_states
+from tests.cable.test_warm_and_batch import linear_states, perturbed
 
 
 @pytest.fixture
@@ -119,9 +119,7 @@ def test_the_kernels_step_is_numpys(monkeypatch, kit, cbeam):
     for P, state in states:
         model = PlyModel(problem.ply, problem.surface)
         model.evaluate(P, state)
-        Ps = P[None] + 1e-6 * rng.standard_normal((4, *P.shape))
-        if problem.surface.dim == 2:
-            Ps[:, :, 1] = 0.0
+        Ps = perturbed(problem, P, rng)
         model.evaluate_batch(Ps, state)
     assert len(steps) > 20
     one_span = jacobians = 0
@@ -178,9 +176,7 @@ def test_the_fused_joint_newton_takes_the_loops_steps_bit_for_bit(monkeypatch, k
     rng = np.random.default_rng(3)
     compared = 0
     for P, state in states:
-        Ps = P[None] + 1e-6 * rng.standard_normal((4, *P.shape))
-        if problem.surface.dim == 2:
-            Ps[:, :, 1] = 0.0
+        Ps = perturbed(problem, P, rng)
         out = {}
         for fused in (True, False):
             monkeypatch.setattr(pm, "FUSED_JOINT", fused)

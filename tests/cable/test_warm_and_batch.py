@@ -103,6 +103,14 @@ def linear_states(mold: str, ply_file: str, every: int):
     return problem, [(w[k].positions, w[k - 1].state) for k in range(1, len(w), every)]
 
 
+def perturbed(problem, P: np.ndarray, rng: np.random.Generator, k: int = 4) -> np.ndarray:
+    """``k`` copies of positions ``P`` moved by ~1 um (in the plane of a 2D problem)."""
+    Ps = P[None] + 1e-6 * rng.standard_normal((k, *P.shape))
+    if problem.surface.dim == 2:
+        Ps[:, :, 1] = 0.0
+    return Ps
+
+
 @pytest.mark.parametrize("kit", [("krogh2019-2d", "krogh2019-2d", 6),
                                  ("krogh2019-3d", "krogh2019-ex2", 12)])
 @pytest.mark.parametrize("scale", [1e-6, 1e-4])
