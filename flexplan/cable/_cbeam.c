@@ -19,8 +19,11 @@
  * ``newton_loop``: the length solve's safeguarded Newton. ``joint_residual`` and
  * ``joint_jacobian``: a step of the ply model's joint Newton from the end slopes to the
  * stacked residual and Jacobian (``ply_model._JointKernel``, session 28: numpy's
- * assembly of it, the same values). ``beam.USE_COMPILED`` says whether Python calls
- * them: wherever the kernel is built and switched on.
+ * assembly of it, the same values); ``joint_update`` the step after the solve;
+ * ``joint_solve`` the whole joint Newton without held grippers, each copy's system by
+ * numpy's own dgesv (``set_dgesv``; session 30: the same steps bit for bit).
+ * ``beam.USE_COMPILED`` says whether Python calls them: wherever the kernel is built and
+ * switched on.
  *
  * Only the grid differs from numpy's: numpy lets cables of a batch share the batch's
  * grid (the largest need, ``_SHARED_PANELS``), here each cable has its own. Both are

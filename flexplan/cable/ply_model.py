@@ -78,7 +78,7 @@ MAX_LOG_STEP = 1.0
 MAX_TILT_STEP = 0.25
 #: The joint Newton without held grippers in one call of the kernel where it is built
 #: and numpy's own LAPACK solve is found for it (``_JointKernel.solve``, ``_numpy_dgesv``):
-#: the same steps bit for bit, ~300 us less per evaluation than the Python loop (three
+#: the same steps bit for bit, ~250 us less per evaluation than the Python loop (three
 #: kernel calls and numpy's solve a step), which stays for held grippers, without the
 #: kernel, and as the reference the tests compare it with (False: the loop always).
 FUSED_JOINT = True
@@ -1734,8 +1734,8 @@ class _JointKernel:
         """The joint Newton from ``H`` (n_s,) [N] and ``tilt`` (N, 2) [-], without held
         grippers, whole (``_cbeam.joint_solve``: ``residual``, the convergence test,
         ``jacobian``, each unfinished copy's solve, ``update``, up to ``JOINT_NEWTON``
-        steps, as ``_solve_joint``'s loop takes them; each copy's system solved by
-        Gaussian elimination with partial pivoting, numpy's LAPACK solve to round-off).
+        steps, as ``_solve_joint``'s loop takes them; each copy's system by numpy's own
+        dgesv, ``_numpy_dgesv``: the loop's steps bit for bit).
         ``alive``, ``done`` (B,) and ``went_over`` (N,) are updated in place, ``exits``
         counted; returns the last step's H and tilts (new arrays). ``tol_m``: the
         moment tolerance [N m]; ``max_slope`` the tilt limit's tangent [-]."""
