@@ -1634,18 +1634,28 @@ def _numpy_dgesv() -> int | None:
     return None
 
 
+def _dgesv_solve(address: int, A: FloatArray, b: FloatArray) -> FloatArray | None:
+    """x with ``A`` x = ``b`` (``(n, n)``, ``(n,)``) by the ILP64 ``dgesv`` at ``address``,
+    called as ``_cbeam`` calls it (a column-major copy of A, one right-hand side); None
+    where it reports a zero pivot."""
+    n = len(b)
+    fn = ctypes.CFUNCTYPE(None, *[ctypes.c_void_p] * 8)(address)
+    nn, one, info = ctypes.c_int64(n), ctypes.c_int64(1), ctypes.c_int64(0)
+    a = np.asfortranarray(A, dtype=float).copy(order="F")
+    x, ipiv = np.array(b, dtype=float), np.zeros(n, dtype=np.int64)
+    fn(ctypes.addressof(nn), ctypes.addressof(one), a.ctypes.data, ctypes.addressof(nn),
+       ipiv.ctypes.data, x.ctypes.data, ctypes.addressof(nn), ctypes.addressof(info))
+    return x if info.value == 0 else None
+
+
 def _dgesv_agrees(address: int) -> bool:
-    """Whether ``dgesv`` at ``address``, called as ``_cbeam`` calls it, solves a fixed
-    ill-scaled system exactly as ``np.linalg.solve`` does (every bit)."""
+    """Whether ``dgesv`` at ``address`` solves a fixed ill-scaled system exactly as
+    ``np.linalg.solve`` does (every bit)."""
     rng = np.random.default_rng(12)
     A = rng.standard_normal((9, 9)) * np.exp(3.0 * rng.standard_normal((9, 1)))
     b = rng.standard_normal(9)
-    fn = ctypes.CFUNCTYPE(None, *[ctypes.c_void_p] * 8)(address)
-    n, one, info = (ctypes.c_int64(9), ctypes.c_int64(1), ctypes.c_int64(0))
-    a, x, ipiv = np.asfortranarray(A), b.copy(), np.zeros(9, dtype=np.int64)
-    fn(ctypes.addressof(n), ctypes.addressof(one), a.ctypes.data, ctypes.addressof(n),
-       ipiv.ctypes.data, x.ctypes.data, ctypes.addressof(n), ctypes.addressof(info))
-    return info.value == 0 and np.array_equal(x, np.linalg.solve(A, b))
+    x = _dgesv_solve(address, A, b)
+    return x is not None and np.array_equal(x, np.linalg.solve(A, b))
 
 
 _DGESV = _numpy_dgesv()

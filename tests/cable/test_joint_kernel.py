@@ -201,19 +201,15 @@ def test_the_kernel_calls_numpys_own_dgesv(cbeam):
     # than the one it was checked with at import (where none is found: no fused loop)
     if not pm._DGESV_SET:
         pytest.skip("numpy's dgesv not found: the joint Newton keeps its Python loop")
-    import ctypes
-    fn = ctypes.CFUNCTYPE(None, *[ctypes.c_void_p] * 8)(pm._DGESV)
     rng = np.random.default_rng(0)
     for _ in range(200):
         n = int(rng.integers(2, 40))
         A = rng.standard_normal((n, n)) * np.exp(3.0 * rng.standard_normal((n, 1)))
         b = rng.standard_normal(n)
-        nn, one, info = ctypes.c_int64(n), ctypes.c_int64(1), ctypes.c_int64(0)
-        a, x, ipiv = np.asfortranarray(A), b.copy(), np.zeros(n, dtype=np.int64)
-        fn(ctypes.addressof(nn), ctypes.addressof(one), a.ctypes.data, ctypes.addressof(nn),
-           ipiv.ctypes.data, x.ctypes.data, ctypes.addressof(nn), ctypes.addressof(info))
-        assert info.value == 0
+        x = pm._dgesv_solve(pm._DGESV, A, b)
+        assert x is not None
         np.testing.assert_array_equal(x, np.linalg.solve(A, b))
+    assert pm._dgesv_solve(pm._DGESV, np.zeros((3, 3)), np.ones(3)) is None  # singular
 
 
 def test_mismatched_arrays_are_refused(cbeam):
