@@ -1324,7 +1324,8 @@ static PyObject *py_joint_solve(PyObject *self, PyObject *args)
         release_all(&b);
         return NULL;
     }
-    /* work: slopes, L, M, S, r_len, oc, H_new | R, rel, step | J, LU | tilt_new */
+    /* work: slopes, L, M, S, r_len, oc, H_new | R, step, rel | J, A (the column-major
+     * copy dgesv factors) | tilt_new */
     Py_ssize_t nd_work = 2 * ns + ns + 2 * ns + 9 * ns + ns + ns + ns + 2 * B * m + B
                          + B * m * m + m * m + nt;
     double *work = PyMem_Malloc((size_t)(nd_work > 0 ? nd_work : 1) * sizeof(double));

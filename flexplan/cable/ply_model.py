@@ -1757,8 +1757,7 @@ class _JointKernel:
             JOINT_ACCEPT_STEP, JOINT_NEWTON, float(tol_m), H, tilt, alive, done, went_over)
         for name, n in zip(("not finite", "H step too long", "tilt step too long",
                             "over the tilt limit", "singular"), counts, strict=True):
-            if n:
-                exits[name] += n
+            exits[name] += n
         return H, tilt
 
     def jacobian(self, H: FloatArray, over_chord: FloatArray, sens: FloatArray
