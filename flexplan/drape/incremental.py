@@ -27,7 +27,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-from scipy.optimize import OptimizeResult, minimize
+from scipy.optimize import OptimizeResult
 
 from flexplan.cable.advance import (
     CommitResult,
@@ -39,7 +39,7 @@ from flexplan.cable.advance import (
 from flexplan.cable.contact import ContactState
 from flexplan.cable.ply_model import Front, Layout, PlyEvaluation, PlyModel
 from flexplan.drape import constraints as drape_constraints
-from flexplan.drape import parallel
+from flexplan.drape import parallel, slsqp
 from flexplan.drape.constraints import ConstraintSet, EdgeSegment
 from flexplan.drape.feasibility import precheck
 from flexplan.drape.plan import DrapePlan, IterationInfo, RecoveryEvent, Waypoint, assess
@@ -171,10 +171,10 @@ def _project(cs: ConstraintSet, x0: FloatArray, u: FloatArray, radius: float,
     within the unit box) where every constraint, divided by its scale, is at least
     ``lower``: a problem of the cheap constraints alone (no ply evaluation). Its result,
     clipped to the box, need not be feasible: callers check."""
-    res = minimize(lambda v: float(np.sum((v - u) ** 2)), u, jac=lambda v: 2.0 * (v - u),
-                   method="SLSQP", bounds=[(-1.0, 1.0)] * len(u),
-                   constraints=_scaled_constraints(cs, x0, radius, lower),
-                   options={"maxiter": 100, "ftol": 1e-12})
+    res = slsqp.minimize(lambda v: float(np.sum((v - u) ** 2)), u, jac=lambda v: 2.0 * (v - u),
+                         bounds=[(-1.0, 1.0)] * len(u),
+                         constraints=_scaled_constraints(cs, x0, radius, lower),
+                         options={"maxiter": 100, "ftol": 1e-12})
     return np.clip(res.x, -1.0, 1.0)
 
 
@@ -1251,11 +1251,11 @@ class _Drape:
         linear = self.settings.step_method == "linearized"  # "auto": see plan_drape
         res = self._linear_step(cs, obj, x0) if linear else None
         if res is None:
-            res = minimize(lambda u: obj.value(to_x(u)), np.zeros(n),
-                           jac=lambda u: obj.grad(to_x(u)) * dg, method="SLSQP",
-                           bounds=[(-1.0, 1.0)] * n,
-                           constraints=_scaled_constraints(cs, x0, dg),
-                           options={"maxiter": SLSQP_ITERATIONS, "ftol": SLSQP_FTOL})
+            res = slsqp.minimize(lambda u: obj.value(to_x(u)), np.zeros(n),
+                                 jac=lambda u: obj.grad(to_x(u)) * dg,
+                                 bounds=[(-1.0, 1.0)] * n,
+                                 constraints=_scaled_constraints(cs, x0, dg),
+                                 options={"maxiter": SLSQP_ITERATIONS, "ftol": SLSQP_FTOL})
         u = np.clip(res.x, -1.0, 1.0)
         viol = cs.violation(to_x(u))
         if viol > FEASIBILITY_TOL:
@@ -1421,9 +1421,9 @@ class _Drape:
                     return dg * (model.pullback(g) + cs.design(gP))
 
             lo, hi = np.maximum(-1.0, u - radius), np.minimum(1.0, u + radius)
-            r = minimize(flin, u, jac=glin, method="SLSQP", bounds=list(zip(lo, hi, strict=True)),
-                         constraints=cons,
-                         options={"maxiter": 100, "ftol": LINEAR_SUBPROBLEM_FTOL})
+            r = slsqp.minimize(flin, u, jac=glin, bounds=list(zip(lo, hi, strict=True)),
+                               constraints=cons,
+                               options={"maxiter": 100, "ftol": LINEAR_SUBPROBLEM_FTOL})
             v = np.clip(r.x, lo, hi)
             step = float(np.max(np.abs(v - u), initial=0.0))
             pred = f - flin(v)
