@@ -25,6 +25,9 @@ FloatArray = NDArray[np.float64]
 _CLOSEST_POINT_MAX_ITER = 4 * PROJECTION_ITERATIONS
 #: Step halvings tried before a Newton or Gauss-Newton step is taken as it is.
 _CLOSEST_POINT_HALVINGS = 30
+#: Bisections of ``highest_point``'s 2D bracket (two sample spacings): 80 halvings reach
+#: the spacing of doubles from any bracket a mold's domain can give.
+_CREST_BISECTIONS = 80
 
 
 def as_xy(points: ArrayLike) -> FloatArray:
@@ -172,18 +175,46 @@ class Surface(ABC):
                       y_range: tuple[float, float] | None = None) -> FloatArray:
         """The highest surface point ``(3,)`` [m] over a sub-rectangle of the domain.
 
-        Dense sampling followed by a bounded polish; used for the 2D seed point (Sec. 4.1).
+        Dense sampling followed by a polish; used for the 2D seed point (Sec. 4.1). 2D:
+        bisection of the slope between the best sample's neighbours, to round-off (no
+        ``scipy.optimize``, whose import takes ~0.3 s of a process); 3D: a bounded
+        L-BFGS-B polish.
         """
-        from scipy.optimize import minimize
-
         xr = x_range or self.x_range
         yr = (0.0, 0.0) if self.dim == 2 else (y_range or self.y_range)
         nx, ny = 401, (1 if self.dim == 2 else 201)
         gx, gy = np.meshgrid(np.linspace(*xr, nx), np.linspace(*yr, ny), indexing="ij")
         grid = np.column_stack([gx.ravel(), gy.ravel()])
         best = grid[np.argmax(self.height(grid))]
-        bounds = [xr, yr]
-        res = minimize(lambda u: -self.height(u[None])[0], best, method="L-BFGS-B",
-                       jac=lambda u: -self.gradient(u[None])[0], bounds=bounds)
-        u = res.x if -res.fun >= self.height(best[None])[0] else best
+        if self.dim == 2:
+            u = self._crest_2d(grid[:, 0], best)
+        else:
+            from scipy.optimize import minimize
+
+            res = minimize(lambda u: -self.height(u[None])[0], best, method="L-BFGS-B",
+                           jac=lambda u: -self.gradient(u[None])[0], bounds=[xr, yr])
+            u = res.x
+        u = u if self.height(u[None])[0] >= self.height(best[None])[0] else best
         return self.point(u[None])[0]
+
+    def _crest_2d(self, xs: FloatArray, best: FloatArray) -> FloatArray:
+        """Where the slope dh/dx changes from rising to falling between the samples ``xs``
+        [m] either side of the best one ``best`` ``(2,)`` [m], by bisection to
+        round-off; ``best`` where it does not (a maximum at an end of the range)."""
+        i = int(np.searchsorted(xs, best[0]))
+        lo, hi = xs[max(i - 1, 0)], xs[min(i + 1, len(xs) - 1)]
+
+        def slope(x: float) -> float:
+            return float(self.gradient(np.array([[x, 0.0]]))[0, 0])
+
+        if not (slope(lo) > 0.0 > slope(hi)):
+            return best
+        for _ in range(_CREST_BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            if mid in (lo, hi):
+                break
+            if slope(mid) > 0.0:
+                lo = mid
+            else:
+                hi = mid
+        return np.array([0.5 * (lo + hi), 0.0])

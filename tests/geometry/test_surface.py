@@ -170,6 +170,45 @@ def test_eq7_highest_point() -> None:
     assert top[2] == pytest.approx(0.0351, abs=5e-5)
 
 
+def crests(s: PolynomialSurface, lo: float, hi: float) -> np.ndarray:
+    """The local maxima of a 2D polynomial mold in (lo, hi) [m]: the real roots of h'
+    (numpy's companion-matrix roots) where h'' < 0."""
+    deg = max(p for p, _ in s.terms)
+    coef = np.zeros(deg + 1)  # highest power first
+    for (p, q), c in s.terms.items():
+        if q == 0:
+            coef[deg - p] += c
+    roots = np.roots(np.polyder(coef))
+    x = np.real(roots[np.abs(np.imag(roots)) < 1e-12])
+    x = x[(x > lo) & (x < hi)]
+    return x[np.polyval(np.polyder(coef, 2), x) < 0]
+
+
+def test_the_2d_crest_is_the_highest_root_of_the_slope() -> None:
+    """``highest_point`` in 2D: the highest of the local maxima (roots of h') or an end
+    of the range, to round-off: the slope there vanishes, no sample is higher."""
+    inside = 0
+    for seed in range(24):
+        s = random_polynomial(seed, 2)
+        lo, hi = s.x_range
+        top = s.highest_point()
+        candidates = np.concatenate([crests(s, lo, hi), [lo, hi]])
+        heights = s.height(np.column_stack([candidates, np.zeros_like(candidates)]))
+        want = candidates[np.argmax(heights)]
+        assert top[0] == pytest.approx(want, abs=1e-9 * (hi - lo)), seed
+        assert top[2] >= heights.max() - 1e-15
+        if lo < top[0] < hi:
+            inside += 1
+            assert abs(s.gradient([[top[0], 0.0]])[0, 0]) < 1e-12, seed
+    assert inside >= 4  # crests inside the range, not only its ends
+
+
+def test_a_2d_range_that_rises_throughout_peaks_at_its_end() -> None:
+    s = eq7_mold()
+    top = s.highest_point((0.0, 0.02))  # the mold peaks at x = 36.1 mm
+    assert top[0] == 0.02
+
+
 def test_eq8_reproduces_a_table_a1_height() -> None:
     """Table A.1, Example 1, target 1,1: (0.1477, 0.0522) m lies at z = 0.1832 m."""
     assert eq8_mold().height([[0.1477, 0.0522]])[0] == pytest.approx(0.1832, abs=5e-5)
