@@ -27,7 +27,6 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-from scipy.optimize import OptimizeResult
 
 from flexplan.cable.advance import (
     CommitResult,
@@ -1352,7 +1351,7 @@ class _Drape:
         return True
 
     def _linear_step(self, cs: ConstraintSet, obj: _Objective, x0: FloatArray
-                     ) -> OptimizeResult | None:
+                     ) -> slsqp.Result | None:
         """The iteration's step by a trust region on the linearized ply model.
 
         At the current point the gradient's batch (``_Objective.grad``) gives the model's
@@ -1445,7 +1444,7 @@ class _Drape:
                 u, f, viol, lin = v, fv, viol_v, None
             else:
                 radius = 0.25 * step
-        return OptimizeResult(x=u, success=True, message=message, nit=rounds, nfev=nfev)
+        return slsqp.Result(x=u, success=True, message=message, nit=rounds, nfev=nfev)
 
     def _limit_penetration(self, state: ContactState, P0: FloatArray, P1: FloatArray
                            ) -> FloatArray:

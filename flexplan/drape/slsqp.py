@@ -11,29 +11,30 @@ of the constraints, so the same iterates to the last bit and the same result fie
 (``x``, ``fun``, ``jac``, ``nit``, ``nfev``, ``njev``, ``status``, ``message``,
 ``success``).
 
-Where the routine is not there or does not give scipy's own answer on a small test
-problem (``direct_agrees``, checked once), or the problem is not of the kind handled here
-(finite bounds on every variable, inequality constraints with a Jacobian), it calls
-``scipy.optimize.minimize``. ``DIRECT`` False switches the driver off (tests)."""
+The routine is loaded from its file (``routine``), not through ``scipy.optimize``, whose
+package import takes ~0.3 s of every ``flexplan`` process (numpy's and scipy's linear
+algebra, sparse, special functions...: a quarter of the 2D kit's wall time); flexplan
+needs nothing else of it (``Result`` stands for its ``OptimizeResult``). Where the
+routine is not there (scipy < 1.16) or does not solve a small problem of known answer
+(``routine``, checked once), or the problem is not of the kind handled here (finite
+bounds on every variable, not all fixed; inequality constraints with a Jacobian), or
+``DIRECT`` is False (tests), ``scipy.optimize.minimize`` answers, imported then."""
 
 from __future__ import annotations
 
+import importlib.machinery
+import importlib.util
+import sys
 from collections.abc import Callable, Sequence
 from functools import cache
+from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.optimize import OptimizeResult
-from scipy.optimize import minimize as scipy_minimize
-
-try:  # scipy >= 1.16: the C translation of Kraft's routine
-    from scipy.optimize._slsqplib import slsqp as _slsqp_routine
-except ImportError:  # older scipy: its Fortran routine, another interface
-    _slsqp_routine = None
 
 FloatArray = np.ndarray
 
-#: Use the direct driver where it agrees with scipy (tests switch it off to compare).
+#: Use the direct driver where the routine answers (tests switch it off to compare).
 DIRECT = True
 
 #: ``minimize``'s messages by SLSQP's exit mode (as scipy words them).
@@ -52,10 +53,23 @@ EXIT_MODES = {
 }
 
 
+class Result(dict):
+    """An SLSQP result as scipy's ``OptimizeResult`` holds one: a dict whose keys read and
+    write as attributes (``x``, ``fun``, ``nit``, ``status``, ``message``, ...)."""
+
+    def __getattr__(self, name: str) -> Any:
+        try:
+            return self[name]
+        except KeyError as e:
+            raise AttributeError(name) from e
+
+    __setattr__ = dict.__setitem__  # type: ignore[assignment]
+
+
 def minimize(fun: Callable[[FloatArray], float], x0: FloatArray, *,
              jac: Callable[[FloatArray], FloatArray], bounds: Sequence[tuple[float, float]],
              constraints: Sequence[dict[str, Any]] = (),
-             options: dict[str, Any] | None = None) -> OptimizeResult:
+             options: dict[str, Any] | None = None) -> Result:
     """``scipy.optimize.minimize(fun, x0, jac=jac, method="SLSQP", bounds=bounds,
     constraints=constraints, options=options)``, the same result to the last bit.
 
@@ -65,22 +79,25 @@ def minimize(fun: Callable[[FloatArray], float], x0: FloatArray, *,
     options = dict(options or {})
     maxiter = int(options.pop("maxiter", 100))
     ftol = float(options.pop("ftol", 1e-6))
-    if not _handled(bounds, constraints, options, len(np.atleast_1d(x0))):
+    slsqp = routine() if DIRECT else None
+    if slsqp is None or not _handled(bounds, constraints, options, len(np.atleast_1d(x0))):
         return _scipy(fun, x0, jac, bounds, constraints, {**options, "maxiter": maxiter,
                                                             "ftol": ftol})
-    return _direct(fun, x0, jac, bounds, constraints, maxiter, ftol)
+    return _direct(slsqp, fun, x0, jac, bounds, constraints, maxiter, ftol)
 
 
-def _scipy(fun, x0, jac, bounds, constraints, options) -> OptimizeResult:
-    return scipy_minimize(fun, x0, jac=jac, method="SLSQP", bounds=bounds,
-                          constraints=constraints, options=options)
+def _scipy(fun, x0, jac, bounds, constraints, options) -> Result:
+    from scipy.optimize import minimize as scipy_minimize  # ~0.3 s: only when needed
+
+    return Result(scipy_minimize(fun, x0, jac=jac, method="SLSQP", bounds=bounds,
+                                 constraints=constraints, options=options))
 
 
 def _handled(bounds, constraints, options, n: int) -> bool:
-    """Whether the direct driver takes this problem: switched on and checked, no other
-    option, finite bounds on all ``n`` variables, not all of them fixed (``minimize``
-    answers that case without SLSQP), inequality constraints with a callable ``jac``."""
-    if not DIRECT or options or not direct_agrees() or len(bounds) != n or n == 0:
+    """Whether the direct driver takes this problem: no other option, finite bounds on all
+    ``n`` variables, not all of them fixed (``minimize`` answers that case without
+    SLSQP), inequality constraints with a callable ``jac``."""
+    if options or len(bounds) != n or n == 0:
         return False
     b = np.asarray(bounds, dtype=float)
     if b.shape != (n, 2) or not np.all(np.isfinite(b)) or np.all(b[:, 0] == b[:, 1]):
@@ -89,9 +106,10 @@ def _handled(bounds, constraints, options, n: int) -> bool:
                for c in constraints)
 
 
-def _direct(fun, x0, jac, bounds, constraints, maxiter: int, ftol: float
-            ) -> OptimizeResult:
-    """``_minimize_slsqp``'s loop for finite bounds and inequality constraints."""
+def _direct(slsqp: Callable, fun, x0, jac, bounds, constraints, maxiter: int, ftol: float
+            ) -> Result:
+    """``_minimize_slsqp``'s loop for finite bounds and inequality constraints, around
+    the routine ``slsqp``."""
     b = np.asarray(bounds, dtype=float)
     lo, hi = b[:, 0].copy(), b[:, 1].copy()
     x = np.clip(np.asarray(x0, dtype=float).reshape(-1), lo, hi)
@@ -135,7 +153,7 @@ def _direct(fun, x0, jac, bounds, constraints, maxiter: int, ftol: float
         normals()
         values()
     while True:
-        _slsqp_routine(state, fx, g, C, d, x, mult, lo, hi, work, indices)
+        slsqp(state, fx, g, C, d, x, mult, lo, hi, work, indices)
         mode = state["mode"]
         if mode in (1, -1) and not np.array_equal(x, at):
             at = x.copy()
@@ -154,7 +172,7 @@ def _direct(fun, x0, jac, bounds, constraints, maxiter: int, ftol: float
                 normals()
         if abs(mode) != 1:
             break
-    return OptimizeResult(x=x, fun=fx, jac=g, nit=state["iter"], nfev=nfev, njev=njev,
+    return Result(x=x, fun=fx, jac=g, nit=state["iter"], nfev=nfev, njev=njev,
                           status=mode, message=EXIT_MODES[mode], success=mode == 0,
                           multipliers=mult[:m])
 
@@ -166,30 +184,50 @@ def _scalar(fx: Any) -> Any:
 
 
 @cache
-def direct_agrees() -> bool:
-    """Whether the direct driver gives ``scipy.optimize.minimize``'s answer, bit for bit,
-    on a small problem with active bounds and constraints (checked once: the routine is
-    scipy's private interface, which a scipy release may change)."""
-    if _slsqp_routine is None:
-        return False
-
-    def fun(v: FloatArray) -> float:
-        return float((v[0] - 1.0) ** 2 + (v[1] - 2.5) ** 2 + 0.1 * np.sin(v[2]))
-
-    def jac(v: FloatArray) -> FloatArray:
-        return np.array([2.0 * (v[0] - 1.0), 2.0 * (v[1] - 2.5), 0.1 * np.cos(v[2])])
-
-    A = np.array([[1.0, -2.0, 0.0], [-1.0, -2.0, 0.5], [-1.0, 2.0, 0.0]])
-    c = np.array([2.0, 6.0, 2.0])
-    cons = [{"type": "ineq", "fun": lambda v: A @ v + c - 0.1 * v[2] ** 2,
-             "jac": lambda v: A - np.array([0.0, 0.0, 0.2 * v[2]])[None, :]}]
-    bounds = [(0.0, 3.0), (0.0, 3.0), (-1.0, 2.0)]
-    x0 = np.array([2.0, 0.0, 1.5])
+def routine() -> Callable | None:
+    """scipy's C SLSQP routine (``scipy.optimize._slsqplib.slsqp``, scipy >= 1.16), loaded
+    from its file without the ``scipy.optimize`` package, if it solves a small problem of
+    known answer; else None. Checked once: the routine is scipy's private interface, which
+    a release may change (the tests compare the driver with ``minimize`` bit for bit)."""
+    module = sys.modules.get("scipy.optimize._slsqplib")
     try:
-        mine = _direct(fun, x0, jac, bounds, cons, 100, 1e-10)
-        theirs = _scipy(fun, x0, jac, bounds, cons, {"maxiter": 100, "ftol": 1e-10})
-    except Exception:  # any failure of a private interface: use scipy's
-        return False
-    return bool(np.array_equal(mine.x, theirs.x) and mine.fun == theirs.fun
-                and mine.nit == theirs.nit and mine.status == theirs.status
-                and mine.nfev == theirs.nfev and mine.njev == theirs.njev)
+        if module is None:
+            module = _load_extension("scipy", "optimize", "_slsqplib")
+        slsqp = None if module is None else getattr(module, "slsqp", None)
+        return slsqp if slsqp is not None and _solves_known_problem(slsqp) else None
+    except Exception:  # any failure of a private interface: minimize answers
+        return None
+
+
+def _load_extension(package: str, *parts: str):
+    """The compiled module ``package.parts...`` loaded from its file, without running the
+    ``__init__`` of the packages it sits in; None where there is no such file."""
+    spec = importlib.util.find_spec(package)
+    if spec is None or spec.origin is None:
+        return None
+    folder = Path(spec.origin).parent.joinpath(*parts[:-1])
+    for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+        path = folder / f"{parts[-1]}{suffix}"
+        if path.exists():
+            name = ".".join((package, *parts))
+            ext = importlib.util.spec_from_file_location(name, path)
+            if ext is None or ext.loader is None:
+                return None
+            module = importlib.util.module_from_spec(ext)
+            ext.loader.exec_module(module)
+            return module
+    return None
+
+
+def _solves_known_problem(slsqp: Callable) -> bool:
+    """Whether the driver around ``slsqp`` finds the optimum of scipy's own SLSQP example
+    (``minimize``'s documentation: (x - 1)^2 + (y - 2.5)^2 under three linear
+    constraints, x, y >= 0; the optimum (1.4, 1.7) on the first, found here from (2, 0))."""
+    A = np.array([[1.0, -2.0], [-1.0, -2.0], [-1.0, 2.0]])
+    b = np.array([2.0, 6.0, 2.0])
+    cons = [{"type": "ineq", "fun": lambda v: A @ v + b, "jac": lambda v: A}]
+    r = _direct(slsqp, lambda v: float((v[0] - 1.0) ** 2 + (v[1] - 2.5) ** 2), [2.0, 0.0],
+                lambda v: np.array([2.0 * (v[0] - 1.0), 2.0 * (v[1] - 2.5)]),
+                [(0.0, 10.0), (0.0, 10.0)], cons, 100, 1e-10)
+    return bool(r.status == 0 and 0 < r.nit < 100
+                and np.max(np.abs(r.x - np.array([1.4, 1.7]))) < 1e-8)

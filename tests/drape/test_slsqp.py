@@ -8,6 +8,9 @@ problem (or is switched off, or its check fails) ``minimize`` answers.
 
 from __future__ import annotations
 
+import ast
+import subprocess
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -20,8 +23,19 @@ from flexplan.drape import incremental, slsqp
 
 ROOT = Path(__file__).resolve().parents[2]
 
-needs_routine = pytest.mark.skipif(slsqp._slsqp_routine is None,
+needs_routine = pytest.mark.skipif(slsqp.routine() is None,
                                    reason="scipy < 1.16: no C SLSQP routine to drive")
+
+
+@pytest.fixture
+def scipy_calls(monkeypatch) -> list[dict]:
+    """The calls that reach ``scipy.optimize.minimize`` (its keyword arguments)."""
+    import scipy.optimize
+
+    calls: list[dict] = []
+    monkeypatch.setattr(scipy.optimize, "minimize",
+                        lambda *a, **k: calls.append(k) or scipy_minimize(*a, **k))
+    return calls
 
 
 def problem(rng: np.random.Generator, n: int, m: int):
@@ -56,18 +70,28 @@ def same(a, b) -> bool:
 
 
 @needs_routine
-def test_the_check_at_first_use_passes_on_this_scipy():
-    assert slsqp.direct_agrees()
+def test_the_routine_is_loaded_without_scipy_optimize():
+    """In a fresh process: the routine answers its check, ``scipy.optimize`` (~0.3 s of
+    imports) is not imported, and neither is it by the 2D kit's plan."""
+    code = (
+        "import sys; from flexplan.drape import slsqp; assert slsqp.routine() is not None;"
+        "from pathlib import Path; from dataclasses import replace;"
+        "from flexplan.config import load_problem; from flexplan.drape import incremental;"
+        f"p = load_problem(Path({str(ROOT / 'molds/krogh2019-2d.yaml')!r}),"
+        f" Path({str(ROOT / 'plies/krogh2019-2d.yaml')!r}));"
+        "p = replace(p, settings=replace(p.settings, max_iterations=4));"
+        "plan = incremental.plan_drape(p, workers=1); assert len(plan.waypoints) > 3;"
+        "print(sorted(m for m in sys.modules if m.startswith('scipy')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert set(ast.literal_eval(out)) <= {"scipy.optimize._slsqplib"}  # the routine at most
 
 
 @needs_routine
 @pytest.mark.parametrize("seed", range(6))
-def test_random_problems_get_minimizes_answer_bit_for_bit(seed, monkeypatch):
+def test_random_problems_get_minimizes_answer_bit_for_bit(seed, scipy_calls):
     rng = np.random.default_rng(seed)
     modes = set()
-    calls = []
-    monkeypatch.setattr(slsqp, "scipy_minimize",
-                        lambda *a, **k: calls.append(1) or scipy_minimize(*a, **k))
     for _ in range(25):
         n, m = int(rng.integers(1, 13)), int(rng.integers(0, 9))
         fun, jac, cons, bounds, x0 = problem(rng, n, m)
@@ -79,7 +103,7 @@ def test_random_problems_get_minimizes_answer_bit_for_bit(seed, monkeypatch):
                                 constraints=cons, options=options)
         assert same(mine, theirs), (seed, n, m, mine.message, theirs.message)
         modes.add(int(mine.status))
-    assert not calls  # every problem went through the direct driver
+    assert not scipy_calls  # every problem went through the direct driver
     assert 0 in modes and len(modes) > 1  # converged runs and others (limit, line search)
 
 
@@ -102,10 +126,8 @@ def test_the_driver_calls_the_objective_as_scalarfunction_does():
     assert mine == theirs and len(mine) > 4
 
 
-def test_problems_it_does_not_take_go_to_minimize(monkeypatch):
-    calls = []
-    monkeypatch.setattr(slsqp, "scipy_minimize",
-                        lambda *a, **k: calls.append(k) or scipy_minimize(*a, **k))
+def test_problems_it_does_not_take_go_to_minimize(scipy_calls, monkeypatch):
+    calls = scipy_calls
     rng = np.random.default_rng(3)
     fun, jac, cons, bounds, x0 = problem(rng, 4, 2)
     fixed = [(0.5, 0.5)] * 4  # every variable fixed: minimize answers without SLSQP
@@ -123,12 +145,14 @@ def test_problems_it_does_not_take_go_to_minimize(monkeypatch):
 
 
 def test_a_routine_that_fails_its_check_leaves_minimize_answering(monkeypatch):
-    def broken(state, *args):
-        state["mode"] = 9  # as if the private interface had changed its meaning
-    monkeypatch.setattr(slsqp, "_slsqp_routine", broken)
-    slsqp.direct_agrees.cache_clear()
+    class Broken:
+        @staticmethod
+        def slsqp(state, *args):
+            state["mode"] = 9  # as if the private interface had changed its meaning
+    monkeypatch.setitem(sys.modules, "scipy.optimize._slsqplib", Broken)
+    slsqp.routine.cache_clear()
     try:
-        assert not slsqp.direct_agrees()
+        assert slsqp.routine() is None
         rng = np.random.default_rng(4)
         fun, jac, cons, bounds, x0 = problem(rng, 5, 3)
         r = slsqp.minimize(fun, x0, jac=jac, bounds=bounds, constraints=cons)
@@ -137,7 +161,7 @@ def test_a_routine_that_fails_its_check_leaves_minimize_answering(monkeypatch):
         assert same(r, ref)
     finally:
         monkeypatch.undo()
-        slsqp.direct_agrees.cache_clear()
+        slsqp.routine.cache_clear()
 
 
 @needs_routine
