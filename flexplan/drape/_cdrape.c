@@ -419,6 +419,42 @@ static PyObject *py_clearance_slopes(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+/* hinges(x, out, shift, sign, delta, slope): out[k] = the smoothed hinge of
+ * shift + sign * x[k] (``incremental._hinge``), or its slope (``_hinge_slope``) where
+ * slope is true; sign -1 and shift c give c - x[k] exactly (IEEE a + (-b) is a - b). */
+static PyObject *py_hinges(PyObject *self, PyObject *args)
+{
+    PyObject *xo, *oo;
+    double shift, sign, delta;
+    int slope;
+    if (!PyArg_ParseTuple(args, "OOdddp", &xo, &oo, &shift, &sign, &delta, &slope))
+        return NULL;
+    Py_buffer xv, ov;
+    if (!get(xo, &xv, 0, sizeof(double), "x"))
+        return NULL;
+    if (!get(oo, &ov, 1, sizeof(double), "out")) {
+        PyBuffer_Release(&xv);
+        return NULL;
+    }
+    i64 n = xv.len / (i64)sizeof(double);
+    if (ov.len != xv.len) {
+        PyBuffer_Release(&xv);
+        PyBuffer_Release(&ov);
+        PyErr_SetString(PyExc_ValueError, "hinges: x and out differ in size");
+        return NULL;
+    }
+    const double *x = xv.buf;
+    double *out = ov.buf;
+    const double two_delta = 2 * delta, half = 0.5 * delta;
+    for (i64 k = 0; k < n; ++k) {
+        double v = shift + sign * x[k];
+        out[k] = slope ? hinge_slope(v, delta) : hinge(v, delta, two_delta, half);
+    }
+    PyBuffer_Release(&xv);
+    PyBuffer_Release(&ov);
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"clearance_terms", py_clearance_terms, METH_VARARGS,
      "clearance_terms(points, gap, fronts, cap, out, c_dist, L_tol, delta): per sample the "
@@ -427,6 +463,9 @@ static PyMethodDef methods[] = {
      "clearance_slopes(points, gap, fronts, cap, h, dpoints, c_dist, L_tol, delta, w, m): "
      "per sample w / m times the shortfall's slope by its gap (h) and h times the rule's "
      "slope times the unit vector from its nearest front (dpoints)."},
+    {"hinges", py_hinges, METH_VARARGS,
+     "hinges(x, out, shift, sign, delta, slope): the smoothed hinge of shift + sign * x "
+     "(or its slope), element by element, into out."},
     {"constraint_values", py_constraint_values, METH_VARARGS,
      "constraint_values(fplan, iplan, x, val, der): the constraint values (m,) and each "
      "row's derivatives (m, 3) at design vector x, into val and der."},

@@ -120,6 +120,13 @@ def _hinge(x: FloatArray, delta: float) -> FloatArray:
     return np.where(x <= 0.0, 0.0, np.where(x < delta, x * x / (2 * delta), x - 0.5 * delta))
 
 
+def _as_slice(idx: np.ndarray) -> slice | None:
+    """``idx`` (1-D) as the slice it equals when it is a run of consecutive indices."""
+    if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return slice(int(idx[0]), int(idx[0]) + len(idx))
+    return None
+
+
 def _hinge_slope(x: FloatArray, delta: float) -> FloatArray:
     """Derivative of ``_hinge`` [-]: 0, x / delta, 1 on its three pieces."""
     x = np.asarray(x, dtype=float)
@@ -411,6 +418,9 @@ class _LinearDrapeObjective:
         #: [y index] of the kept spans' gaps and points ``(samples, 3)``, span by span
         self.gap_idx = part["gap"][0] + k
         self.pts_idx = part["points"][0] + 3 * k[:, None] + np.arange(3)[None, :]
+        # where every span is kept (the common case) they are runs of y: views, not copies
+        self.gap_at = _as_slice(self.gap_idx)
+        self.pts_at = _as_slice(self.pts_idx.ravel())
         self.clearance = bool(s.w_clearance) and ev0.points.size > 0
         if self.clearance:
             self.fronts = np.ascontiguousarray(drape.clearance_fronts(), dtype=float)
@@ -444,7 +454,9 @@ class _LinearDrapeObjective:
         xx = self.x0 + self.dg * v
         P = self.cs.positions(xx)
         y = self.model.y0 + (np.asarray(xx, dtype=float) - self.model.x0) @ self.model.J
-        out = (P, y, y[self.gap_idx], y[self.pts_idx])
+        gap = y[self.gap_idx] if self.gap_at is None else y[self.gap_at]
+        pts = y[self.pts_idx] if self.pts_at is None else y[self.pts_at].reshape(-1, 3)
+        out = (P, y, gap, pts)
         self._kept = (key, out)
         return out
 
@@ -452,7 +464,7 @@ class _LinearDrapeObjective:
         """``_Drape.objective`` of the linearized model at ``v`` [-]."""
         s = self.s
         P, y, gap, pts = self._point(v)
-        f = s.w_penetration * float(_hinge(-gap, SMOOTH_LENGTH).sum())
+        f = s.w_penetration * float(self._hinges(gap, 0.0).sum())
         if self.clearance:  # (without samples the rule adds 0 to a sum that is >= 0)
             out = np.empty(len(gap))
             self.kernel.clearance_terms(pts, gap, self.fronts, self.cap, out,
@@ -468,12 +480,21 @@ class _LinearDrapeObjective:
                 r = P[g, :2] - o
                 total += math.hypot(r[0] * d[1] - r[1] * d[0], SMOOTH_LENGTH)
             f += s.w_front_alignment * total
-        f += float((self.w * np.linalg.norm(P[self.free] - self.T_free, axis=1)).sum())
+        r = P[self.free] - self.T_free
+        f += float((self.w * np.sqrt(np.add.reduce(r * r, axis=1))).sum())  # norm's sum
         if not self.d.is_2d:
             cross = y[self.cross_sl]
             gaps = cross[np.isfinite(cross)]
-            f += s.w_diag_sag * float(_hinge(s.c_diag_sag - gaps, SMOOTH_LENGTH).sum())
+            f += s.w_diag_sag * float(self._hinges(gaps, s.c_diag_sag).sum())
         return float(f)
+
+    def _hinges(self, x: FloatArray, shift: float, slope: bool = False) -> FloatArray:
+        """``_hinge(shift - x, SMOOTH_LENGTH)`` (or ``_hinge_slope``) by the kernel: the
+        same values, without numpy's temporaries."""
+        out = np.empty(len(x))
+        self.kernel.hinges(np.ascontiguousarray(x, dtype=float), out, shift, -1.0,
+                           SMOOTH_LENGTH, slope)
+        return out
 
     def grad(self, v: FloatArray) -> FloatArray:
         """The derivative of ``value`` by ``v`` ``(n,)``: ``objective_gradient`` pulled
@@ -482,8 +503,8 @@ class _LinearDrapeObjective:
         P, y, gap, pts = self._point(v)
         gP = np.zeros_like(P, dtype=float)
         gy = np.zeros(self.model.y0.size)
-        gi = self.gap_idx
-        gy[gi] -= s.w_penetration * _hinge_slope(-gap, SMOOTH_LENGTH)
+        gi = self.gap_idx if self.gap_at is None else self.gap_at
+        gy[gi] -= s.w_penetration * self._hinges(gap, 0.0, slope=True)
         if self.clearance:
             h = np.empty(len(gap))
             dp = np.empty((len(gap), 3))
@@ -491,7 +512,10 @@ class _LinearDrapeObjective:
                                          s.c_dist_mold, s.L_tol, SMOOTH_LENGTH,
                                          s.w_clearance, float(self.m))
             gy[gi] -= h
-            gy[self.pts_idx] += dp
+            if self.pts_at is None:
+                gy[self.pts_idx] += dp
+            else:
+                gy[self.pts_at] += dp.ravel()
         angles = y[self.angle_sl]
         if len(angles):
             gy[self.angle_sl] = angles / np.sqrt(angles**2 + SMOOTH_ANGLE**2)
@@ -500,13 +524,13 @@ class _LinearDrapeObjective:
         for g, o, d in self.lines:
             self.d._cross_gradient(P, g, o, d, s.w_front_alignment, gP)
         r = P[self.free] - self.T_free
-        nr = np.linalg.norm(r, axis=1)
+        nr = np.sqrt(np.add.reduce(r * r, axis=1))  # np.linalg.norm's arithmetic
         gP[self.free] += (self.w / np.where(nr > 0.0, nr, np.inf))[:, None] * r
         if not self.d.is_2d:
             cross = y[self.cross_sl]
             fin = np.isfinite(cross)
             gc = np.zeros(len(cross))
-            gc[fin] = -s.w_diag_sag * _hinge_slope(s.c_diag_sag - cross[fin], SMOOTH_LENGTH)
+            gc[fin] = -s.w_diag_sag * self._hinges(cross[fin], s.c_diag_sag, slope=True)
             gy[self.cross_sl] = gc
         return self.dg * (self.model.J @ gy + self.cs.design(gP))
 

@@ -201,3 +201,22 @@ def test_the_linearized_objective_is_the_objective_of_the_linearized_model(
     monkeypatch.setattr(inc._LinearDrapeObjective, "grad", check_grad)
     inc.plan_drape(problem)
     assert checked["value"] > 200 and checked["grad"] > 100
+
+
+@pytest.mark.parametrize("shift", [0.0, 1e-3, -2e-4])
+def test_the_kernels_hinges_are_numpys(shift):
+    """``hinges`` against ``_hinge`` / ``_hinge_slope`` of ``shift - x`` on all three
+    pieces, their joints, signed zeros, infinities and NaN: the same bits."""
+    rng = np.random.default_rng(5)
+    delta = inc.SMOOTH_LENGTH
+    x = np.concatenate([rng.normal(scale=3 * delta, size=5000),
+                        shift - np.array([0.0, -0.0, delta, 0.5 * delta, np.nextafter(delta, 0)]),
+                        [np.inf, -np.inf, np.nan]])
+    for slope, ref in ((False, inc._hinge), (True, inc._hinge_slope)):
+        out = np.empty(len(x))
+        _cdrape.hinges(x, out, shift, -1.0, delta, slope)
+        want = ref(shift - x, delta)
+        assert np.array_equal(out, want, equal_nan=True)
+        assert np.array_equal(np.signbit(out), np.signbit(want))
+    with pytest.raises(ValueError, match="differ in size"):
+        _cdrape.hinges(x, np.empty(3), shift, -1.0, delta, False)
