@@ -231,6 +231,7 @@ class _Objective:
         self._x: FloatArray | None = None
         self._f = 0.0
         self._g: FloatArray | None = None
+        self._Ps: FloatArray | None = None
         self.ev: PlyEvaluation | None = None  #: the evaluation at ``_x``
         self.batch: list[PlyEvaluation] = []  #: the gradient's evaluations at ``_x``
         self.steps: FloatArray = np.zeros(0)  #: their steps along each coordinate [m]
@@ -246,6 +247,7 @@ class _Objective:
             self._x = np.array(x, dtype=float)
             self._f = self._value(self._x)
             self._g = None
+            self._Ps = None  # the gradient batch's positions, once evaluated
         return self._f
 
     def grad(self, x: FloatArray) -> FloatArray:
@@ -276,6 +278,18 @@ class _Objective:
         model, ~3 s)."""
         f0 = self.value(x)
         if self._g is None:
+            self.evaluate_batch(x)
+            self._g = np.array([(self.d.objective(P, ev, self.phase) - f0) / hj
+                                for P, ev, hj in zip(self._Ps, self.batch, self.steps,
+                                                     strict=True)])
+        return self._g
+
+    def evaluate_batch(self, x: FloatArray) -> None:
+        """``grad``'s evaluations at ``x`` (``batch``, ``steps``), without the objective's
+        quotients: the linearized step reads only these (Example 2's plan: 6,009 copies'
+        objectives, ~0.6 s, were computed for nothing)."""
+        self.value(x)
+        if self._Ps is None:
             steps = FD_STEP * np.eye(len(x))
             h = np.full(len(x), FD_STEP)
             Ps = np.array([self.cs.positions(self._x + e) for e in steps])
@@ -299,10 +313,7 @@ class _Objective:
                 if back:
                     self._take_back(back, steps, Ps, evs, h, nested=True, keep=lambda j, ev: (
                         ev.converged and (j not in flipped or _same_structure(ev, ev0))))
-            self.batch, self.steps = evs, h
-            self._g = np.array([(self.d.objective(P, ev, self.phase) - f0) / hj
-                                for P, ev, hj in zip(Ps, evs, h, strict=True)])
-        return self._g
+            self.batch, self.steps, self._Ps = evs, h, Ps
 
     def _take_back(self, js: list[int], steps: FloatArray, Ps: FloatArray,
                    evs: list[PlyEvaluation], h: FloatArray, *, nested: bool,
@@ -1412,7 +1423,7 @@ class _Drape:
                 message = "the model cannot be linearized here"
                 break
             if lin is None:
-                obj.grad(x)
+                obj.evaluate_batch(x)
                 lin = _Linear.of(x, obj.ev, obj.batch, obj.steps)
                 if lin is None:
                     if rounds == 1:

@@ -115,7 +115,7 @@ def test_a_linearized_step_takes_no_gradient_at_a_kept_unconverged_point(monkeyp
     # the gradient batch it would waste (the 2D plan: one such step, 6 evaluations; its
     # waypoints are the same as with the batch)
     inside, grads = [False], []
-    linear_step, grad = inc._Drape._linear_step, inc._Objective.grad
+    linear_step, batch = inc._Drape._linear_step, inc._Objective.evaluate_batch
 
     def spy_step(self, cs, obj, x0):
         inside[0] = True
@@ -125,16 +125,17 @@ def test_a_linearized_step_takes_no_gradient_at_a_kept_unconverged_point(monkeyp
         finally:
             inside[0] = False
 
-    def spy_grad(self, x):
+    def spy_batch(self, x):
         if inside[0]:
             self.value(x)
             grads[-1].append(self.ev.converged)
-        return grad(self, x)
+        return batch(self, x)
 
     monkeypatch.setattr(inc._Drape, "_linear_step", spy_step)
-    monkeypatch.setattr(inc._Objective, "grad", spy_grad)
+    monkeypatch.setattr(inc._Objective, "evaluate_batch", spy_batch)
     plan = inc.plan_drape(kit_problem("2d", step_method="linearized"))
     assert plan.ok, plan.reason
+    assert sum(map(len, grads)) > 20  # the batches were seen
     assert all(all(step[1:]) for step in grads)  # after the first, only converged points
     ended = [i for i in plan.iterations if i.message == "the model cannot be linearized here"]
     assert ended  # the case occurs in this plan
@@ -465,3 +466,35 @@ def test_a_forward_copy_of_another_structure_is_taken_backward(monkeypatch):
     assert g[1] == pytest.approx(g_back, rel=1e-6)
     np.testing.assert_array_equal(np.delete(g, 1), np.delete(g_fwd, 1))
     assert inc._Linear.of(x0, obj.ev, obj.batch, obj.steps) is not None
+
+
+def test_the_linearized_step_reads_the_batch_not_the_objectives_quotients(monkeypatch):
+    """A linearized plan takes its gradient batches (``evaluate_batch``) but never the
+    objective's forward-difference quotients (``grad``: an objective per copy, read only
+    by SLSQP on the model); and those quotients, where asked for after the batch, are
+    the ones a fresh objective gives."""
+    calls = {"grad": 0, "batch": 0}
+    grad, batch = inc._Objective.grad, inc._Objective.evaluate_batch
+
+    def spy_grad(self, x):
+        calls["grad"] += 1
+        return grad(self, x)
+
+    def spy_batch(self, x):
+        calls["batch"] += 1
+        return batch(self, x)
+
+    monkeypatch.setattr(inc._Objective, "grad", spy_grad)
+    monkeypatch.setattr(inc._Objective, "evaluate_batch", spy_batch)
+    plan = inc.plan_drape(kit_problem("2d", step_method="linearized", max_iterations=10))
+    assert calls["batch"] > 10 and calls["grad"] == 0, calls
+    monkeypatch.undo()
+    d = drape("ex1")
+    obj, x0 = first_objective(d)
+    obj.evaluate_batch(x0)
+    n_batch = len(obj.batch)
+    late = obj.grad(x0)
+    assert len(obj.batch) == n_batch == len(x0)
+    fresh, _ = first_objective(d)
+    assert np.array_equal(late, fresh.grad(x0))
+    assert plan.iterations
