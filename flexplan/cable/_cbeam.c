@@ -1270,61 +1270,25 @@ static int dgesv_solve(const double *A, double *b, Py_ssize_t n, double *work,
     return info == 0;
 }
 
-/* ``PlyModel._releases`` for copy c: would a full Newton step of its system (``J_full``
- * and ``R_full`` (m, m) and (m,), the held grippers' balance included) bring one of its
- * held grippers (local columns ``held``, nh of them, dim per gripper) back inside the
- * tilt limit? A singular system counts as a release, as there. ``x`` (m) and ``A``
- * (m * m) are work, ``ipiv`` (m). */
-static int releases(const upd_fixed_t *u, const double *J_full, const double *R_full,
-                    long long c, const double *tilt, const long long *held, Py_ssize_t nh,
-                    double *x, double *A, long long *ipiv)
-{
-    Py_ssize_t m = u->m, n1 = u->n1;
-    int dim = u->dim;
-    for (Py_ssize_t j = 0; j < m; ++j)
-        x[j] = -R_full[j];
-    if (!dgesv_solve(J_full, x, m, A, ipiv))
-        return 1;
-    int out = 0;
-    double limit = u->max_slope * (1 - 1e-9);
-    for (Py_ssize_t k = 0; k < nh; k += dim) {
-        long long h = held[k];
-        long long g = u->all_grips[c * u->nc + (h - n1) / dim];
-        double v0 = tilt[2 * g] + x[h];
-        double sq = v0 * v0;
-        if (dim == 2) {
-            double v1 = tilt[2 * g + 1] + x[h + 1];
-            sq = sq + v1 * v1;
-        }
-        if (sqrt(sq) < limit)
-            out = 1;
-    }
-    return out;
-}
-
-/* The joint Newton of ``PlyModel._solve_joint``, whole: per step the residual, the
- * convergence test (|length - fabric| / fabric < 1e-11 and every moment below
- * ``tol_m``), the Jacobian, each unfinished copy's solve and the update, up to
- * ``newton`` steps; the order, the rules and the arithmetic of the numpy loop, step for
- * step (each copy's system by numpy's dgesv; a copy whose solve meets an exactly zero
- * pivot ends, as there per copy). With held grippers (their local columns ``held``):
- * their residual rows are zero and their Jacobian rows identity (their tilts stay), no
- * early exit before the Jacobian, and a copy that converges, or whose step is small,
- * ends "hold released" where the full system's step (``releases``) would bring a held
- * gripper back inside the limit. H (ns,) and the tilts (N, 2) are updated in place to
- * the last step's, ``alive``, ``done`` (B,) and ``went_over`` (N,) too. Returns the
- * exits (not finite, H step too long, tilt step too long, over the tilt limit,
- * singular, hold released). */
+/* The joint Newton of ``PlyModel._solve_joint`` without held grippers, whole: per step
+ * the residual, the convergence test (|length - fabric| / fabric < 1e-11 and every
+ * moment below ``tol_m``), the Jacobian, each unfinished copy's solve and the update,
+ * up to ``newton`` steps; the order, the rules and the arithmetic of the numpy loop,
+ * step for step (each copy's system by numpy's dgesv; a copy whose solve meets an
+ * exactly zero pivot ends, as there per copy). H (ns,) and
+ * the tilts (N, 2) are updated in place to the last step's, ``alive``, ``done`` (B,)
+ * and ``went_over`` (N,) too. Returns the exits (not finite, H step too long, tilt
+ * step too long, over the tilt limit, singular). */
 static PyObject *py_joint_solve(PyObject *self, PyObject *args)
 {
-    PyObject *fxr, *fxj, *fxu, *o[6];
+    PyObject *fxr, *fxj, *fxu, *o[5];
     double scale, tol_m;
     int newton;
     upd_fixed_t u;
-    if (!PyArg_ParseTuple(args, "O!O!O!ddnnnnddddidOOOOOO", &PyTuple_Type, &fxr, &PyTuple_Type,
+    if (!PyArg_ParseTuple(args, "O!O!O!ddnnnnddddidOOOOO", &PyTuple_Type, &fxr, &PyTuple_Type,
                           &fxj, &PyTuple_Type, &fxu, &u.EI, &scale, &u.B, &u.m, &u.nc, &u.N1,
                           &u.max_slope, &u.max_log, &u.max_tilt, &u.accept, &newton, &tol_m,
-                          &o[0], &o[1], &o[2], &o[3], &o[4], &o[5]))
+                          &o[0], &o[1], &o[2], &o[3], &o[4]))
         return NULL;
     if (PyTuple_GET_SIZE(fxu) != 6) {
         PyErr_SetString(PyExc_ValueError, "joint_solve: 6 fixed update arrays expected");
@@ -1339,8 +1303,7 @@ static PyObject *py_joint_solve(PyObject *self, PyObject *args)
     jac_fixed_t fj;
     double *H, *tilt;
     unsigned char *alive, *done, *went_over;
-    const long long *held;
-    Py_ssize_t nt, ng, nh, B = u.B, m = u.m;
+    Py_ssize_t nt, ng, B = u.B, m = u.m;
     int ok = take_res_fixed(&b, fxr, &fr) && take_jac_fixed(&b, fxj, &fj);
     Py_ssize_t ns = fr.ns;
     u.n1 = B > 0 ? ns / B : 0;
@@ -1354,9 +1317,7 @@ static PyObject *py_joint_solve(PyObject *self, PyObject *args)
          && take(&b, o[2], 'b', B, 1, "alive", &alive, NULL)
          && take(&b, o[3], 'b', B, 1, "done", &done, NULL)
          && take(&b, o[4], 'b', -1, 1, "went_over", &went_over, &ng)
-         && take(&b, o[5], 'i', -1, 0, "held", &held, &nh)
-         && check_res(&fr, B, m, nt) && check_jac(&fj, B, m, n1) && check_upd(&u, ns, nt, ng)
-         && indices_in(held, nh, n1, m, "held") && nh % u.dim == 0;
+         && check_res(&fr, B, m, nt) && check_jac(&fj, B, m, n1) && check_upd(&u, ns, nt, ng);
     if (!ok) {
         if (!PyErr_Occurred())
             PyErr_SetString(PyExc_ValueError, "joint_solve: inconsistent sizes");
@@ -1364,10 +1325,9 @@ static PyObject *py_joint_solve(PyObject *self, PyObject *args)
         return NULL;
     }
     /* work: slopes, L, M, S, r_len, oc, H_new | R, step, rel | J, A (the column-major
-     * copy dgesv factors) | tilt_new | with held grippers R_full, J_full, x (the release
-     * test's step) */
+     * copy dgesv factors) | tilt_new */
     Py_ssize_t nd_work = 2 * ns + ns + 2 * ns + 9 * ns + ns + ns + ns + 2 * B * m + B
-                         + B * m * m + m * m + nt + (nh ? B * m + B * m * m + m : 0);
+                         + B * m * m + m * m + nt;
     double *work = PyMem_Malloc((size_t)(nd_work > 0 ? nd_work : 1) * sizeof(double));
     unsigned char *flags = PyMem_Malloc((size_t)(4 * B));
     long long *act = PyMem_Malloc((size_t)(B + m) * sizeof(long long)), *ipiv = act + B;
@@ -1381,22 +1341,15 @@ static PyObject *py_joint_solve(PyObject *self, PyObject *args)
     double *slopes = work, *L = slopes + 2 * ns, *M = L + ns, *S = M + 2 * ns,
            *r_len = S + 9 * ns, *oc = r_len + ns, *H_new = oc + ns, *R = H_new + ns,
            *step = R + B * m, *rel = step + B * m, *J = rel + B, *A = J + B * m * m,
-           *tilt_new = A + m * m, *R_full = tilt_new + nt, *J_full = R_full + B * m,
-           *xr = J_full + B * m * m;
+           *tilt_new = A + m * m;
     unsigned char *bad = flags, *conv = flags + B, *small = flags + 2 * B,
                   *hit = flags + 3 * B;
-    long long exits[6] = {0, 0, 0, 0, 0, 0}, counts[4];
+    long long exits[5] = {0, 0, 0, 0, 0}, counts[4];
     Py_BEGIN_ALLOW_THREADS
     for (int it = 0; it < newton; ++it) {
         residual_core(&fr, u.EI, scale, B, m, H, tilt, slopes, L, M, S, r_len, oc, R, bad,
                       rel);
         int left = 0;
-        if (nh) { /* a held gripper's balance is no equation: its rows are identity */
-            memcpy(R_full, R, (size_t)(B * m) * sizeof(double));
-            for (Py_ssize_t c = 0; c < B; ++c)
-                for (Py_ssize_t k = 0; k < nh; ++k)
-                    R[c * m + held[k]] = 0.0;
-        }
         for (Py_ssize_t c = 0; c < B; ++c) {
             exits[0] += bad[c] && alive[c];
             if (bad[c])
@@ -1407,29 +1360,12 @@ static PyObject *py_joint_solve(PyObject *self, PyObject *args)
             conv[c] = alive[c] && !done[c] && rel[c] < 1e-11 && mom < tol_m;
             left |= alive[c] && !done[c] && !conv[c];
         }
-        if (!left && !nh) {
+        if (!left) {
             for (Py_ssize_t c = 0; c < B; ++c)
                 done[c] |= conv[c];
             break; /* nothing left to step: the Jacobian is not needed */
         }
         jacobian_core(&fj, scale, B, m, n1, H, oc, S, J);
-        if (nh) {
-            memcpy(J_full, J, (size_t)(B * m * m) * sizeof(double));
-            for (Py_ssize_t c = 0; c < B; ++c)
-                for (Py_ssize_t k = 0; k < nh; ++k) {
-                    double *row = J + (c * m + held[k]) * m;
-                    for (Py_ssize_t j = 0; j < m; ++j)
-                        row[j] = 0.0;
-                    row[held[k]] = 1.0;
-                }
-            for (Py_ssize_t c = 0; c < B; ++c)
-                if (conv[c] && releases(&u, J_full + c * m * m, R_full + c * m, c, tilt, held,
-                                        nh, xr, A, ipiv)) {
-                    conv[c] = 0;
-                    alive[c] = 0;
-                    exits[5] += 1;
-                }
-        }
         Py_ssize_t na = 0;
         for (Py_ssize_t c = 0; c < B; ++c) {
             done[c] |= conv[c];
@@ -1462,14 +1398,6 @@ static PyObject *py_joint_solve(PyObject *self, PyObject *args)
             break;
         memcpy(H, H_new, (size_t)ns * sizeof(double));
         memcpy(tilt, tilt_new, (size_t)nt * sizeof(double));
-        if (nh) /* a small step's hold checked again, at the new tilts */
-            for (Py_ssize_t c = 0; c < B; ++c)
-                if (small[c] && releases(&u, J_full + c * m * m, R_full + c * m, c, tilt, held,
-                                         nh, xr, A, ipiv)) {
-                    alive[c] = 0;
-                    small[c] = 0;
-                    exits[5] += 1;
-                }
         for (Py_ssize_t c = 0; c < B; ++c)
             done[c] |= small[c];
     }
@@ -1478,8 +1406,7 @@ static PyObject *py_joint_solve(PyObject *self, PyObject *args)
     PyMem_Free(flags);
     PyMem_Free(act);
     release_all(&b);
-    return Py_BuildValue("LLLLLL", exits[0], exits[1], exits[2], exits[3], exits[4],
-                         exits[5]);
+    return Py_BuildValue("LLLLL", exits[0], exits[1], exits[2], exits[3], exits[4]);
 }
 
 static PyMethodDef methods[] = {
@@ -1489,9 +1416,8 @@ static PyMethodDef methods[] = {
     {"joint_solve", py_joint_solve, METH_VARARGS,
      "joint_solve(fixed_r, fixed_j, fixed_u, EI, scale, B, m, nc, N1, max_slope, "
      "max_log_step, max_tilt_step, accept_step, newton, tol_m, H, tilt, alive, done, "
-     "went_over, held) -> (not finite, H far, tilt far, over, singular, released)\n\n"
-     "The joint Newton of PlyModel._solve_joint, whole, held grippers (local columns "
-     "held) included (joint_residual, the "
+     "went_over) -> (not finite, H far, tilt far, over, singular)\n\nThe joint Newton "
+     "of PlyModel._solve_joint without held grippers, whole (joint_residual, the "
      "convergence test, joint_jacobian, each copy's solve by numpy's dgesv (set_dgesv), "
      "joint_update, up to newton steps): H, tilt, alive, done and went_over updated in "
      "place."},

@@ -165,12 +165,11 @@ def test_the_fused_joint_newton_takes_the_loops_steps_bit_for_bit(monkeypatch, k
         pytest.skip("numpy's dgesv not found: the joint Newton keeps its Python loop")
     monkeypatch.setattr(beam, "USE_COMPILED", True)
     problem, states = linear_states(*kit)
-    calls, held = [], []
+    calls = []
     solve = pm._JointKernel.solve
 
     def counting(self, *args):
         calls.append(self.B)
-        held.append(len(args[-1]))  # the held grippers' local columns
         return solve(self, *args)
 
     monkeypatch.setattr(pm._JointKernel, "solve", counting)
@@ -194,8 +193,6 @@ def test_the_fused_joint_newton_takes_the_loops_steps_bit_for_bit(monkeypatch, k
                 np.testing.assert_array_equal(getattr(e, name), getattr(r, name))
             compared += 1
     assert len(calls) > 10 and max(calls) > 1  # singles and batches went through it
-    if problem.surface.dim == 3:
-        assert sum(h > 0 for h in held) > 5  # with grippers held at the tilt limit too
     assert compared > 20
 
 
@@ -242,20 +239,11 @@ def test_mismatched_arrays_are_refused(cbeam):
     jac = (f, b, f, i, i, f, i, i, i, np.zeros(0, dtype=np.int64),
            np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
     upd = (f, f, b, b, np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
-    none = np.zeros(0, dtype=np.int64)
-    state = (f.copy(), np.zeros(4), np.ones(1, bool), np.zeros(1, bool), np.zeros(2, bool),
-             none)
+    state = (f.copy(), np.zeros(4), np.ones(1, bool), np.zeros(1, bool), np.zeros(2, bool))
     with pytest.raises(ValueError, match="21 fixed arrays"):
         _cbeam.joint_solve((f,), jac, upd, 1.0, 1.0, 1, 3, 0, 2, 1.0, 1.0, 0.25, 1e-7, 10,
                            1e-9, *state)
-    state = (f.copy(), np.zeros(4), np.ones(2, bool), np.zeros(1, bool), np.zeros(2, bool),
-             none)
+    state = (f.copy(), np.zeros(4), np.ones(2, bool), np.zeros(1, bool), np.zeros(2, bool))
     with pytest.raises(ValueError, match="alive: 2 items, expected 1"):
-        _cbeam.joint_solve(fixed, jac, upd, 1.0, 1.0, 1, 3, 0, 2, 1.0, 1.0, 0.25, 1e-7, 10,
-                           1e-9, *state)
-    # a held column must be a tilt column of the copy's system (n1 <= column < m)
-    state = (f.copy(), np.zeros(4), np.ones(1, bool), np.zeros(1, bool), np.zeros(2, bool),
-             np.zeros(1, dtype=np.int64))
-    with pytest.raises(IndexError, match="held"):
         _cbeam.joint_solve(fixed, jac, upd, 1.0, 1.0, 1, 3, 0, 2, 1.0, 1.0, 0.25, 1e-7, 10,
                            1e-9, *state)
