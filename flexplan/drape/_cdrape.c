@@ -455,6 +455,78 @@ static PyObject *py_hinges(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+/* constraint_rows(val, der, scale, lower, factor, own, two, other, axes, val_out,
+ * jac_out): ``ConstraintSet.scaled`` from ``constraint_values``' val (m,) and der (m, 3):
+ * val_out = val / scale (- lower where lower has m items), and the Jacobian (m, n) as
+ * ``evaluate`` scatters it (each row's derivatives by the axes ``axes`` at its own
+ * gripper's columns ``own`` (m, na), minus them at the columns ``other`` (k, na) of the
+ * rows ``two`` (k,): 0.0 - d, as numpy's -= on zeros), times factor (m,) per row. */
+static PyObject *py_constraint_rows(PyObject *self, PyObject *args)
+{
+    PyObject *obj[11];
+    Py_buffer v[11];
+    static const char *names[11] = {"val", "der", "scale", "lower", "factor", "own", "two",
+                                    "other", "axes", "val_out", "jac_out"};
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOOO", &obj[0], &obj[1], &obj[2], &obj[3], &obj[4],
+                          &obj[5], &obj[6], &obj[7], &obj[8], &obj[9], &obj[10]))
+        return NULL;
+    int got = 0;
+    for (; got < 11; ++got)
+        if (!get(obj[got], &v[got], got >= 9, 8, names[got]))
+            break;
+    if (got < 11) {
+        for (int i = 0; i < got; ++i)
+            PyBuffer_Release(&v[i]);
+        return NULL;
+    }
+    const i64 m = v[0].len / 8, na = v[8].len / 8, k = v[6].len / 8;
+    const i64 n = m > 0 ? v[10].len / 8 / m : 0;
+    const i64 *own = v[5].buf, *two = v[6].buf, *other = v[7].buf, *axes = v[8].buf;
+    int ok = v[1].len == 3 * m * 8 && v[2].len == m * 8 && (v[3].len == 0 || v[3].len == m * 8)
+             && v[4].len == m * 8 && v[5].len == m * na * 8 && v[7].len == k * na * 8
+             && v[9].len == m * 8 && v[10].len == m * n * 8 && na >= 1 && na <= 3;
+    for (i64 a = 0; ok && a < na; ++a)
+        ok = axes[a] >= 0 && axes[a] < 3;
+    for (i64 e = 0; ok && e < m * na; ++e)
+        ok = own[e] >= 0 && own[e] < n;
+    for (i64 t = 0; ok && t < k; ++t)
+        ok = two[t] >= 0 && two[t] < m;
+    for (i64 e = 0; ok && e < k * na; ++e)
+        ok = other[e] >= 0 && other[e] < n;
+    if (!ok) {
+        for (int i = 0; i < 11; ++i)
+            PyBuffer_Release(&v[i]);
+        PyErr_SetString(PyExc_ValueError, "constraint_rows: sizes or indices do not match");
+        return NULL;
+    }
+    const double *val = v[0].buf, *der = v[1].buf, *scale = v[2].buf, *lower = v[3].buf,
+                 *factor = v[4].buf;
+    double *vo = v[9].buf, *jo = v[10].buf;
+    const int has_lower = v[3].len > 0;
+    for (i64 r = 0; r < m; ++r) {
+        double q = val[r] / scale[r];
+        vo[r] = has_lower ? q - lower[r] : q;
+    }
+    for (i64 e = 0; e < m * n; ++e)
+        jo[e] = 0.0;
+    for (i64 r = 0; r < m; ++r)
+        for (i64 a = 0; a < na; ++a)
+            jo[r * n + own[r * na + a]] = der[3 * r + axes[a]];
+    for (i64 t = 0; t < k; ++t) {
+        i64 r = two[t];
+        for (i64 a = 0; a < na; ++a) {
+            double *e = jo + r * n + other[t * na + a];
+            *e = *e - der[3 * r + axes[a]];
+        }
+    }
+    for (i64 r = 0; r < m; ++r)
+        for (i64 c = 0; c < n; ++c)
+            jo[r * n + c] = jo[r * n + c] * factor[r];
+    for (int i = 0; i < 11; ++i)
+        PyBuffer_Release(&v[i]);
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"clearance_terms", py_clearance_terms, METH_VARARGS,
      "clearance_terms(points, gap, fronts, cap, out, c_dist, L_tol, delta): per sample the "
@@ -466,6 +538,10 @@ static PyMethodDef methods[] = {
     {"hinges", py_hinges, METH_VARARGS,
      "hinges(x, out, shift, sign, delta, slope): the smoothed hinge of shift + sign * x "
      "(or its slope), element by element, into out."},
+    {"constraint_rows", py_constraint_rows, METH_VARARGS,
+     "constraint_rows(val, der, scale, lower, factor, own, two, other, axes, val_out, "
+     "jac_out): the constraint values divided by their scale (minus lower) and the "
+     "Jacobian scattered from the rows' derivatives, times factor per row."},
     {"constraint_values", py_constraint_values, METH_VARARGS,
      "constraint_values(fplan, iplan, x, val, der): the constraint values (m,) and each "
      "row's derivatives (m, 3) at design vector x, into val and der."},

@@ -29,6 +29,9 @@ except ImportError:
 if not compiled_allowed():
     cdrape = None
 
+#: No ``lower`` for ``cdrape.constraint_rows``.
+_EMPTY = np.zeros(0)
+
 #: Smoothing length [m] of |d| in the cone constraint: keeps its gradient finite on the
 #: cone axis; 1 µm is far below every tolerance of Table 2.
 CONE_EPS = 1e-6
@@ -417,6 +420,36 @@ class ConstraintSet:
         jac[rows, cols] = der
         jac[rows_b, cols_b] -= der[rows_b[:, 0]]
         return val, jac
+
+    def scaled(self, x: FloatArray, factor: FloatArray, lower: FloatArray | None = None
+               ) -> tuple[FloatArray, FloatArray]:
+        """``evaluate``'s values divided by ``scale`` (minus ``lower``, when given) and its
+        Jacobian times ``factor`` ``(m,)`` row by row: what SLSQP's subproblems read
+        (``incremental._scaled_constraints``). With the kernel in two calls and no
+        temporaries (Example 2's subproblems: ~32,000 points), the same values bit for
+        bit as numpy's ``evaluate`` and the same arithmetic after it."""
+        if self._kernel is None or cdrape is None:
+            val, jm = self.evaluate(x)
+            val = val / self.scale if lower is None else val / self.scale - lower
+            return val, jm * factor[:, None]
+        val, der = self._values(x)
+        m = len(val)
+        own, two, other, axes = self._kernel_pattern
+        val_out = np.empty(m)
+        jac = np.empty((m, len(x)))
+        cdrape.constraint_rows(val, der, self.scale, _EMPTY if lower is None else
+                               np.ascontiguousarray(lower, dtype=float),
+                               np.ascontiguousarray(factor, dtype=float), own, two, other,
+                               axes, val_out, jac)
+        return val_out, jac
+
+    @cached_property
+    def _kernel_pattern(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``_pattern`` for ``cdrape.constraint_rows``: each row's own columns ``(m,
+        n_axes)``, the rows with a second gripper, their columns, and the axes, int64."""
+        _, cols, rows_b, cols_b = self._pattern
+        return tuple(np.ascontiguousarray(a, dtype=np.int64)
+                     for a in (cols, rows_b[:, 0], cols_b, self.axes))  # type: ignore[return-value]
 
     def violation(self, x: FloatArray) -> float:
         """Largest violation of any constraint [m or m^2]; 0 when feasible."""

@@ -160,12 +160,11 @@ def _scaled_constraints(cs: ConstraintSet, x0: FloatArray, radius: float,
     SLSQP asks for the values and then the Jacobian at the same point: one evaluation of
     the constraints serves both (the last point is kept)."""
     last: list = [None, None]
+    factor = radius / cs.scale
 
     def both(v: FloatArray) -> tuple[FloatArray, FloatArray]:
         if last[0] is None or not np.array_equal(v, last[0]):
-            val, jm = cs.evaluate(x0 + radius * v)
-            val = val / cs.scale if lower is None else val / cs.scale - lower
-            last[:] = [np.array(v), (val, jm * (radius / cs.scale)[:, None])]
+            last[:] = [np.array(v), cs.scaled(x0 + radius * v, factor, lower)]
         return last[1]
 
     return [{"type": "ineq", "fun": lambda v: both(v)[0], "jac": lambda v: both(v)[1]}]

@@ -137,7 +137,7 @@ def test_the_clearance_rule_is_the_same_with_and_without_the_kernel(mold, ply, i
 
     def spy(self, P, ev, phase):
         calls[0] += 1
-        if calls[0] % 7 == 0 and len(seen) < 300 and ev.points.size:
+        if calls[0] % 3 == 0 and len(seen) < 300 and ev.points.size:
             seen.append((self, None if self._fronts is None else self._fronts.copy(), ev))
         return objective(self, P, ev, phase)
 
@@ -220,3 +220,47 @@ def test_the_kernels_hinges_are_numpys(shift):
         assert np.array_equal(np.signbit(out), np.signbit(want))
     with pytest.raises(ValueError, match="differ in size"):
         _cdrape.hinges(x, np.empty(3), shift, -1.0, delta, False)
+
+
+@pytest.mark.parametrize(("mold", "ply", "iterations"), [
+    ("krogh2019-2d", "krogh2019-2d", 12), ("krogh2019-3d", "krogh2019-ex1", 16)])
+def test_the_scaled_constraints_are_evaluates_bit_for_bit(mold, ply, iterations, monkeypatch):
+    """``ConstraintSet.scaled`` by the kernel (``constraint_rows``) against ``evaluate``
+    divided by the scale (minus a lower bound) and times a factor per row in numpy, on
+    every set of a plan's first iterations, at points around their starts: the same
+    bits, segments with a second free gripper (the negated columns) included."""
+    sets = plan_sets(mold, ply, iterations, monkeypatch)
+    rng = np.random.default_rng(11)
+    two_rows = 0
+    for cs in sets:
+        x0 = cs.x0()
+        factor = 5e-3 / cs.scale
+        lower = rng.normal(scale=0.1, size=len(cs.scale))
+        two_rows += len(cs._kernel_pattern[1])
+        for scale in (0.0, 1e-4, 1e-2):
+            x = x0 + rng.normal(scale=scale, size=x0.shape)
+            val, jac = cs.evaluate(x)
+            for low in (None, lower):
+                want_val = val / cs.scale if low is None else val / cs.scale - low
+                got_val, got_jac = cs.scaled(x, factor, low)
+                assert np.array_equal(got_val, want_val)
+                assert np.array_equal(got_jac, jac * factor[:, None])
+                assert np.array_equal(np.signbit(got_jac), np.signbit(jac * factor[:, None]))
+    assert two_rows > 0
+
+
+def test_constraint_rows_refuses_sizes_that_do_not_match():
+    m, n = 3, 6
+    own = np.zeros((m, 3), dtype=np.int64)
+    args = [np.zeros(m), np.zeros((m, 3)), np.ones(m), np.zeros(0), np.ones(m), own,
+            np.zeros(0, dtype=np.int64), np.zeros((0, 3), dtype=np.int64),
+            np.arange(3, dtype=np.int64), np.empty(m), np.empty((m, n))]
+    _cdrape.constraint_rows(*args)  # consistent: accepted
+    bad = list(args)
+    bad[5] = np.full((m, 3), n, dtype=np.int64)  # a column past the Jacobian
+    with pytest.raises(ValueError, match="constraint_rows"):
+        _cdrape.constraint_rows(*bad)
+    bad = list(args)
+    bad[2] = np.ones(m + 1)
+    with pytest.raises(ValueError, match="constraint_rows"):
+        _cdrape.constraint_rows(*bad)
