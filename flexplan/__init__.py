@@ -7,7 +7,8 @@ Manufacturing: Polymer & Composites Science 5(4) 234-249. All quantities are SI
 """
 
 import os
-from importlib.metadata import PackageNotFoundError, version
+
+from flexplan._version import __version__
 
 # One BLAS thread unless the caller chose otherwise (read when numpy is first imported,
 # so it only takes effect when flexplan comes first, as in the ``flexplan`` command).
@@ -19,10 +20,5 @@ from importlib.metadata import PackageNotFoundError, version
 # per core anyway.
 for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_name, "1")
-
-try:
-    __version__ = version("flexplan")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0+unknown"
 
 __all__ = ["__version__"]

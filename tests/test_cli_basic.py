@@ -72,6 +72,19 @@ def test_version() -> None:
     assert out == f"flexplan {__version__}\n"
 
 
+def test_the_version_is_the_installed_distributions() -> None:
+    """``flexplan/_version.py`` is where ``pyproject.toml`` reads the version from: the
+    package's and the installed metadata's agree, and the package does not need
+    ``importlib.metadata`` (~50 ms of a process) to know it."""
+    from importlib.metadata import version
+
+    assert __version__ == version("flexplan")
+    proc = subprocess.run([sys.executable, "-c", "import sys, flexplan; "
+                           "print('importlib.metadata' in sys.modules)"],
+                          capture_output=True, text=True, timeout=60, check=True)
+    assert proc.stdout.strip() == "False"
+
+
 def test_version_as_a_process() -> None:
     proc = subprocess.run([sys.executable, "-m", "flexplan.cli", "--version"],
                           capture_output=True, text=True, timeout=60, check=False)

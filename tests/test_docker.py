@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import runpy
 import shlex
 import shutil
 import subprocess
@@ -319,7 +320,10 @@ def test_install_steps_work_in_a_fresh_virtual_environment(tmp_path: Path, docke
     version = subprocess.run([str(exe), "--version"], capture_output=True, text=True,
                              cwd=tmp_path, check=True)
     meta = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
-    assert version.stdout.strip() == f"flexplan {meta['project']['version']}"
+    assert meta["tool"]["setuptools"]["dynamic"]["version"] == {
+        "attr": "flexplan._version.__version__"}  # the version's one place
+    written = runpy.run_path(str(ROOT / "flexplan" / "_version.py"))["__version__"]
+    assert version.stdout.strip() == f"flexplan {written}"
     # the installed copy (not the repository) answers, and the kits check from a clean cwd
     check = subprocess.run([str(exe), "check", str(ROOT / "molds" / "krogh2019-2d.yaml"),
                             "--ply", str(ROOT / "plies" / "krogh2019-2d.yaml")],
