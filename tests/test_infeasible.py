@@ -83,10 +83,12 @@ def test_wall_clock_budget_ends_a_hard_drape(tmp_path):
 def test_interruption_leaves_no_output(tmp_path, sig):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "flexplan.cli", "plan", str(ROOT / "molds/krogh2019-3d.yaml"),
-           "--ply", str(ROOT / "plies/krogh2019-ex1.yaml"), "-o", str(out), "--quiet"]
+           "--ply", str(ROOT / "plies/krogh2019-ex2.yaml"), "-o", str(out), "--quiet"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path,
                             env={**os.environ, "PYTHONUNBUFFERED": "1"})
-    time.sleep(3.0)  # well inside the optimized drape, which takes far longer
+    # well inside Example 2's optimized drape (~10-20 s; Example 1's, ~3 s since session
+    # 31, could finish first)
+    time.sleep(3.0)
     assert proc.poll() is None, proc.communicate()
     proc.send_signal(sig)
     _, stderr = proc.communicate(timeout=60)
