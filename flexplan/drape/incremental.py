@@ -120,11 +120,12 @@ def _hinge(x: FloatArray, delta: float) -> FloatArray:
     return np.where(x <= 0.0, 0.0, np.where(x < delta, x * x / (2 * delta), x - 0.5 * delta))
 
 
-def _as_slice(idx: np.ndarray) -> slice | None:
-    """``idx`` (1-D) as the slice it equals when it is a run of consecutive indices."""
+def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
+    """``idx`` (1-D) as the slice it equals when it is a run of consecutive indices (a
+    view, not a copy, where it indexes), else ``idx`` itself."""
     if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
         return slice(int(idx[0]), int(idx[0]) + len(idx))
-    return None
+    return idx
 
 
 def _hinge_slope(x: FloatArray, delta: float) -> FloatArray:
@@ -425,12 +426,11 @@ class _LinearDrapeObjective:
         m = self.m = ev0.points.shape[1]
         rows = np.flatnonzero(~ev0.replaced)
         k = (rows[:, None] * m + np.arange(m)[None, :]).ravel()
-        #: [y index] of the kept spans' gaps and points ``(samples, 3)``, span by span
-        self.gap_idx = part["gap"][0] + k
-        self.pts_idx = part["points"][0] + 3 * k[:, None] + np.arange(3)[None, :]
-        # where every span is kept (the common case) they are runs of y: views, not copies
-        self.gap_at = _as_slice(self.gap_idx)
-        self.pts_at = _as_slice(self.pts_idx.ravel())
+        #: [y index] of the kept spans' gaps and points (flat, x y z per sample), span by
+        #: span: slices where every span is kept (the common case: views of y, not copies)
+        self.gap_at = _as_slice(part["gap"][0] + k)
+        self.pts_at = _as_slice((part["points"][0] + 3 * k[:, None]
+                                 + np.arange(3)[None, :]).ravel())
         self.clearance = bool(s.w_clearance) and ev0.points.size > 0
         if self.clearance:
             self.fronts = np.ascontiguousarray(drape.clearance_fronts(), dtype=float)
@@ -464,9 +464,7 @@ class _LinearDrapeObjective:
         xx = self.x0 + self.dg * v
         P = self.cs.positions(xx)
         y = self.model.y0 + (np.asarray(xx, dtype=float) - self.model.x0) @ self.model.J
-        gap = y[self.gap_idx] if self.gap_at is None else y[self.gap_at]
-        pts = y[self.pts_idx] if self.pts_at is None else y[self.pts_at].reshape(-1, 3)
-        out = (P, y, gap, pts)
+        out = (P, y, y[self.gap_at], y[self.pts_at].reshape(-1, 3))
         self._kept = (key, out)
         return out
 
@@ -513,7 +511,7 @@ class _LinearDrapeObjective:
         P, y, gap, pts = self._point(v)
         gP = np.zeros_like(P, dtype=float)
         gy = np.zeros(self.model.y0.size)
-        gi = self.gap_idx if self.gap_at is None else self.gap_at
+        gi = self.gap_at
         gy[gi] -= s.w_penetration * self._hinges(gap, 0.0, slope=True)
         if self.clearance:
             h = np.empty(len(gap))
@@ -522,10 +520,7 @@ class _LinearDrapeObjective:
                                          s.c_dist_mold, s.L_tol, SMOOTH_LENGTH,
                                          s.w_clearance, float(self.m))
             gy[gi] -= h
-            if self.pts_at is None:
-                gy[self.pts_idx] += dp
-            else:
-                gy[self.pts_at] += dp.ravel()
+            gy[self.pts_at] += dp.ravel()
         angles = y[self.angle_sl]
         if len(angles):
             gy[self.angle_sl] = angles / np.sqrt(angles**2 + SMOOTH_ANGLE**2)

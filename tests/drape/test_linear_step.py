@@ -498,3 +498,18 @@ def test_the_linearized_step_reads_the_batch_not_the_objectives_quotients(monkey
     fresh, _ = first_objective(d)
     assert np.array_equal(late, fresh.grad(x0))
     assert plan.iterations
+
+
+def test_the_objectives_output_selection_reads_and_writes_as_its_index():
+    """``_as_slice``: a run of indices becomes the slice that reads the same elements (a
+    view) and accumulates into the same ones; any other index stays as it is (spans
+    replaced by re-hung halves leave gaps in the run: no shipped plan meets one)."""
+    y = np.arange(20.0) * 1.5
+    for idx in (np.arange(4, 13), np.array([1, 2, 3, 7, 8]), np.zeros(0, dtype=int)):
+        sel = inc._as_slice(idx)
+        assert isinstance(sel, slice) == (len(idx) > 0 and bool(np.all(np.diff(idx) == 1)))
+        np.testing.assert_array_equal(y[sel], y[idx])
+        a, b = y.copy(), y.copy()
+        a[sel] += np.linspace(-1.0, 1.0, len(idx))
+        b[idx] += np.linspace(-1.0, 1.0, len(idx))
+        np.testing.assert_array_equal(a, b)
