@@ -80,10 +80,12 @@ def minimize(fun: Callable[[FloatArray], float], x0: FloatArray, *,
     maxiter = int(options.pop("maxiter", 100))
     ftol = float(options.pop("ftol", 1e-6))
     slsqp = routine() if DIRECT else None
-    if slsqp is None or not _handled(bounds, constraints, options, len(np.atleast_1d(x0))):
+    box = None if slsqp is None else _handled(bounds, constraints, options,
+                                              len(np.atleast_1d(x0)))
+    if box is None:
         return _scipy(fun, x0, jac, bounds, constraints, {**options, "maxiter": maxiter,
                                                             "ftol": ftol})
-    return _direct(slsqp, fun, x0, jac, bounds, constraints, maxiter, ftol)
+    return _direct(slsqp, fun, x0, jac, box, constraints, maxiter, ftol)
 
 
 def _scipy(fun, x0, jac, bounds, constraints, options) -> Result:
@@ -93,25 +95,27 @@ def _scipy(fun, x0, jac, bounds, constraints, options) -> Result:
                                  constraints=constraints, options=options))
 
 
-def _handled(bounds, constraints, options, n: int) -> bool:
-    """Whether the direct driver takes this problem: no other option, finite bounds on all
-    ``n`` variables, not all of them fixed (``minimize`` answers that case without
-    SLSQP), inequality constraints with a callable ``jac``."""
+def _handled(bounds, constraints, options, n: int) -> FloatArray | None:
+    """The bounds ``(n, 2)`` where the direct driver takes this problem: no other option,
+    finite bounds on all ``n`` variables, not all of them fixed (``minimize`` answers
+    that case without SLSQP), inequality constraints with a callable ``jac``; else
+    None."""
     if options or len(bounds) != n or n == 0:
-        return False
+        return None
     b = np.asarray(bounds, dtype=float)
     if b.shape != (n, 2) or not np.all(np.isfinite(b)) or np.all(b[:, 0] == b[:, 1]):
-        return False
-    return all(c.get("type") == "ineq" and callable(c.get("jac")) and not c.get("args")
-               for c in constraints)
+        return None
+    if not all(c.get("type") == "ineq" and callable(c.get("jac")) and not c.get("args")
+               for c in constraints):
+        return None
+    return b
 
 
-def _direct(slsqp: Callable, fun, x0, jac, bounds, constraints, maxiter: int, ftol: float
-            ) -> Result:
-    """``_minimize_slsqp``'s loop for finite bounds and inequality constraints, around
-    the routine ``slsqp``."""
-    b = np.asarray(bounds, dtype=float)
-    lo, hi = b[:, 0].copy(), b[:, 1].copy()
+def _direct(slsqp: Callable, fun, x0, jac, box: FloatArray, constraints, maxiter: int,
+            ftol: float) -> Result:
+    """``_minimize_slsqp``'s loop for finite bounds ``box`` ``(n, 2)`` and inequality
+    constraints, around the routine ``slsqp``."""
+    lo, hi = box[:, 0].copy(), box[:, 1].copy()
     x = np.clip(np.asarray(x0, dtype=float).reshape(-1), lo, hi)
     n = len(x)
     cons = [(c["fun"], c["jac"]) for c in constraints]
@@ -228,6 +232,6 @@ def _solves_known_problem(slsqp: Callable) -> bool:
     cons = [{"type": "ineq", "fun": lambda v: A @ v + b, "jac": lambda v: A}]
     r = _direct(slsqp, lambda v: float((v[0] - 1.0) ** 2 + (v[1] - 2.5) ** 2), [2.0, 0.0],
                 lambda v: np.array([2.0 * (v[0] - 1.0), 2.0 * (v[1] - 2.5)]),
-                [(0.0, 10.0), (0.0, 10.0)], cons, 100, 1e-10)
+                np.array([[0.0, 10.0], [0.0, 10.0]]), cons, 100, 1e-10)
     return bool(r.status == 0 and 0 < r.nit < 100
                 and np.max(np.abs(r.x - np.array([1.4, 1.7]))) < 1e-8)
