@@ -1641,7 +1641,7 @@ def _dgesv_solve(address: int, A: FloatArray, b: FloatArray) -> FloatArray | Non
     n = len(b)
     fn = ctypes.CFUNCTYPE(None, *[ctypes.c_void_p] * 8)(address)
     nn, one, info = ctypes.c_int64(n), ctypes.c_int64(1), ctypes.c_int64(0)
-    a = np.asfortranarray(A, dtype=float).copy(order="F")
+    a = np.array(A, dtype=float, order="F")  # a copy: dgesv factors it in place
     x, ipiv = np.array(b, dtype=float), np.zeros(n, dtype=np.int64)
     fn(ctypes.addressof(nn), ctypes.addressof(one), a.ctypes.data, ctypes.addressof(nn),
        ipiv.ctypes.data, x.ctypes.data, ctypes.addressof(nn), ctypes.addressof(info))
