@@ -1409,7 +1409,372 @@ static PyObject *py_joint_solve(PyObject *self, PyObject *args)
     return Py_BuildValue("LLLLL", exits[0], exits[1], exits[2], exits[3], exits[4]);
 }
 
+/* ---- numpy's own elementwise loops (set_loops) ----
+ *
+ * numpy's float64 exp and log (its SIMD versions where the CPU has them, e.g. AVX-512)
+ * differ from libm's in the last bit of some values (exp: 4,626 of 100,000 random
+ * arguments on an AVX-512 machine). A kernel that replaces numpy code calling np.exp or
+ * np.log calls numpy's own inner loops through these pointers (ply_model reads them from
+ * the ufuncs and checks them against np.exp / np.log), so its values are numpy's bit for
+ * bit and the optimizer's paths stay those of the numpy code. */
+typedef void (*loop_t)(char **args, const Py_ssize_t *dims, const Py_ssize_t *steps,
+                       void *data);
+static loop_t np_exp_fn = NULL, np_log_fn = NULL;
+static void *np_exp_data = NULL, *np_log_data = NULL;
+
+static void np_loop(loop_t f, void *data, const double *x, double *out, Py_ssize_t n)
+{
+    char *args[2] = {(char *)x, (char *)out};
+    Py_ssize_t dims[1] = {n}, steps[2] = {sizeof(double), sizeof(double)};
+    f(args, dims, steps, data);
+}
+
+static PyObject *py_set_loops(PyObject *self, PyObject *args)
+{
+    unsigned long long e, ed, l, ld;
+    if (!PyArg_ParseTuple(args, "KKKK", &e, &ed, &l, &ld))
+        return NULL;
+    np_exp_fn = (loop_t)(uintptr_t)e, np_exp_data = (void *)(uintptr_t)ed;
+    np_log_fn = (loop_t)(uintptr_t)l, np_log_data = (void *)(uintptr_t)ld;
+    Py_RETURN_NONE;
+}
+
+/* numpy_loop(which, x, out): out = exp(x) (which 0) or log(x) (1) by the loops set */
+static PyObject *py_numpy_loop(PyObject *self, PyObject *args)
+{
+    int which;
+    PyObject *ox, *oo;
+    if (!PyArg_ParseTuple(args, "iOO", &which, &ox, &oo))
+        return NULL;
+    loop_t f = which ? np_log_fn : np_exp_fn;
+    if (f == NULL) {
+        PyErr_SetString(PyExc_RuntimeError, "numpy_loop: no loops (set_loops)");
+        return NULL;
+    }
+    Py_buffer vx, vo;
+    Py_ssize_t n;
+    if (!buffer_of(ox, &vx, 'd', -1, 0, "x", &n))
+        return NULL;
+    if (!buffer_of(oo, &vo, 'd', n, 1, "out", NULL)) {
+        PyBuffer_Release(&vx);
+        return NULL;
+    }
+    np_loop(f, which ? np_log_data : np_exp_data, vx.buf, vo.buf, n);
+    PyBuffer_Release(&vx);
+    PyBuffer_Release(&vo);
+    Py_RETURN_NONE;
+}
+
+/* np.maximum's NaN rule for two values */
+static inline double np_max(double a, double b)
+{
+    return (isnan(a) || a >= b) ? a : b;
+}
+
+/* ---- the diagonals' post-processing of one evaluation (Fig. 11) ----
+ *
+ * ``PlyModel._postprocess_diagonals`` from its span samples to the re-hung halves, when
+ * the halves' length solve takes ``beam.solve_length``'s warm path (every half slack, its
+ * guess on branch 1, the lean Newton converged in tension): the midpoints of both
+ * diagonals (``_points_at``), the lower diagonal's two halves (ends, grippers, pinned
+ * ends, fabric, end slopes), ``_solve_spans`` (``_solve_length_warm``, the Newton by
+ * ``newton_loop``, ``_fit_tension``), the samples (``_tension_z``), their fabric
+ * coordinates (``_arc_coordinates``), end slopes and end shears: numpy's operations in
+ * its order, np.exp and np.log by numpy's loops. Returns False, writing nothing the
+ * caller reads, where numpy would leave the warm path (the caller then runs the numpy
+ * code, which takes the general one). */
+static PyObject *py_diagonal_halves(PyObject *self, PyObject *args)
+{
+    enum { NI = 12, NO = 14 };
+    PyObject *in[NI], *out[NO];
+    double mg, EI, kl2[3];
+    if (!PyArg_ParseTuple(args, "(OOOOOOOOOOOO)(OOOOOOOOOOOOOO)ddddd", &in[0], &in[1],
+                          &in[2], &in[3], &in[4], &in[5], &in[6], &in[7], &in[8], &in[9],
+                          &in[10], &in[11], &out[0], &out[1], &out[2], &out[3], &out[4],
+                          &out[5], &out[6], &out[7], &out[8], &out[9], &out[10], &out[11],
+                          &out[12], &out[13], &mg, &EI, &kl2[0], &kl2[1], &kl2[2]))
+        return NULL;
+    if (np_exp_fn == NULL || np_log_fn == NULL) {
+        PyErr_SetString(PyExc_RuntimeError, "diagonal_halves: no loops (set_loops)");
+        return NULL;
+    }
+    bufs_t b = {.got = 0};
+    const double *pts, *s_abs, *fabric, *P, *tilt, *guess, *tt;
+    const long long *i02, *i13, *grip, *cable;
+    const unsigned char *fixed;
+    long long *lo_out, *hgrip, *hcable;
+    unsigned char *hfixed;
+    double *mid, *ends, *half, *hs0, *hs1, *H, *hp, *hs, *slopes_out, *shears;
+    Py_ssize_t n_s, m, n_c, nP, nt;
+    int ok = take(&b, in[2], 'd', -1, 0, "fabric", &fabric, &n_s) &&
+             take(&b, in[11], 'd', -1, 0, "t", &tt, &m) &&
+             take(&b, in[3], 'i', -1, 0, "i02", &i02, &n_c) &&
+             take(&b, in[5], 'd', -1, 0, "P", &P, &nP) &&
+             take(&b, in[6], 'd', -1, 0, "tilt", &tilt, &nt) && m >= 2 &&
+             take(&b, in[0], 'd', n_s * m * 3, 0, "points", &pts, NULL) &&
+             take(&b, in[1], 'd', n_s * m, 0, "s", &s_abs, NULL) &&
+             take(&b, in[4], 'i', n_c, 0, "i13", &i13, NULL) &&
+             take(&b, in[7], 'i', 2 * n_s, 0, "grip", &grip, NULL) &&
+             take(&b, in[8], 'b', 2 * n_s, 0, "is_fixed", &fixed, NULL) &&
+             take(&b, in[9], 'i', n_s, 0, "cable", &cable, NULL) &&
+             take(&b, in[10], 'd', 2 * n_c, 0, "guess", &guess, NULL);
+    const Py_ssize_t n_add = 2 * n_c, N = nP / 3;
+    ok = ok && take(&b, out[0], 'i', n_c, 1, "lo", &lo_out, NULL) &&
+         take(&b, out[1], 'd', 3 * n_c, 1, "mid", &mid, NULL) &&
+         take(&b, out[2], 'd', 6 * n_add, 1, "ends", &ends, NULL) &&
+         take(&b, out[3], 'i', 2 * n_add, 1, "grip", &hgrip, NULL) &&
+         take(&b, out[4], 'b', 2 * n_add, 1, "fixed", &hfixed, NULL) &&
+         take(&b, out[5], 'i', n_add, 1, "cable", &hcable, NULL) &&
+         take(&b, out[6], 'd', n_add, 1, "fabric", &half, NULL) &&
+         take(&b, out[7], 'd', n_add, 1, "s0", &hs0, NULL) &&
+         take(&b, out[8], 'd', n_add, 1, "s1", &hs1, NULL) &&
+         take(&b, out[9], 'd', n_add, 1, "H", &H, NULL) &&
+         take(&b, out[10], 'd', n_add * m * 3, 1, "points", &hp, NULL) &&
+         take(&b, out[11], 'd', n_add * m, 1, "s", &hs, NULL) &&
+         take(&b, out[12], 'd', 2 * n_add, 1, "end_slopes", &slopes_out, NULL) &&
+         take(&b, out[13], 'd', 2 * n_add, 1, "end_shears", &shears, NULL);
+    if (ok && (m < 2 || nt != 2 * N || nP != 3 * N)) {
+        PyErr_SetString(PyExc_ValueError, "diagonal_halves: inconsistent sizes");
+        ok = 0;
+    }
+    ok = ok && indices_in(i02, n_c, 0, n_s, "i02") && indices_in(i13, n_c, 0, n_s, "i13");
+    if (ok)
+        for (Py_ssize_t c = 0; c < n_c && ok; ++c)
+            for (int e = 0; e < 2; ++e) {
+                long long g0 = grip[2 * i02[c] + e], g1 = grip[2 * i13[c] + e];
+                if (g0 < -N || g0 >= N || g1 < -N || g1 >= N) {
+                    PyErr_SetString(PyExc_IndexError, "diagonal_halves: gripper index");
+                    ok = 0;
+                    break;
+                }
+            }
+    if (!ok) {
+        release_all(&b);
+        return NULL;
+    }
+    /* per half: span, rise, q, chord, pole, w, w_lo, scratch, k L, exp(-k L) (n_add
+     * each), direction and end slopes (2 n_add each), the shape coefficients (6 n_add),
+     * both diagonals' midpoints (3 n_add), z's exponentials' arguments and values (2 m
+     * n_add each) */
+    const Py_ssize_t nw = n_add * (10 + 4 + 6 + 3 + 4 * m);
+    double *work = PyMem_Malloc((size_t)(nw > 0 ? nw : 1) * sizeof(double));
+    if (work == NULL) {
+        release_all(&b);
+        return PyErr_NoMemory();
+    }
+    double *span = work, *rise = span + n_add, *q = rise + n_add, *chord = q + n_add;
+    double *pole = chord + n_add, *w = pole + n_add, *w_lo = w + n_add, *tmp = w_lo + n_add;
+    double *kl = tmp + n_add, *efit = kl + n_add, *dir = efit + n_add, *sl = dir + 2 * n_add;
+    double *coef = sl + 2 * n_add, *mids = coef + 6 * n_add, *ex = mids + 3 * n_add;
+    double *eo = ex + 2 * m * n_add;
+    int handled = 1;
+    Py_BEGIN_ALLOW_THREADS
+    /* _points_at of both diagonals of every cell at half their fabric */
+    for (Py_ssize_t r = 0; r < 2 * n_c; ++r) {
+        long long sp = r < n_c ? i02[r] : i13[r - n_c];
+        const double *pp = pts + sp * m * 3, *ss = s_abs + sp * m, base = ss[0];
+        double target = 0.5 * fabric[sp];
+        Py_ssize_t cnt = 0;
+        for (Py_ssize_t j = 0; j < m; ++j)
+            cnt += (ss[j] - base) <= target;
+        Py_ssize_t j = cnt - 1 < 0 ? 0 : (cnt - 1 > m - 2 ? m - 2 : cnt - 1);
+        double x0 = ss[j] - base, x1 = ss[j + 1] - base;
+        double first = ss[0] - base, last = ss[m - 1] - base;
+        for (int c = 0; c < 3; ++c) {
+            double f0 = pp[3 * j + c], f1 = pp[3 * (j + 1) + c];
+            double v = (f1 - f0) / (x1 - x0) * (target - x0) + f0;
+            if (target == x0)
+                v = f0;
+            if (target <= first)
+                v = pp[c];
+            if (target >= last)
+                v = pp[3 * (m - 1) + c];
+            mids[3 * r + c] = v;
+        }
+    }
+    /* the lower diagonal of each cell, as two halves from its grippers to the midpoint
+     * of the higher one */
+    for (Py_ssize_t c = 0; c < n_c; ++c) {
+        int first = mids[3 * c + 2] >= mids[3 * (n_c + c) + 2];
+        long long lo = first ? i13[c] : i02[c];
+        const double *mm = mids + 3 * (first ? c : n_c + c);
+        long long a = grip[2 * lo], bb = grip[2 * lo + 1];
+        long long ia = a < 0 ? a + N : a, ib = bb < 0 ? bb + N : bb;
+        double L = fabric[lo], hL = 0.5 * L;
+        lo_out[c] = lo;
+        for (int k = 0; k < 3; ++k) {
+            mid[3 * c + k] = mm[k];
+            ends[12 * c + k] = P[3 * ia + k];     /* half 0, end A: gripper a */
+            ends[12 * c + 3 + k] = mm[k];         /* half 0, end B: the midpoint */
+            ends[12 * c + 6 + k] = mm[k];         /* half 1, end A: the midpoint */
+            ends[12 * c + 9 + k] = P[3 * ib + k]; /* half 1, end B: gripper b */
+        }
+        hgrip[4 * c] = a, hgrip[4 * c + 1] = -1, hgrip[4 * c + 2] = -1, hgrip[4 * c + 3] = bb;
+        hfixed[4 * c] = fixed[2 * lo], hfixed[4 * c + 1] = 1;
+        hfixed[4 * c + 2] = 1, hfixed[4 * c + 3] = fixed[2 * lo + 1];
+        hcable[2 * c] = hcable[2 * c + 1] = cable[lo];
+        half[2 * c] = half[2 * c + 1] = hL;
+        hs0[2 * c] = 0.0, hs0[2 * c + 1] = hL;
+        hs1[2 * c] = hL, hs1[2 * c + 1] = L;
+        for (int h = 0; h < 2; ++h) {
+            Py_ssize_t i = 2 * c + h;
+            const double *e0 = ends + 6 * i, *e1 = e0 + 3;
+            double dx = e1[0] - e0[0], dy = e1[1] - e0[1];
+            span[i] = sqrt(dx * dx + dy * dy);
+            double den = np_max(span[i], 1e-12);
+            dir[2 * i] = dx / den, dir[2 * i + 1] = dy / den;
+            rise[i] = e1[2] - e0[2];
+            const double *tg = tilt + 2 * (h == 0 ? ia : ib);
+            double s = tg[0] * dir[2 * i] + tg[1] * dir[2 * i + 1];
+            sl[2 * i] = h == 0 ? s : 0.0;
+            sl[2 * i + 1] = h == 0 ? 0.0 : s;
+        }
+    }
+    /* _solve_spans -> solve_length's checks and _solve_length_warm */
+    for (Py_ssize_t i = 0; i < n_add && handled; ++i) {
+        q[i] = mg * sqrt(span[i] * span[i] + rise[i] * rise[i]) / np_max(span[i], 1e-12);
+        if (!(span[i] > 0.0 && span[i] < INFINITY && half[i] > 0.0 && half[i] < INFINITY))
+            handled = 0; /* _ready_cables: the general input handling */
+    }
+    for (Py_ssize_t i = 0; i < n_add && handled; ++i) {
+        chord[i] = hypot(span[i], rise[i]);
+        if (chord[i] >= half[i] * (1.0 - 1e-9)) /* LENGTH_RTOL: a taut half */
+            handled = 0;
+    }
+    for (Py_ssize_t i = 0; i < n_add && handled; ++i)
+        if (!(guess[i] < 1e28)) /* _TAUT_GUESS */
+            handled = 0;
+    if (handled) {
+        for (Py_ssize_t i = 0; i < n_add; ++i) {
+            int n_fixed = !hfixed[2 * i] + !hfixed[2 * i + 1];
+            pole[i] = -kl2[n_fixed] * (EI / (span[i] * span[i]));
+            tmp[i] = fabs(pole[i]) * 1e-3; /* BRANCH_MARGIN */
+        }
+        np_loop(np_log_fn, np_log_data, tmp, w_lo, n_add);
+        for (Py_ssize_t i = 0; i < n_add; ++i) {
+            tmp[i] = guess[i] - pole[i];
+            if (!(tmp[i] > 0.0))
+                handled = 0;
+        }
+    }
+    if (handled) {
+        np_loop(np_log_fn, np_log_data, tmp, w, n_add);
+        for (Py_ssize_t i = 0; i < n_add; ++i)
+            if (!(w[i] - w_lo[i] > 0.0))
+                handled = 0;
+    }
+    for (Py_ssize_t i = 0; i < n_add && handled; ++i) {
+        w[i] = np_max(w[i], w_lo[i] + 1e-3);
+        double lo_i = w_lo[i], hi_i = INFINITY;
+        unsigned char ok_i = 1;
+        long long its;
+        newton_loop(span[i], rise[i], q[i], EI, half[i], sl[2 * i], sl[2 * i + 1],
+                    hfixed[2 * i], hfixed[2 * i + 1], chord[i], half[i] - chord[i], pole[i],
+                    &w[i], &lo_i, &hi_i, &ok_i, &H[i], &its, 12, 0, 1e-12);
+        if (!ok_i)
+            handled = 0; /* _WARM_NEWTON steps, LENGTH_SOLVE_RTOL */
+    }
+    for (Py_ssize_t i = 0; i < n_add && handled; ++i) {
+        double a = 0.5 * span[i];
+        if (!(H[i] / EI * (a * a) > 1.0)) /* out of tension: _SERIES_KA ** 2 */
+            handled = 0;
+    }
+    if (handled) { /* _fit_tension and _tension_shape's coefficients */
+        int any_free = 0;
+        for (Py_ssize_t i = 0; i < 2 * n_add; ++i)
+            any_free |= hfixed[i];
+        for (Py_ssize_t i = 0; i < n_add; ++i) {
+            kl[i] = sqrt(H[i] / EI) * span[i];
+            tmp[i] = -kl[i];
+        }
+        np_loop(np_exp_fn, np_exp_data, tmp, efit, n_add);
+        for (Py_ssize_t i = 0; i < n_add; ++i) {
+            const double Hi = H[i], lam = Hi / EI, k = sqrt(lam), L = span[i];
+            const double inv_a = 2.0 / L, rise_half = 0.5 * rise[i], a = 0.5 * L;
+            const double chord_slope = rise[i] / L;
+            const double s_rel0 = sl[2 * i] - chord_slope, s_rel1 = sl[2 * i + 1] - chord_slope;
+            const double e = efit[i], he = 0.5 * e, em = 0.5 - he, ep = 0.5 + he;
+            const double Pq = 0.5 * q[i] / Hi, PL = Pq * L, kem = k * em;
+            const double hh = k * ep - em * inv_a, kem2 = kem + kem, h2 = hh + hh;
+            double C, D;
+            if (any_free) {
+                double r0 = s_rel0 + PL, r1 = s_rel1 - PL;
+                double m00 = -kem, m01 = hh, m10 = kem, m11 = hh;
+                const double r_free = -q[i] / (Hi * lam);
+                if (hfixed[2 * i])
+                    m00 = ep, m01 = -em, r0 = r_free;
+                if (hfixed[2 * i + 1])
+                    m10 = ep, m11 = em, r1 = r_free;
+                const double inv = 1.0 / (m00 * m11 - m01 * m10);
+                C = (r0 * m11 - m01 * r1) * inv;
+                D = (m00 * r1 - m10 * r0) * inv;
+            } else {
+                C = (sl[2 * i + 1] - sl[2 * i] - PL - PL) / kem2;
+                D = (s_rel0 + s_rel1) / h2;
+            }
+            const double B = (rise_half - D * em) * inv_a;
+            /* end slopes (_tension_end_values) and shears (CableShape.end_shears) */
+            const double odd = PL + 0.5 * kem2 * C, even = B + (k * D) * ep;
+            slopes_out[2 * i] = even - odd, slopes_out[2 * i + 1] = even + odd;
+            const double f_mid = Hi * B, hw = 0.5 * q[i] * L;
+            shears[2 * i] = hw - f_mid, shears[2 * i + 1] = hw + f_mid;
+            double *co = coef + 6 * i; /* A, B, P, c1, c2, k */
+            co[0] = rise_half - (Pq * (a * a) + C * ep), co[1] = B, co[2] = Pq;
+            co[3] = 0.5 * (C - D), co[4] = 0.5 * (C + D), co[5] = k;
+            for (Py_ssize_t j = 0; j < m; ++j) {
+                const double t = tt[j] * L;
+                ex[2 * m * i + j] = t * -k;
+                ex[2 * m * i + m + j] = t * k - kl[i];
+            }
+        }
+        np_loop(np_exp_fn, np_exp_data, ex, eo, 2 * m * n_add);
+        /* _tension_z, the samples and _arc_coordinates */
+        for (Py_ssize_t i = 0; i < n_add; ++i) {
+            const double *co = coef + 6 * i, *e0 = ends + 6 * i, L = span[i];
+            const double *g = eo + 2 * m * i, *f = g + m;
+            double *pt = hp + 3 * m * i, *sv = hs + m * i;
+            for (Py_ssize_t j = 0; j < m; ++j) {
+                const double t = tt[j] * L, u = t - 0.5 * L;
+                double z = co[3] * g[j];
+                z += co[4] * f[j];
+                z += co[0] + u * (co[1] + co[2] * u);
+                pt[3 * j] = e0[0] + t * dir[2 * i];
+                pt[3 * j + 1] = e0[1] + t * dir[2 * i + 1];
+                pt[3 * j + 2] = e0[2] + z;
+            }
+            sv[0] = 0.0;
+            for (Py_ssize_t j = 1; j < m; ++j) {
+                const double dx = pt[3 * j] - pt[3 * j - 3], dy = pt[3 * j + 1] - pt[3 * j - 2];
+                const double dz = pt[3 * j + 2] - pt[3 * j - 1];
+                const double seg = sqrt((dx * dx + dy * dy) + dz * dz);
+                sv[j] = j == 1 ? seg : sv[j - 1] + seg;
+            }
+            const double total = np_max(sv[m - 1], 1e-300);
+            for (Py_ssize_t j = 0; j < m; ++j)
+                sv[j] = hs0[i] + sv[j] / total * half[i];
+        }
+    }
+    Py_END_ALLOW_THREADS
+    PyMem_Free(work);
+    release_all(&b);
+    return PyBool_FromLong(handled);
+}
+
 static PyMethodDef methods[] = {
+    {"set_loops", py_set_loops, METH_VARARGS,
+     "set_loops(exp, exp_data, log, log_data)\n\nThe addresses of numpy's own float64 inner "
+     "loops of np.exp and np.log and their data pointers (ply_model reads them from the "
+     "ufuncs and checks their answers), which diagonal_halves calls."},
+    {"numpy_loop", py_numpy_loop, METH_VARARGS,
+     "numpy_loop(which, x, out)\n\nout = exp(x) (which 0) or log(x) (1) by the loops of "
+     "set_loops (their check)."},
+    {"diagonal_halves", py_diagonal_halves, METH_VARARGS,
+     "diagonal_halves(inputs, outputs, mg, EI, kl2_0, kl2_1, kl2_2) -> handled\n\n"
+     "PlyModel._postprocess_diagonals after the span samples, where the halves' length "
+     "solve takes solve_length's warm path: inputs (points, s, fabric, i02, i13, P, tilt, "
+     "grip, is_fixed, cable, guess, t), outputs (lo, mid, ends, grip, fixed, cable, "
+     "fabric, s0, s1, H, points, s, end_slopes, end_shears) written; False (nothing read) "
+     "where numpy leaves the warm path."},
     {"set_dgesv", py_set_dgesv, METH_VARARGS,
      "set_dgesv(address)\n\nThe address of the ILP64 LAPACK dgesv joint_solve calls (numpy's "
      "own: ply_model finds it in numpy's bundled OpenBLAS and checks its answers)."},

@@ -82,6 +82,11 @@ MAX_TILT_STEP = 0.25
 #: kernel calls and numpy's solve a step), which stays for held grippers, without the
 #: kernel, and as the reference the tests compare it with (False: the loop always).
 FUSED_JOINT = True
+#: The diagonals' post-processing after the span samples in one call of the kernel
+#: (``_cbeam.diagonal_halves``) where it is built and numpy's own exp and log loops are
+#: found for it (``_numpy_loops``): the same halves bit for bit, some 250 us less per
+#: single evaluation of a 3x2 ply (False: the numpy code always, the tests' reference).
+FUSED_HALVES = True
 #: Contact states whose layouts (with their joint Newton patterns) a model keeps, the
 #: oldest dropped first; a batch replica keeps fewer, its patterns being ``copies`` times
 #: larger (the 6x4 kit's batch of 69 copies: ~25 MB a state; every state was kept
@@ -1439,6 +1444,40 @@ class PlyModel:
             lay.cache["diagonals"] = out
         return out
 
+    def _fused_halves(self, lay, P, tilt, pts, s_abs, fabric, i02, i13, guess):
+        """``_postprocess_diagonals``'s answer by ``_cbeam.diagonal_halves`` from the
+        halves' warm start ``guess`` [N], or None where the halves' length solve leaves
+        ``solve_length``'s warm path (the numpy code then takes the general one)."""
+        mat = self.material
+        EI = mat.EI
+        if not (isinstance(EI, float) and 0.0 < EI < np.inf):
+            return None  # (``_ready_cables``: the general input handling)
+        n_c, m = len(i02), self.samples
+        n_add = 2 * n_c
+        lo = np.empty(n_c, dtype=np.int64)
+        mid = np.empty((n_c, 3))
+        ends = np.empty((n_add, 2, 3))
+        grip = np.empty((n_add, 2), dtype=np.int64)
+        fixed = np.empty((n_add, 2), dtype=bool)
+        cable = np.empty(n_add, dtype=np.int64)
+        half, s0, s1, H = (np.empty(n_add) for _ in range(4))
+        points, s = np.empty((n_add, m, 3)), np.empty((n_add, m))
+        end_slopes, end_shears = np.empty((n_add, 2)), np.empty((n_add, 2))
+        done = _cbeam.diagonal_halves(
+            (np.ascontiguousarray(pts), np.ascontiguousarray(s_abs), fabric, i02, i13,
+             np.ascontiguousarray(P, dtype=float), np.ascontiguousarray(tilt, dtype=float),
+             lay.grip, lay.is_fixed, lay.cable, np.ascontiguousarray(guess, dtype=float),
+             self._t),
+            (lo, mid, ends, grip, fixed, cable, half, s0, s1, H, points, s, end_slopes,
+             end_shears), float(mat.mg), EI, *_BRANCH1_KL2)
+        if not done:
+            return None
+        return lo, lay.whole_diagonal_cells, mid, {
+            "cable": cable, "s0": s0, "s1": s1, "grip": grip, "fixed": fixed, "ends": ends,
+            "H": H, "fabric": half, "points": points, "s": s,
+            "taut": np.zeros(n_add, dtype=bool), "end_slopes": end_slopes,
+            "end_shears": end_shears}
+
     def _postprocess_diagonals(self, lay, P, tilt, pts, s_abs, fabric):
         """Fig. 11: keep the higher diagonal of a cell, re-hang the lower one as two halves
         from its grippers to the midpoint of the higher one.
@@ -1454,6 +1493,15 @@ class PlyModel:
             return None
         i02, i13 = self._diagonal_spans(lay)
         n_c = len(cells)
+        key = (lay.free_grippers.tobytes(), cells.tobytes(), "halves")
+        guess = self._warm_halves.get(key)
+        if guess is not None and len(guess) != 2 * n_c:
+            guess = None
+        if guess is not None and FUSED_HALVES and _LOOPS_SET and beam.USE_COMPILED:
+            out = self._fused_halves(lay, P, tilt, pts, s_abs, fabric, i02, i13, guess)
+            if out is not None:
+                self._warm_halves[key] = out[3]["H"].copy()
+                return out
         both = np.concatenate([i02, i13])
         mids = _points_at(pts[both], s_abs[both] - s_abs[both, :1], 0.5 * fabric[both])
         first = mids[:n_c, 2] >= mids[n_c:, 2]  # the 0-2 diagonal is the higher one
@@ -1482,10 +1530,6 @@ class PlyModel:
         slopes = np.zeros((n_add, 2))
         slopes[0::2, 0] = np.einsum("ij,ij->i", tilt[a], direction[0::2])
         slopes[1::2, 1] = np.einsum("ij,ij->i", tilt[b], direction[1::2])
-        key = (lay.free_grippers.tobytes(), cells.tobytes(), "halves")
-        guess = self._warm_halves.get(key)
-        if guess is not None and len(guess) != n_add:
-            guess = None
         sol = self._solve_spans(span, rise, half, slopes, free_end, guess)
         if np.all(sol.ok | sol.taut):
             self._warm_halves[key] = sol.H.copy()
@@ -1663,6 +1707,68 @@ if _DGESV is not None:
     _cbeam.set_dgesv(_DGESV)
 #: whether ``_cbeam.joint_solve`` has numpy's dgesv (``FUSED_JOINT``)
 _DGESV_SET = _DGESV is not None
+
+
+def _ufunc_loop(uf: np.ufunc) -> tuple[int, int] | None:
+    """(address, data) of numpy's own float64 -> float64 inner loop of the one-argument
+    ufunc ``uf``, read from the ufunc object: ``PyUFuncObject``'s public layout on 64-bit
+    CPython (nin, nout, nargs at bytes 16, 20, 24; the loop and data arrays at 32 and 40;
+    ntypes at 48; the name at 56; the type signatures at 64), after the fields it can
+    check (the counts, the name) agree; None otherwise."""
+    if ctypes.sizeof(ctypes.c_void_p) != 8:
+        return None
+    base = id(uf)
+
+    def word(offset: int, kind=ctypes.c_void_p):
+        return kind.from_address(base + offset).value
+
+    if [word(16 + 4 * i, ctypes.c_int) for i in range(3)] != [1, 1, 2]:
+        return None
+    ntypes, name, types = word(48, ctypes.c_int), word(56), word(64)
+    if not (0 < ntypes <= 64 and name and types):
+        return None
+    if ctypes.string_at(name) != uf.__name__.encode():
+        return None
+    sig = bytes([np.dtype(np.float64).num] * 2)
+    table = ctypes.string_at(types, 2 * ntypes)
+    for k in range(ntypes):
+        if table[2 * k: 2 * k + 2] == sig:
+            fn = ctypes.c_void_p.from_address(word(32) + 8 * k).value
+            data = ctypes.c_void_p.from_address(word(40) + 8 * k).value
+            return (fn, data or 0) if fn else None
+    return None
+
+
+def _numpy_loops() -> bool:
+    """Set ``_cbeam``'s exp and log to numpy's own loops (``_ufunc_loop``) if they give
+    np.exp's and np.log's values bit for bit on a fixed test set (ordinary, tiny, huge,
+    overflowing and special arguments, in runs of several lengths); whether it did."""
+    if _cbeam is None:
+        return False
+    loops = [_ufunc_loop(np.exp), _ufunc_loop(np.log)]
+    if None in loops:
+        return False
+    _cbeam.set_loops(*loops[0], *loops[1])
+    rng = np.random.default_rng(7)
+    special = [0.0, -0.0, 1.0, -1.0, 709.8, -745.2, 1e-310, np.inf, -np.inf, np.nan]
+    x = np.concatenate([rng.uniform(-60.0, 60.0, 4000), np.exp(rng.uniform(-700, 700, 997)),
+                        special])
+    for which, uf in ((0, np.exp), (1, np.log)):
+        with np.errstate(all="ignore"):
+            want = uf(x)
+        for lo, hi in ((0, len(x)), (0, 1), (3, 10), (17, 30)):
+            out = np.empty(hi - lo)
+            with np.errstate(all="ignore"):
+                _cbeam.numpy_loop(which, x[lo:hi].copy(), out)
+            if not np.array_equal(out, want[lo:hi], equal_nan=True):
+                return False
+    return True
+
+
+#: whether ``_cbeam`` calls numpy's own exp and log (``FUSED_HALVES``)
+_LOOPS_SET = _numpy_loops()
+#: (k L)^2 of the first pole by the number of prescribed-slope ends (``beam._first_pole``)
+_BRANCH1_KL2 = tuple(float(v) for v in beam._BRANCH1_KL2)
 
 
 class _JointKernel:

@@ -1,0 +1,161 @@
+"""The diagonals' post-processing in one kernel call (``_cbeam.diagonal_halves``,
+``PlyModel._fused_halves``) against the numpy code it replaces
+(``_postprocess_diagonals`` with ``FUSED_HALVES`` off), and the numpy loops it calls
+(``_ufunc_loop``, ``_numpy_loops``): every bit, or the numpy code where the halves leave
+the length solve's warm path."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flexplan.cable import beam
+from flexplan.cable import ply_model as pm
+from flexplan.cable.ply_model import PlyModel
+from tests.cable.test_warm_and_batch import linear_states
+
+
+@pytest.fixture
+def cbeam():
+    cb = pytest.importorskip("flexplan.cable._cbeam", reason="built without a C compiler")
+    if not pm._LOOPS_SET:
+        pytest.skip("numpy's exp and log loops not found: the numpy post-processing stays")
+    return cb
+
+
+@pytest.fixture(scope="module")
+def ex2_states():
+    return linear_states("krogh2019-3d", "krogh2019-ex2", 5)
+
+
+def _compare(monkeypatch, problem, states, rng, scale=1e-6):
+    """Evaluate each state (a single, a second single, a batch) with and without the
+    kernel from the same fresh model; return (halves compared, fused calls answered)."""
+    answered = []
+    fused = PlyModel._fused_halves
+
+    def spy(self, *args):
+        out = fused(self, *args)
+        answered.append(out is not None)
+        return out
+
+    monkeypatch.setattr(PlyModel, "_fused_halves", spy)
+    compared = 0
+    for P, state in states:
+        Ps = P[None] + scale * rng.standard_normal((5, *P.shape))
+        out = {}
+        for on in (True, False):
+            monkeypatch.setattr(pm, "FUSED_HALVES", on)
+            model = PlyModel(problem.ply, problem.surface)
+            evs = [model.evaluate(P, state), model.evaluate(Ps[0], state),
+                   *model.evaluate_batch(Ps[1:], state)]
+            out[on] = (evs, {k: v.copy() for k, v in model._warm_halves.items()})
+        (evs, warm), (ref, ref_warm) = out[True], out[False]
+        assert warm.keys() == ref_warm.keys()
+        for k in warm:
+            np.testing.assert_array_equal(warm[k], ref_warm[k])
+        for e, r in zip(evs, ref, strict=True):
+            for name in ("H", "fabric", "points", "s", "gap", "taut", "end_slopes",
+                         "end_shears", "crossover_gap", "replaced", "ends", "tilt"):
+                a, b = getattr(e, name), getattr(r, name)
+                assert a.dtype == b.dtype and a.shape == b.shape, name
+                np.testing.assert_array_equal(a, b, err_msg=name)
+            for name in ("cable", "s0", "s1", "grip", "is_fixed"):
+                np.testing.assert_array_equal(getattr(e.layout, name),
+                                              getattr(r.layout, name), err_msg=name)
+            assert [(f.span, f.end, f.angle) for f in e.fronts] == \
+                [(f.span, f.end, f.angle) for f in r.fronts]
+            compared += 1
+    return compared, answered
+
+
+def test_the_fused_halves_are_the_numpy_halves_bit_for_bit(monkeypatch, ex2_states, cbeam):
+    """Along Example 2's straight-line drape (re-hung diagonals over contact, fronts,
+    placed grippers): single evaluations and batches give the same evaluations, every
+    bit, and leave the same warm starts of the halves."""
+    monkeypatch.setattr(beam, "USE_COMPILED", True)
+    problem, states = ex2_states
+    compared, answered = _compare(monkeypatch, problem, states, np.random.default_rng(3))
+    assert compared > 20
+    assert sum(answered) > 10 and sum(answered) > 0.5 * len(answered), answered
+
+
+def test_a_half_off_the_warm_path_gets_the_numpy_answer(monkeypatch, ex2_states, cbeam):
+    """Warm starts of the halves below the first pole, or taut (``TAUT_H``): the kernel
+    declines (``solve_length`` leaves its warm path there) and the numpy code answers."""
+    monkeypatch.setattr(beam, "USE_COMPILED", True)
+    problem, states = ex2_states
+    P, state = states[len(states) // 2]
+    model = PlyModel(problem.ply, problem.surface)
+    model.evaluate(P, state)
+    (guess,) = model._warm_halves.values()
+    lay = model.layout(state)
+    ev = model.evaluate(P, state)
+    i02, i13 = model._diagonal_spans(lay)
+    n_s = len(lay.cable)
+    args = (lay, ev.positions, ev.tilt, ev.points[:n_s], ev.s[:n_s], ev.fabric[:n_s], i02,
+            i13)
+    assert model._fused_halves(*args, guess) is not None
+    for bad in (np.full_like(guess, -1e6), np.full_like(guess, 1e30),
+                np.where(np.arange(len(guess)) == 1, np.nan, guess)):
+        assert model._fused_halves(*args, bad) is None
+
+
+def test_numpys_loops_are_read_from_the_ufuncs(cbeam):
+    """The loop addresses read from np.exp and np.log answer as the ufuncs do, to the
+    bit, on arguments other than those of the import-time check, in one call and in runs
+    of one; other ufuncs are told apart by name and signature."""
+    rng = np.random.default_rng(11)
+    x = np.concatenate([rng.uniform(-740.0, 709.0, 20000), rng.uniform(-1e-3, 1e-3, 500)])
+    y = np.exp(rng.uniform(-740.0, 709.0, 20000))
+    for which, uf, arg in ((0, np.exp, x), (1, np.log, y)):
+        out = np.empty_like(arg)
+        cbeam.numpy_loop(which, arg, out)
+        np.testing.assert_array_equal(out, uf(arg))
+        one = np.empty(1)
+        for v in arg[:300]:
+            cbeam.numpy_loop(which, np.array([v]), one)
+            assert one[0] == uf(v)
+    assert pm._ufunc_loop(np.add) is None  # two arguments
+    assert pm._ufunc_loop(np.exp) != pm._ufunc_loop(np.log)
+    with pytest.raises(ValueError, match="out: 3 items, expected 2"):
+        cbeam.numpy_loop(0, np.zeros(2), np.zeros(3))
+
+
+def test_mismatched_arrays_are_refused(ex2_states, cbeam):
+    problem, states = ex2_states
+    P, state = states[len(states) // 2]
+    model = PlyModel(problem.ply, problem.surface)
+    ev = model.evaluate(P, state)
+    lay = model.layout(state)
+    (guess,) = model._warm_halves.values()
+    i02, i13 = model._diagonal_spans(lay)
+    n_s, m = len(lay.cable), model.samples
+    n_c = len(i02)
+    ins = [np.ascontiguousarray(ev.points[:n_s]), np.ascontiguousarray(ev.s[:n_s]),
+           ev.fabric[:n_s].copy(), i02, i13, ev.positions, ev.tilt, lay.grip, lay.is_fixed,
+           lay.cable, guess, model._t]
+    n_add = 2 * n_c
+    outs = [np.empty(n_c, np.int64), np.empty(3 * n_c), np.empty(6 * n_add),
+            np.empty(2 * n_add, np.int64), np.empty(2 * n_add, bool),
+            np.empty(n_add, np.int64), *(np.empty(n_add) for _ in range(4)),
+            np.empty(3 * m * n_add), np.empty(m * n_add), np.empty(2 * n_add),
+            np.empty(2 * n_add)]
+    tail = (float(model.material.mg), float(model.material.EI), *pm._BRANCH1_KL2)
+    assert cbeam.diagonal_halves(tuple(ins), tuple(outs), *tail)
+    bad = list(ins)
+    bad[3] = i02 + n_s  # a span past the layout
+    with pytest.raises(IndexError, match="i02"):
+        cbeam.diagonal_halves(tuple(bad), tuple(outs), *tail)
+    bad = list(ins)
+    bad[7] = np.full_like(lay.grip, 99)  # a gripper past the ply
+    with pytest.raises(IndexError, match="gripper index"):
+        cbeam.diagonal_halves(tuple(bad), tuple(outs), *tail)
+    bad = list(outs)
+    bad[10] = np.empty(3)
+    with pytest.raises(ValueError, match="points"):
+        cbeam.diagonal_halves(tuple(ins), tuple(bad), *tail)
+    bad = list(ins)
+    bad[7] = lay.grip.astype(float)
+    with pytest.raises(TypeError, match="grip: expected int64"):
+        cbeam.diagonal_halves(tuple(bad), tuple(outs), *tail)
