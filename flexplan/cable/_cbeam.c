@@ -1471,6 +1471,188 @@ static inline double np_max(double a, double b)
     return (isnan(a) || a >= b) ? a : b;
 }
 
+/* ---- all-tension shapes from their H: fit, end values, samples ----
+ *
+ * numpy's all-tension path (``beam._TensionBatch``, ``_fit_tension``, ``_tension_shape``,
+ * ``_tension_end_values``, ``CableShape.end_shears``, ``_tension_z``) and the ply
+ * model's samples (``PlyModel._hang``, ``_arc_coordinates``), span by span in its
+ * arithmetic, for the kernels below. */
+
+/* One span's fit under H (lam = H / EI) with e = exp(-k L) (numpy's): its z
+ * coefficients ``co`` (A, B, P, c1, c2, k), z' at both ends and the end shears.
+ * ``system``: the batch has a zero-moment end somewhere (``any_free0 or any_free1``). */
+static void tension_fit(double L, double rise, double q, double EI, double H, double s0,
+                        double s1, int f0, int f1, int system, double e, double co[6],
+                        double slopes[2], double shears[2])
+{
+    const double lam = H / EI, k = sqrt(lam);
+    const double inv_a = 2.0 / L, rise_half = 0.5 * rise, a = 0.5 * L;
+    const double chord_slope = rise / L;
+    const double s_rel0 = s0 - chord_slope, s_rel1 = s1 - chord_slope;
+    const double he = 0.5 * e, em = 0.5 - he, ep = 0.5 + he;
+    const double P = 0.5 * q / H, PL = P * L, kem = k * em;
+    const double hh = k * ep - em * inv_a, kem2 = kem + kem, h2 = hh + hh;
+    double C, D;
+    if (system) {
+        double r0 = s_rel0 + PL, r1 = s_rel1 - PL;
+        double m00 = -kem, m01 = hh, m10 = kem, m11 = hh;
+        const double r_free = -q / (H * lam);
+        if (f0)
+            m00 = ep, m01 = -em, r0 = r_free;
+        if (f1)
+            m10 = ep, m11 = em, r1 = r_free;
+        const double inv = 1.0 / (m00 * m11 - m01 * m10);
+        C = (r0 * m11 - m01 * r1) * inv;
+        D = (m00 * r1 - m10 * r0) * inv;
+    } else {
+        C = (s1 - s0 - PL - PL) / kem2;
+        D = (s_rel0 + s_rel1) / h2;
+    }
+    const double B = (rise_half - D * em) * inv_a;
+    const double odd = PL + 0.5 * kem2 * C, even = B + (k * D) * ep;
+    slopes[0] = even - odd, slopes[1] = even + odd;
+    const double f_mid = H * B, hw = 0.5 * q * L;
+    shears[0] = hw - f_mid, shears[1] = hw + f_mid;
+    co[0] = rise_half - (P * (a * a) + C * ep), co[1] = B, co[2] = P;
+    co[3] = 0.5 * (C - D), co[4] = 0.5 * (C + D), co[5] = k;
+}
+
+/* The arguments of z's two exponentials at the ``m`` samples t_j L of a span:
+ * t -k and t k - k L (``_tension_z``) */
+static void z_arguments(const double *tt, Py_ssize_t m, double L, double k, double kl,
+                        double *ex)
+{
+    for (Py_ssize_t j = 0; j < m; ++j) {
+        const double t = tt[j] * L;
+        ex[j] = t * -k;
+        ex[m + j] = t * k - kl;
+    }
+}
+
+/* A span's samples ``pt`` (m, 3) from end A ``e0`` along ``dir`` (2,) and its fabric
+ * coordinates ``sv`` (m,) from ``s0``, scaled to ``fabric``; ``g`` (2 m): numpy's exp
+ * of ``z_arguments`` */
+static void span_samples(const double *tt, Py_ssize_t m, double L, const double co[6],
+                         const double *g, const double *e0, const double *dir, double s0,
+                         double fabric, double *pt, double *sv)
+{
+    const double *f = g + m;
+    for (Py_ssize_t j = 0; j < m; ++j) {
+        const double t = tt[j] * L, u = t - 0.5 * L;
+        double z = co[3] * g[j];
+        z += co[4] * f[j];
+        z += co[0] + u * (co[1] + co[2] * u);
+        pt[3 * j] = e0[0] + t * dir[0];
+        pt[3 * j + 1] = e0[1] + t * dir[1];
+        pt[3 * j + 2] = e0[2] + z;
+    }
+    sv[0] = 0.0;
+    for (Py_ssize_t j = 1; j < m; ++j) {
+        const double dx = pt[3 * j] - pt[3 * j - 3], dy = pt[3 * j + 1] - pt[3 * j - 2];
+        const double dz = pt[3 * j + 2] - pt[3 * j - 1];
+        const double seg = sqrt((dx * dx + dy * dy) + dz * dz);
+        sv[j] = j == 1 ? seg : sv[j - 1] + seg;
+    }
+    const double total = np_max(sv[m - 1], 1e-300);
+    for (Py_ssize_t j = 0; j < m; ++j)
+        sv[j] = s0 + sv[j] / total * fabric;
+}
+
+/* The span samples of a joint Newton's answer (``PlyModel._hang`` with the shape
+ * ``PlyModel._shape`` would build), when every span is in tension there: the shapes
+ * at H and the tilts (taut spans weightless chords at TAUT_H, as in ``_shape``), their
+ * samples, fabric coordinates from each span's s0, end slopes and end shears. Returns
+ * False, writing nothing the caller reads, where numpy would take another path
+ * (``_ready_cables`` refusing, a span out of tension). */
+static PyObject *py_tension_hang(PyObject *self, PyObject *args)
+{
+    enum { NI = 11, NO = 4 };
+    PyObject *in[NI], *out[NO];
+    double mg, EI;
+    if (!PyArg_ParseTuple(args, "(OOOOOOOOOOO)(OOOO)dd", &in[0], &in[1], &in[2], &in[3],
+                          &in[4], &in[5], &in[6], &in[7], &in[8], &in[9], &in[10], &out[0],
+                          &out[1], &out[2], &out[3], &mg, &EI))
+        return NULL;
+    if (np_exp_fn == NULL) {
+        PyErr_SetString(PyExc_RuntimeError, "tension_hang: no loops (set_loops)");
+        return NULL;
+    }
+    bufs_t b = {.got = 0};
+    const double *ends, *span, *dir, *H, *tilt, *s0, *fabric, *tt;
+    const long long *grip;
+    const unsigned char *fixed, *taut;
+    double *pts, *s_abs, *slopes, *shears;
+    Py_ssize_t n, m, nt;
+    int ok = take(&b, in[1], 'd', -1, 0, "span", &span, &n) &&
+             take(&b, in[10], 'd', -1, 0, "t", &tt, &m) &&
+             take(&b, in[4], 'd', -1, 0, "tilt", &tilt, &nt) &&
+             take(&b, in[0], 'd', 6 * n, 0, "ends", &ends, NULL) &&
+             take(&b, in[2], 'd', 2 * n, 0, "direction", &dir, NULL) &&
+             take(&b, in[3], 'd', n, 0, "H", &H, NULL) &&
+             take(&b, in[5], 'i', 2 * n, 0, "grip", &grip, NULL) &&
+             take(&b, in[6], 'b', 2 * n, 0, "is_fixed", &fixed, NULL) &&
+             take(&b, in[7], 'b', n, 0, "taut", &taut, NULL) &&
+             take(&b, in[8], 'd', n, 0, "s0", &s0, NULL) &&
+             take(&b, in[9], 'd', n, 0, "fabric", &fabric, NULL) &&
+             take(&b, out[0], 'd', 3 * m * n, 1, "points", &pts, NULL) &&
+             take(&b, out[1], 'd', m * n, 1, "s", &s_abs, NULL) &&
+             take(&b, out[2], 'd', 2 * n, 1, "end_slopes", &slopes, NULL) &&
+             take(&b, out[3], 'd', 2 * n, 1, "end_shears", &shears, NULL);
+    if (ok && (m < 2 || nt % 2)) {
+        PyErr_SetString(PyExc_ValueError, "tension_hang: inconsistent sizes");
+        ok = 0;
+    }
+    ok = ok && indices_in(grip, 2 * n, 0, nt / 2, "grip");
+    if (!ok) {
+        release_all(&b);
+        return NULL;
+    }
+    /* per span: rise, q, slopes (2), e = exp(-k L) and its argument, the coefficients
+     * (6); z's exponentials' arguments and values (2 m each) */
+    double *work = PyMem_Malloc((size_t)(n * (12 + 4 * m) + 1) * sizeof(double));
+    if (work == NULL) {
+        release_all(&b);
+        return PyErr_NoMemory();
+    }
+    double *rise = work, *q = rise + n, *sl = q + n, *efit = sl + 2 * n, *arg = efit + n;
+    double *coef = arg + n, *ex = coef + 6 * n, *eo = ex + 2 * m * n;
+    int handled = 1, system = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < n && handled; ++i) {
+        const double L = span[i];
+        if (!(L > 0.0 && L < INFINITY)) /* _ready_cables: the general input handling */
+            handled = 0;
+        rise[i] = ends[6 * i + 5] - ends[6 * i + 2];
+        q[i] = taut[i] ? 0.0 : mg * hypot(L, rise[i]) / np_max(L, 1e-12);
+        for (int e = 0; e < 2; ++e) {
+            const double *tg = tilt + 2 * grip[2 * i + e];
+            sl[2 * i + e] = fixed[2 * i + e] ? 0.0 : tg[0] * dir[2 * i] + tg[1] * dir[2 * i + 1];
+            system |= fixed[2 * i + e] | taut[i];
+        }
+        const double a = 0.5 * L;
+        if (!(H[i] / EI * (a * a) > 1.0)) /* out of tension: the general closed form */
+            handled = 0;
+        arg[i] = -(sqrt(H[i] / EI) * L);
+    }
+    if (handled) {
+        np_loop(np_exp_fn, np_exp_data, arg, efit, n);
+        for (Py_ssize_t i = 0; i < n; ++i) {
+            const int f0 = fixed[2 * i] | taut[i], f1 = fixed[2 * i + 1] | taut[i];
+            tension_fit(span[i], rise[i], q[i], EI, H[i], sl[2 * i], sl[2 * i + 1], f0, f1,
+                        system, efit[i], coef + 6 * i, slopes + 2 * i, shears + 2 * i);
+            z_arguments(tt, m, span[i], coef[6 * i + 5], -arg[i], ex + 2 * m * i);
+        }
+        np_loop(np_exp_fn, np_exp_data, ex, eo, 2 * m * n);
+        for (Py_ssize_t i = 0; i < n; ++i)
+            span_samples(tt, m, span[i], coef + 6 * i, eo + 2 * m * i, ends + 6 * i,
+                         dir + 2 * i, s0[i], fabric[i], pts + 3 * m * i, s_abs + m * i);
+    }
+    Py_END_ALLOW_THREADS
+    PyMem_Free(work);
+    release_all(&b);
+    return PyBool_FromLong(handled);
+}
+
 /* ---- the diagonals' post-processing of one evaluation (Fig. 11) ----
  *
  * ``PlyModel._postprocess_diagonals`` from its span samples to the re-hung halves, when
@@ -1689,70 +1871,15 @@ static PyObject *py_diagonal_halves(PyObject *self, PyObject *args)
         }
         np_loop(np_exp_fn, np_exp_data, tmp, efit, n_add);
         for (Py_ssize_t i = 0; i < n_add; ++i) {
-            const double Hi = H[i], lam = Hi / EI, k = sqrt(lam), L = span[i];
-            const double inv_a = 2.0 / L, rise_half = 0.5 * rise[i], a = 0.5 * L;
-            const double chord_slope = rise[i] / L;
-            const double s_rel0 = sl[2 * i] - chord_slope, s_rel1 = sl[2 * i + 1] - chord_slope;
-            const double e = efit[i], he = 0.5 * e, em = 0.5 - he, ep = 0.5 + he;
-            const double Pq = 0.5 * q[i] / Hi, PL = Pq * L, kem = k * em;
-            const double hh = k * ep - em * inv_a, kem2 = kem + kem, h2 = hh + hh;
-            double C, D;
-            if (any_free) {
-                double r0 = s_rel0 + PL, r1 = s_rel1 - PL;
-                double m00 = -kem, m01 = hh, m10 = kem, m11 = hh;
-                const double r_free = -q[i] / (Hi * lam);
-                if (hfixed[2 * i])
-                    m00 = ep, m01 = -em, r0 = r_free;
-                if (hfixed[2 * i + 1])
-                    m10 = ep, m11 = em, r1 = r_free;
-                const double inv = 1.0 / (m00 * m11 - m01 * m10);
-                C = (r0 * m11 - m01 * r1) * inv;
-                D = (m00 * r1 - m10 * r0) * inv;
-            } else {
-                C = (sl[2 * i + 1] - sl[2 * i] - PL - PL) / kem2;
-                D = (s_rel0 + s_rel1) / h2;
-            }
-            const double B = (rise_half - D * em) * inv_a;
-            /* end slopes (_tension_end_values) and shears (CableShape.end_shears) */
-            const double odd = PL + 0.5 * kem2 * C, even = B + (k * D) * ep;
-            slopes_out[2 * i] = even - odd, slopes_out[2 * i + 1] = even + odd;
-            const double f_mid = Hi * B, hw = 0.5 * q[i] * L;
-            shears[2 * i] = hw - f_mid, shears[2 * i + 1] = hw + f_mid;
-            double *co = coef + 6 * i; /* A, B, P, c1, c2, k */
-            co[0] = rise_half - (Pq * (a * a) + C * ep), co[1] = B, co[2] = Pq;
-            co[3] = 0.5 * (C - D), co[4] = 0.5 * (C + D), co[5] = k;
-            for (Py_ssize_t j = 0; j < m; ++j) {
-                const double t = tt[j] * L;
-                ex[2 * m * i + j] = t * -k;
-                ex[2 * m * i + m + j] = t * k - kl[i];
-            }
+            tension_fit(span[i], rise[i], q[i], EI, H[i], sl[2 * i], sl[2 * i + 1],
+                        hfixed[2 * i], hfixed[2 * i + 1], any_free, efit[i], coef + 6 * i,
+                        slopes_out + 2 * i, shears + 2 * i);
+            z_arguments(tt, m, span[i], coef[6 * i + 5], kl[i], ex + 2 * m * i);
         }
         np_loop(np_exp_fn, np_exp_data, ex, eo, 2 * m * n_add);
-        /* _tension_z, the samples and _arc_coordinates */
-        for (Py_ssize_t i = 0; i < n_add; ++i) {
-            const double *co = coef + 6 * i, *e0 = ends + 6 * i, L = span[i];
-            const double *g = eo + 2 * m * i, *f = g + m;
-            double *pt = hp + 3 * m * i, *sv = hs + m * i;
-            for (Py_ssize_t j = 0; j < m; ++j) {
-                const double t = tt[j] * L, u = t - 0.5 * L;
-                double z = co[3] * g[j];
-                z += co[4] * f[j];
-                z += co[0] + u * (co[1] + co[2] * u);
-                pt[3 * j] = e0[0] + t * dir[2 * i];
-                pt[3 * j + 1] = e0[1] + t * dir[2 * i + 1];
-                pt[3 * j + 2] = e0[2] + z;
-            }
-            sv[0] = 0.0;
-            for (Py_ssize_t j = 1; j < m; ++j) {
-                const double dx = pt[3 * j] - pt[3 * j - 3], dy = pt[3 * j + 1] - pt[3 * j - 2];
-                const double dz = pt[3 * j + 2] - pt[3 * j - 1];
-                const double seg = sqrt((dx * dx + dy * dy) + dz * dz);
-                sv[j] = j == 1 ? seg : sv[j - 1] + seg;
-            }
-            const double total = np_max(sv[m - 1], 1e-300);
-            for (Py_ssize_t j = 0; j < m; ++j)
-                sv[j] = hs0[i] + sv[j] / total * half[i];
-        }
+        for (Py_ssize_t i = 0; i < n_add; ++i)
+            span_samples(tt, m, span[i], coef + 6 * i, eo + 2 * m * i, ends + 6 * i,
+                         dir + 2 * i, hs0[i], half[i], hp + 3 * m * i, hs + m * i);
     }
     Py_END_ALLOW_THREADS
     PyMem_Free(work);
@@ -1768,6 +1895,12 @@ static PyMethodDef methods[] = {
     {"numpy_loop", py_numpy_loop, METH_VARARGS,
      "numpy_loop(which, x, out)\n\nout = exp(x) (which 0) or log(x) (1) by the loops of "
      "set_loops (their check)."},
+    {"tension_hang", py_tension_hang, METH_VARARGS,
+     "tension_hang(inputs, outputs, mg, EI) -> handled\n\nPlyModel._hang's span samples "
+     "of a joint Newton's answer when every span is in tension: inputs (ends, span, "
+     "direction, H, tilt, slope grip, is_fixed, taut, s0, fabric, t), outputs (points, s, "
+     "end_slopes, end_shears) written; False (nothing read) where numpy takes another "
+     "path."},
     {"diagonal_halves", py_diagonal_halves, METH_VARARGS,
      "diagonal_halves(inputs, outputs, mg, EI, kl2_0, kl2_1, kl2_2) -> handled\n\n"
      "PlyModel._postprocess_diagonals after the span samples, where the halves' length "

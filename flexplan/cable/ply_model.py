@@ -87,6 +87,11 @@ FUSED_JOINT = True
 #: found for it (``_numpy_loops``): the same halves bit for bit, some 250 us less per
 #: single evaluation of a 3x2 ply (False: the numpy code always, the tests' reference).
 FUSED_HALVES = True
+#: A joint Newton's answer sampled by the kernel (``_cbeam.tension_hang``) where it is
+#: built with numpy's loops and every span is in tension: no ``CableShape`` built for it
+#: (``_shape``), the same samples, end slopes and shears bit for bit (False: the numpy
+#: code always).
+FUSED_HANG = True
 #: Contact states whose layouts (with their joint Newton patterns) a model keeps, the
 #: oldest dropped first; a batch replica keeps fewer, its patterns being ``copies`` times
 #: larger (the 6x4 kit's batch of 69 copies: ~25 MB a state; every state was kept
@@ -550,7 +555,7 @@ class PlyModel:
             converged[b] = self.last_converged and bool(np.all(sol_b.ok | sol_b.taut))
             shape = None
         solved = (P, H.copy(), tilt.copy(), res.finished, taut.copy())
-        if shape is None:
+        if shape is None and not _fused_hang():
             shape = rep._shape(lay, span, rise, fabric, direction, H, tilt, taut, free_end)
         ok = ~taut
         hung = rep._hang(lay, rstate, P, ends, fabric, span, direction, tilt,
@@ -604,24 +609,50 @@ class PlyModel:
         return solve_shape(span, rise, q, mat.EI, H, slopes[:, 0], slopes[:, 1], fe[:, 0],
                            fe[:, 1])
 
+    def _fused_samples(self, lay, ends, fabric, span, direction, tilt, sol):
+        """``_hang``'s samples ``(n_s, m, 3)`` [m], fabric coordinates ``(n_s, m)`` [m],
+        end slopes and end shears ``(n_s, 2)`` of a joint Newton's answer ``sol`` (its
+        shape deferred, ``_fused_hang``) by ``_cbeam.tension_hang``; None where a span is
+        not in tension (the caller builds the shape, ``_shape``)."""
+        EI = self.material.EI
+        if not (isinstance(EI, float) and 0.0 < EI < np.inf):
+            return None  # (``_ready_cables``: the general input handling)
+        n, m = len(span), self.samples
+        out = (np.empty((n, m, 3)), np.empty((n, m)), np.empty((n, 2)), np.empty((n, 2)))
+        done = _cbeam.tension_hang(
+            (np.ascontiguousarray(ends), span, np.ascontiguousarray(direction),
+             np.ascontiguousarray(sol.H, dtype=float), np.ascontiguousarray(tilt, dtype=float),
+             self._slope_grip(lay), lay.is_fixed, np.ascontiguousarray(sol.taut, dtype=bool),
+             lay.s0, fabric, self._t), out, float(self.material.mg), EI)
+        return out if done else None
+
     def _hang(self, lay, state, P, ends, fabric, span, direction, tilt, sol) -> dict:
         """Samples, heights, end values and the diagonal post-processing of solved spans:
         the span fields of a ``PlyEvaluation`` (layout extended by re-hung halves)."""
         H = sol.H
+        taut = sol.taut
         shape = sol.shape
-        t = self._t[None, :] * span[:, None]
-        z = shape.z(t)
-        pts = ends[:, :1, :] + np.zeros((1, self.samples, 1))
-        pts[:, :, :2] = ends[:, 0, None, :2] + t[:, :, None] * direction[:, None, :]
-        pts[:, :, 2] = ends[:, 0, None, 2] + z
-        s_local = self._arc_coordinates(pts, fabric)
-        s_abs = lay.s0[:, None] + s_local
+        sampled = None if shape is not None else self._fused_samples(lay, ends, fabric, span,
+                                                                      direction, tilt, sol)
+        if sampled is not None:
+            pts, s_abs, end_slopes, end_shears = sampled
+        else:
+            if shape is None:  # deferred by the joint Newton: not all in tension after all
+                rise = ends[:, 1, 2] - ends[:, 0, 2]
+                shape = self._shape(lay, span, rise, fabric, direction, H, tilt, taut,
+                                    lay.is_fixed)
+            t = self._t[None, :] * span[:, None]
+            z = shape.z(t)
+            pts = ends[:, :1, :] + np.zeros((1, self.samples, 1))
+            pts[:, :, :2] = ends[:, 0, None, :2] + t[:, :, None] * direction[:, None, :]
+            pts[:, :, 2] = ends[:, 0, None, 2] + z
+            s_local = self._arc_coordinates(pts, fabric)
+            s_abs = lay.s0[:, None] + s_local
+            end_slopes = shape.end_slopes()
+            end_shears = shape.end_shears()
         replaced = np.zeros(len(lay.cable), dtype=bool)
         n_cells = len(self.grid.cells)
         crossover = np.full(n_cells, np.nan)
-        end_slopes = shape.end_slopes()
-        taut = sol.taut
-        end_shears = shape.end_shears()
         extra = self._postprocess_diagonals(lay, P, tilt, pts, s_abs, fabric)
         if extra is None:
             gap = self._gap(pts)
@@ -941,7 +972,7 @@ class PlyModel:
         exits["not converged"] += int(np.add.reduce(alive & ~done))
         if not fresh:
             shape = None
-        if np.any(finished) and shape is None:
+        if np.any(finished) and shape is None and not _fused_hang():
             shape = self._shape(lay, span, rise, fabric, direction, H, tilt, taut, free_end)
         return _JointResult(tilt=tilt, H=H, taut=taut, finished=finished, shape=shape,
                             went_over=went_over)
@@ -1767,6 +1798,12 @@ def _numpy_loops() -> bool:
 
 #: whether ``_cbeam`` calls numpy's own exp and log (``FUSED_HALVES``)
 _LOOPS_SET = _numpy_loops()
+
+
+def _fused_hang() -> bool:
+    """Whether a joint Newton's answer is left without its shape for ``_hang`` to sample
+    by the kernel (``FUSED_HANG``)."""
+    return FUSED_HANG and _LOOPS_SET and beam.USE_COMPILED
 #: (k L)^2 of the first pole by the number of prescribed-slope ends (``beam._first_pole``)
 _BRANCH1_KL2 = tuple(float(v) for v in beam._BRANCH1_KL2)
 

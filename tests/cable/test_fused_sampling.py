@@ -1,8 +1,9 @@
-"""The diagonals' post-processing in one kernel call (``_cbeam.diagonal_halves``,
-``PlyModel._fused_halves``) against the numpy code it replaces
-(``_postprocess_diagonals`` with ``FUSED_HALVES`` off), and the numpy loops it calls
-(``_ufunc_loop``, ``_numpy_loops``): every bit, or the numpy code where the halves leave
-the length solve's warm path."""
+"""The span sampling kernels against the numpy code they replace: the diagonals'
+post-processing (``_cbeam.diagonal_halves``, ``PlyModel._fused_halves``; numpy:
+``_postprocess_diagonals`` with ``FUSED_HALVES`` off), the samples of a joint Newton's
+answer (``_cbeam.tension_hang``, ``PlyModel._fused_samples``; numpy: ``_shape`` and
+``_hang`` with ``FUSED_HANG`` off), and the numpy loops they call (``_ufunc_loop``,
+``_numpy_loops``): every bit, or the numpy code where a kernel declines."""
 
 from __future__ import annotations
 
@@ -28,24 +29,28 @@ def ex2_states():
     return linear_states("krogh2019-3d", "krogh2019-ex2", 5)
 
 
-def _compare(monkeypatch, problem, states, rng, scale=1e-6):
+def _compare(monkeypatch, problem, states, rng, flag="FUSED_HALVES", kernel="_fused_halves",
+             scale=1e-6):
     """Evaluate each state (a single, a second single, a batch) with and without the
-    kernel from the same fresh model; return (halves compared, fused calls answered)."""
+    kernel (module ``flag``, method ``kernel``) from the same fresh model; return
+    (evaluations compared, whether each kernel call answered)."""
     answered = []
-    fused = PlyModel._fused_halves
+    fused = getattr(PlyModel, kernel)
 
     def spy(self, *args):
         out = fused(self, *args)
         answered.append(out is not None)
         return out
 
-    monkeypatch.setattr(PlyModel, "_fused_halves", spy)
+    monkeypatch.setattr(PlyModel, kernel, spy)
     compared = 0
     for P, state in states:
         Ps = P[None] + scale * rng.standard_normal((5, *P.shape))
+        if problem.surface.dim == 2:
+            Ps[:, :, 1] = 0.0
         out = {}
         for on in (True, False):
-            monkeypatch.setattr(pm, "FUSED_HALVES", on)
+            monkeypatch.setattr(pm, flag, on)
             model = PlyModel(problem.ply, problem.surface)
             evs = [model.evaluate(P, state), model.evaluate(Ps[0], state),
                    *model.evaluate_batch(Ps[1:], state)]
@@ -55,8 +60,10 @@ def _compare(monkeypatch, problem, states, rng, scale=1e-6):
         for k in warm:
             np.testing.assert_array_equal(warm[k], ref_warm[k])
         for e, r in zip(evs, ref, strict=True):
+            assert e.converged == r.converged
             for name in ("H", "fabric", "points", "s", "gap", "taut", "end_slopes",
-                         "end_shears", "crossover_gap", "replaced", "ends", "tilt"):
+                         "end_shears", "crossover_gap", "replaced", "ends", "tilt",
+                         "tilt_limited"):
                 a, b = getattr(e, name), getattr(r, name)
                 assert a.dtype == b.dtype and a.shape == b.shape, name
                 np.testing.assert_array_equal(a, b, err_msg=name)
@@ -78,6 +85,49 @@ def test_the_fused_halves_are_the_numpy_halves_bit_for_bit(monkeypatch, ex2_stat
     compared, answered = _compare(monkeypatch, problem, states, np.random.default_rng(3))
     assert compared > 20
     assert sum(answered) > 10 and sum(answered) > 0.5 * len(answered), answered
+
+
+@pytest.mark.parametrize("kit", [("krogh2019-2d", "krogh2019-2d", 3),
+                                 ("krogh2019-3d", "krogh2019-ex1", 4),
+                                 ("dome", "dome-3x3", 5)])
+def test_the_fused_samples_are_the_numpy_samples_bit_for_bit(monkeypatch, kit, cbeam):
+    """Along three straight-line drapes (2D, Example 1, the dome), single evaluations and
+    batches: the joint Newton's answers sampled by the kernel (or, where a span is not in
+    tension, by the shape built after all) give the same evaluations, every bit."""
+    monkeypatch.setattr(beam, "USE_COMPILED", True)
+    problem, states = linear_states(*kit)
+    compared, answered = _compare(monkeypatch, problem, states, np.random.default_rng(5),
+                                  "FUSED_HANG", "_fused_samples")
+    assert compared > 60
+    assert sum(answered) >= 10 and not all(answered)  # both ways met
+
+
+def test_a_span_out_of_tension_is_declined(monkeypatch, ex2_states, cbeam):
+    """A joint Newton's answer with a span in compression (H below the tension regime's
+    EI / (L/2)^2) or a non-finite H: the kernel declines and ``_hang`` builds the shape."""
+    problem, states = ex2_states
+    P, state = states[len(states) // 2]
+    monkeypatch.setattr(pm, "FUSED_HANG", False)
+    model = PlyModel(problem.ply, problem.surface)
+    model.evaluate(P, state)
+    ev = model.evaluate(P, state)  # from the warm start: by the joint Newton, its shape
+    assert model.fast_solves == 1
+    lay = model.layout(state)
+    n_s = len(lay.cable)
+    ends, fabric, span, direction, _ = model._span_geometry(lay, ev.positions,
+                                                            model.cable_lengths(ev.cell_cos,
+                                                                                state))
+    sol = pm._JointSolution(H=ev.H[:n_s].copy(), shape=None, ok=~ev.taut[:n_s],
+                            taut=ev.taut[:n_s].copy())
+    got = model._fused_samples(lay, ends, fabric, span, direction, ev.tilt, sol)
+    assert got is not None
+    np.testing.assert_array_equal(got[0], ev.points[:n_s])
+    for H in (-1e-3, np.nan):
+        bad = sol.H.copy()
+        bad[np.flatnonzero(~sol.taut)[0]] = H
+        assert model._fused_samples(lay, ends, fabric, span, direction, ev.tilt,
+                                    pm._JointSolution(H=bad, shape=None, ok=sol.ok,
+                                                      taut=sol.taut)) is None
 
 
 def test_a_half_off_the_warm_path_gets_the_numpy_answer(monkeypatch, ex2_states, cbeam):
