@@ -37,7 +37,6 @@ import numpy as np
 
 from flexplan.cable import beam
 from flexplan.cable.beam import (
-    singular_loads,
     solve_length,
     solve_shape,
 )
@@ -804,6 +803,18 @@ class PlyModel:
             self._one_span_rows(2 * g, 2 * g, direction[sp], g, J=J.reshape(2 * n, 2 * n))
         return J[np.ix_(idx, range(dim), idx, range(dim))].reshape(len(idx) * dim, -1)
 
+    @staticmethod
+    def _first_poles(lay: Layout, taut: np.ndarray, free_end: np.ndarray) -> FloatArray:
+        """-(k L)^2 of each span's first pole ``(n_s,)`` [-] with the pinned ends
+        ``free_end`` (n_s, 2), cached per layout and taut spans: ``singular_loads(...)[:,
+        0]`` is this times EI / L^2 (``beam._first_pole``'s arithmetic)."""
+        key = ("first poles", taut.tobytes())
+        out = lay.cache.get(key)
+        if out is None:
+            n_fixed = np.add(~free_end[:, 0], ~free_end[:, 1], dtype=np.intp)
+            out = lay.cache[key] = -beam._BRANCH1_KL2[n_fixed]
+        return out
+
     def _solve_joint(self, lay, span, rise, fabric, direction, free_end, H, tilt, unknown,
                      held=(), blocks=1) -> _JointResult:
         """Newton on H of every slack span and the tilts of the free grippers together
@@ -838,7 +849,7 @@ class PlyModel:
         taut = chord >= fabric * (1.0 - LENGTH_RTOL)
         slack = ~taut
         free_end = free_end | taut[:, None]
-        pole = singular_loads(span, mat.EI, free_end[:, 0], free_end[:, 1])[:, 0]
+        pole = self._first_poles(lay, taut, free_end) * (mat.EI / span**2)
         q = np.where(taut, 0.0, mat.mg * chord / np.maximum(span, 1e-12))
         excess = np.maximum(fabric - chord, 1e-300)  # [m] slack spans: > 0
         fresh_span = slack & ~(np.isfinite(H) & (H < 0.01 * TAUT_H))
@@ -849,7 +860,7 @@ class PlyModel:
         alive = ~_per_copy(slack & ~(np.isfinite(H) & (pole < H)), B)
         went_over = np.zeros(self.grid.count, dtype=bool)
         exits = self.joint_exits
-        exits["start below the pole"] += int(np.add.reduce(~alive))
+        exits["start below the pole"] += B - int(np.count_nonzero(alive))
         log_excess = np.log(excess)
         done = np.zeros(B, dtype=bool)
         pat = self._joint_pattern(lay, unknown, held, taut, B)
@@ -857,12 +868,14 @@ class PlyModel:
         max_slope = np.tan(self.grid.max_tilt)
         # a start (a prediction) never lies beyond the tilt limit, and held grippers on it
         norm = np.sqrt(np.add.reduce(tilt * tilt, axis=1))
-        scale = np.where(norm > max_slope, max_slope / np.maximum(norm, 1e-300), 1.0)
-        if len(held):
-            hg = np.asarray(held, dtype=int)
-            scale[hg] = max_slope / np.maximum(norm[hg], 1e-300)
-        if np.any(np.abs(scale - 1.0) > 1e-12):
-            tilt = tilt * scale[:, None]
+        over = norm > max_slope
+        if len(held) or over.any():  # (else every scale below is 1)
+            scale = np.where(over, max_slope / np.maximum(norm, 1e-300), 1.0)
+            if len(held):
+                hg = np.asarray(held, dtype=int)
+                scale[hg] = max_slope / np.maximum(norm[hg], 1e-300)
+            if np.any(np.abs(scale - 1.0) > 1e-12):
+                tilt = tilt * scale[:, None]
         tol_m = MOMENT_RTOL * mat.EI / max(self.grid.pitch_x, 1e-3)
         d = direction[:, :dim]
         # what ``_shape`` needs besides H and the tilts, fixed during the solve
@@ -969,10 +982,10 @@ class PlyModel:
                     small &= alive
                 done |= small
         finished = done & alive
-        exits["not converged"] += int(np.add.reduce(alive & ~done))
+        exits["not converged"] += int(np.count_nonzero(alive & ~done))
         if not fresh:
             shape = None
-        if np.any(finished) and shape is None and not _fused_hang():
+        if shape is None and finished.any() and not _fused_hang():
             shape = self._shape(lay, span, rise, fabric, direction, H, tilt, taut, free_end)
         return _JointResult(tilt=tilt, H=H, taut=taut, finished=finished, shape=shape,
                             went_over=went_over)
@@ -1832,17 +1845,12 @@ class _JointKernel:
 
         grip = PlyModel._slope_grip(lay)
         span, pole, taut, d = f64(span), f64(pole), flag(taut), f64(d)
-        one_row, one_span = i64(pat.one_row), i64(pat.one_span)
+        r_pat, j_pat, u_pat = pat.kernel_arrays
         self.fixed_r = (span, f64(rise), f64(q), flag(free0), flag(free1), f64(fabric),
                         f64(chord), taut, f64(log_excess), i64(grip), flag(lay.is_fixed),
-                        f64(direction[:, :2]), d, i64(pat.r_index), i64(pat.r_moment),
-                        f64(pat.r_sign), i64(pat.r_dir), i64(pat.rows), one_row, one_span,
-                        i64(pat.one_grip))
-        self.fixed_j = (pole, taut, d, i64(pat.j_index), i64(pat.j_sens), f64(pat.j_sign),
-                        i64(pat.j_a), i64(pat.j_b), i64(pat.diag), one_row, i64(pat.one_col),
-                        one_span)
-        self.fixed_u = (pole, span, ~taut, flag(fresh), i64(pat.all_grips),
-                        i64(pat.free_grips))
+                        f64(direction[:, :2]), d, *r_pat)
+        self.fixed_j = (pole, taut, d, *j_pat)
+        self.fixed_u = (pole, span, ~taut, flag(fresh), *u_pat)
         self.EI = float(model.material.EI)
         self.scale = model.material.EI / max(model.grid.pitch_x, 1e-3)
         self.B, self.m, self.n_s, self.nc = blocks, pat.m, len(span), pat.nc
@@ -1953,6 +1961,22 @@ class _JointPattern:
     one_span: np.ndarray  #: (k,) that span
     one_grip: np.ndarray  #: (k,) that gripper (storage position)
 
+    @cached_property
+    def kernel_arrays(self) -> tuple[tuple[np.ndarray, ...], ...]:
+        """The arrays ``_JointKernel`` hands the kernel, C-contiguous int64 / float64,
+        converted once: the tails of its residual, Jacobian and update tuples."""
+        def i64(a):
+            return np.ascontiguousarray(a, dtype=np.int64)
+
+        one_row, one_span = i64(self.one_row), i64(self.one_span)
+        return ((i64(self.r_index), i64(self.r_moment),
+                 np.ascontiguousarray(self.r_sign, dtype=float), i64(self.r_dir),
+                 i64(self.rows), one_row, one_span, i64(self.one_grip)),
+                (i64(self.j_index), i64(self.j_sens),
+                 np.ascontiguousarray(self.j_sign, dtype=float), i64(self.j_a), i64(self.j_b),
+                 i64(self.diag), one_row, i64(self.one_col), one_span),
+                (i64(self.all_grips), i64(self.free_grips)))
+
 
 @dataclass(frozen=True)
 class _GridView:
@@ -1967,7 +1991,7 @@ class _GridView:
 
 def _per_copy(flags: np.ndarray, copies: int) -> np.ndarray:
     """``(copies,)``: any flag set among each copy's equally many entries."""
-    return np.any(flags.reshape(copies, -1), axis=1)
+    return np.logical_or.reduce(flags.reshape(copies, -1), axis=1)
 
 
 _REPLICATED: dict[tuple[ContactState, int, int, int], ContactState] = {}
