@@ -16,15 +16,18 @@ RUN useradd --create-home --uid 1000 --user-group --shell /usr/sbin/nologin flex
 # sources can go once it is in site-packages). A C compiler is there for the build only:
 # the compiled kernels (flexplan/cable/_cbeam.c, the cable model's: recorded plan
 # evaluations 1.4-2x faster than the numpy path; flexplan/drape/_cdrape.c, the drape
-# constraints', the numpy values bit for bit; both used at run time unless
-# FLEXPLAN_COMPILED=0; README, Performance) are optional to pip, so the import check
-# makes a build without them fail instead of shipping an image without them.
+# constraints', and flexplan/geometry/_cpoly.c, the mold polynomial's, the numpy values
+# bit for bit; all used at run time unless FLEXPLAN_COMPILED=0; README, Performance)
+# are optional to pip, so the import check makes a build without them fail instead of
+# shipping an image without them.
 WORKDIR /src
 COPY pyproject.toml README.md ./
 COPY flexplan ./flexplan
 RUN apt-get update && apt-get install -y --no-install-recommends gcc libc6-dev \
     && pip install --no-cache-dir . \
-    && cd / && python -c "import flexplan.cable._cbeam, flexplan.drape._cdrape" && rm -rf /src \
+    && cd / \
+    && python -c "import flexplan.cable._cbeam, flexplan.drape._cdrape, flexplan.geometry._cpoly" \
+    && rm -rf /src \
     && apt-get purge -y --auto-remove gcc libc6-dev && rm -rf /var/lib/apt/lists/*
 
 # The shipped kits and examples, for trying the image without a mount:

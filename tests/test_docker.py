@@ -274,7 +274,8 @@ def test_dockerignore_keeps_caches_and_git_out() -> None:
     for rel in (".git/config", "flexplan/__pycache__/cli.cpython-311.pyc", "tests/test_docker.py",
                 "flexplan.egg-info/PKG-INFO",
                 "flexplan/cable/_cbeam.cpython-311-x86_64-linux-gnu.so",
-                "flexplan/drape/_cdrape.cpython-311-x86_64-linux-gnu.so"):
+                "flexplan/drape/_cdrape.cpython-311-x86_64-linux-gnu.so",
+                "flexplan/geometry/_cpoly.cpython-311-x86_64-linux-gnu.so"):
         assert dockerignored(rel, patterns), rel
     for rel in ("flexplan/cli.py", "pyproject.toml", "molds/krogh2019-2d.yaml"):
         assert not dockerignored(rel, patterns), rel
@@ -335,7 +336,8 @@ def test_install_steps_work_in_a_fresh_virtual_environment(tmp_path: Path, docke
     assert str(venv) in where.stdout
     # the compiled kernels are built where a C compiler is (the image installs one)
     if shutil.which((sysconfig.get_config_var("CC") or "cc").split()[0]):
-        for name in ("flexplan.cable._cbeam", "flexplan.drape._cdrape"):
+        for name in ("flexplan.cable._cbeam", "flexplan.drape._cdrape",
+                     "flexplan.geometry._cpoly"):
             kernel = subprocess.run([str(venv / "bin" / "python"), "-c",
                                      f"import {name} as k; print(k.__file__)"],
                                     capture_output=True, text=True, cwd=tmp_path)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 from collections.abc import Mapping
 
@@ -9,6 +10,16 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from flexplan.geometry.surface import FloatArray, Surface, as_xy
+
+#: The Horner kernel (``_cpoly.c``) where it is built, else None: the same values as
+#: ``_Horner`` bit for bit, without numpy's per-call overhead; off, like the other
+#: compiled kernels, with the environment variable ``FLEXPLAN_COMPILED=0``.
+try:
+    from flexplan.geometry import _cpoly
+except ImportError:  # an install without a C compiler: the numpy and Python schemes
+    _cpoly = None
+if os.environ.get("FLEXPLAN_COMPILED", "1").strip().lower() in ("0", "false", "no", "off"):
+    _cpoly = None
 
 _FACTOR = re.compile(r"^\s*([xy])\s*(?:(?:\^|\*\*)\s*(\d+))?\s*$")
 
@@ -75,6 +86,7 @@ class PolynomialSurface(Surface):
         # power as 1: ``_powers`` clamps exponents at 0)
         self._general = bool(np.any(self._p < 0) or np.any(self._q < 0))
         self._horners: dict[tuple[int, int], _Horner] = {}
+        self._packed: dict[tuple[tuple[int, int], ...], tuple[np.ndarray, np.ndarray]] = {}
 
     @property
     def degree(self) -> int:
@@ -107,12 +119,28 @@ class PolynomialSurface(Surface):
             h = self._horners[(dx, dy)] = _Horner(self.terms, dx, dy)
         return h
 
+    def _pack(self, orders: tuple[tuple[int, int], ...]) -> tuple[np.ndarray, np.ndarray]:
+        """The Horner schemes of ``orders`` as ``_cpoly.derivatives`` reads them: an int64
+        array (per scheme its number of rows, then each row's length) and the float64
+        coefficients in order."""
+        schemes = [self._horner(dx, dy).rows for dx, dy in orders]
+        ints = [v for rows in schemes for v in (len(rows), *(len(r) for r in rows))]
+        coef = [c for rows in schemes for r in rows for c in r]
+        return np.array(ints, dtype=np.int64), np.array(coef, dtype=float)
+
     def _derivatives(self, xy: ArrayLike, orders: tuple[tuple[int, int], ...]) -> FloatArray:
         """The partial derivatives d^(dx+dy) h / dx^dx dy^dy for ``orders`` ``((dx, dy), ...)``
         at ``xy`` ``(n, 2)`` [m]: ``(n, len(orders))``."""
         if self._general:
             return self._general_derivatives(xy, orders)
         p = as_xy(xy)
+        if _cpoly is not None and p.shape[1] == 2:
+            packed = self._packed.get(orders)
+            if packed is None:
+                packed = self._packed[orders] = self._pack(orders)
+            out = np.empty((len(p), len(orders)))
+            _cpoly.derivatives(packed[0], packed[1], np.ascontiguousarray(p), out)
+            return out
         horners = [self._horner(dx, dy) for dx, dy in orders]
         if len(p) <= _SCALAR_POINTS:
             return np.array([[h.scalar(x, y) for h in horners] for x, y in p.tolist()],

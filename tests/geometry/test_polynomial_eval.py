@@ -159,3 +159,38 @@ def test_cell_cos_angle_matches_the_corner_formula() -> None:
     np.testing.assert_allclose(cell_cos_angle(quad, [(0, 1, 2, 3)]), np.sin(shear),
                                atol=1e-15)
     assert cell_cos_angle(P, []).shape == (0,)
+
+
+@pytest.mark.parametrize("name", SURFACES)
+def test_the_compiled_scheme_is_the_python_scheme_bit_for_bit(name: str, monkeypatch) -> None:
+    """``_cpoly.derivatives`` against ``_Horner.evaluate`` (numpy) and ``_Horner.scalar``
+    (a few points): every derivative order the surface offers, every size, every bit."""
+    cpoly = polynomial_module._cpoly
+    if cpoly is None:
+        pytest.skip("built without a C compiler (or FLEXPLAN_COMPILED=0)")
+    s = random_surface(*SURFACES[name])
+    for n in (1, 2, 4, 5, 40, 300):
+        xy = points(s, max(n, 3), seed=n)[-n:]
+        got = (s.height(xy), s.gradient(xy), s.hessian(xy), *s.height_and_gradient(xy))
+        monkeypatch.setattr(polynomial_module, "_cpoly", None)
+        want = (s.height(xy), s.gradient(xy), s.hessian(xy), *s.height_and_gradient(xy))
+        monkeypatch.setattr(polynomial_module, "_cpoly", cpoly)
+        for g, w in zip(got, want, strict=True):
+            np.testing.assert_array_equal(g, w)
+
+
+def test_the_compiled_scheme_refuses_mismatched_arrays() -> None:
+    cpoly = polynomial_module._cpoly
+    if cpoly is None:
+        pytest.skip("built without a C compiler (or FLEXPLAN_COMPILED=0)")
+    ints, coef = np.array([1, 2], dtype=np.int64), np.array([2.0, 1.0])  # 2x + 1
+    xy, out = np.array([[0.5, 0.0], [1.0, 0.0]]), np.empty((2, 1))
+    cpoly.derivatives(ints, coef, xy, out)
+    np.testing.assert_array_equal(out[:, 0], [2.0, 3.0])
+    for bad in ((ints, coef[:1], xy, out), (np.array([2, 2], dtype=np.int64), coef, xy, out),
+                (ints, coef, xy, np.empty((3, 1))), (np.array([-1], dtype=np.int64), coef, xy,
+                                                      out)):
+        with pytest.raises(ValueError, match="do not match"):
+            cpoly.derivatives(*bad)
+    with pytest.raises(TypeError, match="8-byte"):
+        cpoly.derivatives(ints.astype(np.int32), coef, xy, out)
