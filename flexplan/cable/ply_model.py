@@ -1657,15 +1657,32 @@ def _points_at(points: FloatArray, s: FloatArray, target: FloatArray) -> FloatAr
 
 
 def _extend_layout(lay: Layout, cable, s0, s1, grip, is_fixed) -> Layout:
-    n = len(cable)
-    return Layout(
-        cable=np.concatenate([lay.cable, cable]), s0=np.concatenate([lay.s0, s0]),
-        s1=np.concatenate([lay.s1, s1]), grip=np.concatenate([lay.grip, grip]),
-        fixed=np.concatenate([lay.fixed, np.full((n, 2, 3), np.nan)]),
-        is_fixed=np.concatenate([lay.is_fixed, is_fixed]),
-        edge=np.concatenate([lay.edge, np.zeros(n, dtype=bool)]),
+    """``lay`` with the re-hung halves' spans appended (cables, fabric coordinates [m],
+    grippers, pinned ends). What depends on the halves' cables, grippers and pinned ends
+    alone is kept on ``lay`` (read-only: every evaluation's layout shares it), with one
+    ``Layout.cache`` for all the layouts extended so (none of its entries reads the
+    fabric coordinates, which follow the cells' shear, new each time)."""
+    key = ("extended", cable.tobytes(), grip.tobytes(), is_fixed.tobytes())
+    parts = lay.cache.get(key)
+    if parts is None:
+        n = len(cable)
+        parts = (np.concatenate([lay.cable, cable]), np.concatenate([lay.grip, grip]),
+                 np.concatenate([lay.fixed, np.full((n, 2, 3), np.nan)]),
+                 np.concatenate([lay.is_fixed, is_fixed]),
+                 np.concatenate([lay.edge, np.zeros(n, dtype=bool)]))
+        for a in parts:
+            a.setflags(write=False)
+        parts = (*parts, {})
+        if len(lay.cache) > 64:
+            lay.cache.clear()
+        lay.cache[key] = parts
+    out = Layout(
+        cable=parts[0], s0=np.concatenate([lay.s0, s0]), s1=np.concatenate([lay.s1, s1]),
+        grip=parts[1], fixed=parts[2], is_fixed=parts[3], edge=parts[4],
         free_grippers=lay.free_grippers, whole_diagonal_cells=lay.whole_diagonal_cells,
     )
+    object.__setattr__(out, "cache", parts[5])  # (a frozen dataclass's field)
+    return out
 
 
 def _front_arrays(lay: Layout, ends: FloatArray, end_slopes: FloatArray,
@@ -1677,9 +1694,14 @@ def _front_arrays(lay: Layout, ends: FloatArray, end_slopes: FloatArray,
     gripper. Its angle is the one between the span's exact end tangent and the mold's
     tangent plane, asin(|t . n|).
     """
-    mask = lay.is_fixed & ~np.isnan(lay.fixed[:, :, 0])  # a half diagonal's midpoint: no front
-    mask &= ~replaced[:, None]
-    spans, which = np.nonzero(mask)
+    key = ("fronts", replaced.tobytes())
+    found = lay.cache.get(key)
+    if found is None:
+        # a half diagonal's midpoint is pinned but no front
+        mask = lay.is_fixed & ~np.isnan(lay.fixed[:, :, 0])
+        mask &= ~replaced[:, None]
+        found = lay.cache[key] = np.nonzero(mask)
+    spans, which = found
     if len(spans) == 0:
         return spans, which, np.zeros((0, 3)), np.zeros(0)
     e = ends[spans]
@@ -1694,10 +1716,17 @@ def _front_arrays(lay: Layout, ends: FloatArray, end_slopes: FloatArray,
 
 
 def _fronts(spans, which, points, angles) -> tuple[Front, ...]:
-    """``Front`` objects from the arrays of ``_front_arrays`` (or a selection of them)."""
-    return tuple(Front(span=int(i), end=int(e), point=points[k].copy(), angle=float(a))
-                 for k, (i, e, a) in enumerate(zip(spans.tolist(), which.tolist(),
-                                                   angles.tolist(), strict=True)))
+    """``Front`` objects from the arrays of ``_front_arrays`` (or a selection of them),
+    each with its own copy of its point; built as ``Front(...)`` would be, without the
+    frozen dataclass's ``__init__`` (~1.5 us a front, six or more per evaluation)."""
+    out = []
+    new = object.__new__
+    for i, e, p, a in zip(spans.tolist(), which.tolist(), points, angles.tolist(),
+                          strict=True):
+        f = new(Front)
+        f.__dict__.update(span=i, end=e, point=p.copy(), angle=a)
+        out.append(f)
+    return tuple(out)
 
 
 def _numpy_dgesv() -> int | None:

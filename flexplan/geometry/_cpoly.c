@@ -140,7 +140,75 @@ static PyObject *py_derivatives(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+/* normals(ints, coef, xy, out): the upward unit normals (n, 3) of ``Surface.normal`` at
+ * xy (n, 2) from the two gradient schemes (d/dx, d/dy) in ints / coef: with length =
+ * sqrt(gx gx + gy gy + 1), (gx / -length, gy / -length, 1 / length), numpy's order */
+static PyObject *py_normals(PyObject *self, PyObject *args)
+{
+    PyObject *obj[4];
+    Py_buffer view[4];
+    static const char *names[4] = {"ints", "coef", "xy", "out"};
+    if (!PyArg_ParseTuple(args, "OOOO", &obj[0], &obj[1], &obj[2], &obj[3]))
+        return NULL;
+    int got = 0;
+    for (; got < 4; ++got)
+        if (!get(obj[got], &view[got], got == 3, 8, names[got]))
+            break;
+    if (got < 4) {
+        for (int i = 0; i < got; ++i)
+            PyBuffer_Release(&view[i]);
+        return NULL;
+    }
+    const i64 *ints = view[0].buf;
+    const double *coef = view[1].buf, *xy = view[2].buf;
+    double *out = view[3].buf;
+    Py_ssize_t n_int = view[0].len / 8, n_coef = view[1].len / 8, n = view[2].len / 16;
+    /* two schemes: [rows_x, lens..., rows_y, lens...] */
+    int ok = view[2].len % 16 == 0 && view[3].len == 24 * n && n_int >= 2;
+    i64 rx = ok ? ints[0] : 0, ry = 0;
+    Py_ssize_t used = 0;
+    ok = ok && rx >= 0 && 1 + rx < n_int;
+    if (ok) {
+        ry = ints[1 + rx];
+        ok = ry >= 0 && 2 + rx + ry == n_int;
+    }
+    for (Py_ssize_t k = 1; ok && k < n_int; ++k)
+        if (k != 1 + rx) {
+            if (ints[k] < 0)
+                ok = 0;
+            used += ints[k];
+        }
+    ok = ok && used == n_coef;
+    if (ok) {
+        const i64 *lx = ints + 1, *ly = ints + 2 + rx;
+        Py_ssize_t cx = 0;
+        for (i64 r = 0; r < rx; ++r)
+            cx += lx[r];
+        Py_BEGIN_ALLOW_THREADS
+        for (Py_ssize_t i = 0; i < n; ++i) {
+            const double x = xy[2 * i], y = xy[2 * i + 1];
+            const double gx = horner(rx, lx, coef, x, y), gy = horner(ry, ly, coef + cx, x, y);
+            const double length = sqrt(gx * gx + gy * gy + 1.0);
+            out[3 * i] = gx / -length;
+            out[3 * i + 1] = gy / -length;
+            out[3 * i + 2] = 1.0 / length;
+        }
+        Py_END_ALLOW_THREADS
+    } else {
+        PyErr_SetString(PyExc_ValueError,
+                        "normals: schemes, coefficients and points do not match");
+    }
+    for (int i = 0; i < 4; ++i)
+        PyBuffer_Release(&view[i]);
+    if (!ok)
+        return NULL;
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
+    {"normals", py_normals, METH_VARARGS,
+     "normals(ints, coef, xy, out)\n\nThe upward unit normals (n, 3) of Surface.normal at "
+     "xy (n, 2) from the d/dx and d/dy schemes packed as for derivatives."},
     {"derivatives", py_derivatives, METH_VARARGS,
      "derivatives(ints, coef, xy, out)\n\nk partial derivatives of a polynomial by Horner's "
      "scheme (polynomial._Horner) at n points xy (n, 2) float64 into out (n, k): ints "

@@ -167,6 +167,17 @@ class PolynomialSurface(Surface):
         d = self._derivatives(xy, _HEIGHT + _GRADIENT)  # each order on its own: the same
         return d[:, 0], d[:, 1:]
 
+    def normal(self, xy: ArrayLike) -> FloatArray:
+        p = as_xy(xy)
+        if _cpoly is None or self._general or p.shape[1] != 2:
+            return super().normal(p)
+        packed = self._packed.get(_GRADIENT)
+        if packed is None:
+            packed = self._packed[_GRADIENT] = self._pack(_GRADIENT)
+        out = np.empty((len(p), 3))
+        _cpoly.normals(packed[0], packed[1], np.ascontiguousarray(p), out)
+        return out
+
     def hessian(self, xy: ArrayLike) -> FloatArray:
         d = self._derivatives(xy, _HESSIAN)  # hxx, hxy, hyy
         return d[:, [0, 1, 1, 2]].reshape(-1, 2, 2)

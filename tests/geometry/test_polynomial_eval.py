@@ -171,9 +171,11 @@ def test_the_compiled_scheme_is_the_python_scheme_bit_for_bit(name: str, monkeyp
     s = random_surface(*SURFACES[name])
     for n in (1, 2, 4, 5, 40, 300):
         xy = points(s, max(n, 3), seed=n)[-n:]
-        got = (s.height(xy), s.gradient(xy), s.hessian(xy), *s.height_and_gradient(xy))
+        got = (s.height(xy), s.gradient(xy), s.hessian(xy), *s.height_and_gradient(xy),
+               s.normal(xy))
         monkeypatch.setattr(polynomial_module, "_cpoly", None)
-        want = (s.height(xy), s.gradient(xy), s.hessian(xy), *s.height_and_gradient(xy))
+        want = (s.height(xy), s.gradient(xy), s.hessian(xy), *s.height_and_gradient(xy),
+                s.normal(xy))
         monkeypatch.setattr(polynomial_module, "_cpoly", cpoly)
         for g, w in zip(got, want, strict=True):
             np.testing.assert_array_equal(g, w)
@@ -194,3 +196,15 @@ def test_the_compiled_scheme_refuses_mismatched_arrays() -> None:
             cpoly.derivatives(*bad)
     with pytest.raises(TypeError, match="8-byte"):
         cpoly.derivatives(ints.astype(np.int32), coef, xy, out)
+    # normals: the two gradient schemes of h = x^2 + y (d/dx = 2x, d/dy = 1)
+    ints2 = np.array([1, 2, 1, 1], dtype=np.int64)
+    coef2 = np.array([2.0, 0.0, 1.0])
+    normals = np.empty((2, 3))
+    cpoly.normals(ints2, coef2, xy, normals)
+    g = np.array([[1.0, 1.0], [2.0, 1.0]])
+    length = np.sqrt(g[:, 0] ** 2 + g[:, 1] ** 2 + 1.0)
+    np.testing.assert_allclose(normals, np.column_stack([-g / length[:, None], 1 / length]),
+                               rtol=1e-15)
+    for bad in ((ints, coef, xy, normals), (ints2, coef2, xy, np.empty((2, 2)))):
+        with pytest.raises(ValueError, match="do not match"):
+            cpoly.normals(*bad)
