@@ -4,13 +4,18 @@
 The state: paper Example 2 (3x2 grid on the Eq. 8 mold) part-way down its straight-line
 drape, with cables in contact. Each evaluation perturbs the gripper positions by a few
 micrometres, as the optimizer's finite differences do, so warm starts are as in a plan.
+The process runs on one core (the first it may use). The single evaluations are timed in
+``--blocks`` blocks of equal length: the median block and the fastest (the machine's
+speed drifts by up to 2x within minutes here; the fastest block is the least disturbed,
+as ``timeit`` takes its minimum).
 
-    .venv/bin/python benchmarks/bench_ply.py [--seconds 5]
+    .venv/bin/python benchmarks/bench_ply.py [--seconds 5] [--blocks 5]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from pathlib import Path
 
@@ -35,21 +40,27 @@ def contact_state():
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=5.0)
+    ap.add_argument("--blocks", type=int, default=5)
     args = ap.parse_args()
+    if hasattr(os, "sched_setaffinity"):  # one core, as the goal says
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     problem, P, state = contact_state()
     model = PlyModel(problem.ply, problem.surface)
     ev = model.evaluate(P, state)
     print(f"state: {len(ev.H)} spans, {len(state.intervals)} contact intervals, "
           f"{len(state.placed)} placed grippers, {len(ev.fronts)} fronts")
     rng = np.random.default_rng(0)
-    n = 0
-    t0 = time.perf_counter()
-    while time.perf_counter() - t0 < args.seconds:
-        model.evaluate(P + rng.normal(scale=2e-6, size=P.shape), state)
-        n += 1
-    dt = time.perf_counter() - t0
-    single = n / dt
-    print(f"{single:.0f} evaluations/s ({dt / n * 1e6:.0f} us each), "
+    rates = []
+    for _ in range(max(1, args.blocks)):
+        n = 0
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < args.seconds / max(1, args.blocks):
+            model.evaluate(P + rng.normal(scale=2e-6, size=P.shape), state)
+            n += 1
+        rates.append(n / (time.perf_counter() - t0))
+    single = float(np.median(rates))
+    print(f"{single:.0f} evaluations/s ({1e6 / single:.0f} us each; median of "
+          f"{len(rates)} blocks, fastest {max(rates):.0f}/s, slowest {min(rates):.0f}/s), "
           f"{model.fast_solves} of {model.evaluations} by the warm joint Newton")
     # the optimizer's forward-difference gradient: 3N copies a step apart, in one batch
     B = 3 * len(P)

@@ -1653,6 +1653,78 @@ static PyObject *py_tension_hang(PyObject *self, PyObject *args)
     return PyBool_FromLong(handled);
 }
 
+/* ``PlyModel._span_geometry``: each span's end points (its grippers' positions, or its
+ * fixed points where pinned), fabric length (s1, or its cable's length where s1 is NaN,
+ * minus s0), horizontal span, unit direction and rise, in numpy's arithmetic. */
+static PyObject *py_span_geometry(PyObject *self, PyObject *args)
+{
+    PyObject *in[8], *out[5];
+    if (!PyArg_ParseTuple(args, "(OOOOOOOO)(OOOOO)", &in[0], &in[1], &in[2], &in[3], &in[4],
+                          &in[5], &in[6], &in[7], &out[0], &out[1], &out[2], &out[3],
+                          &out[4]))
+        return NULL;
+    bufs_t b = {.got = 0};
+    const double *fixed, *P, *s0, *s1, *lengths;
+    const long long *grip, *cable;
+    const unsigned char *is_fixed;
+    double *ends, *fabric, *span, *dir, *rise;
+    Py_ssize_t n, nP, nc;
+    int ok = take(&b, in[4], 'd', -1, 0, "s0", &s0, &n) &&
+             take(&b, in[3], 'd', -1, 0, "positions", &P, &nP) &&
+             take(&b, in[7], 'd', -1, 0, "lengths", &lengths, &nc) &&
+             take(&b, in[0], 'd', 6 * n, 0, "fixed", &fixed, NULL) &&
+             take(&b, in[1], 'b', 2 * n, 0, "is_fixed", &is_fixed, NULL) &&
+             take(&b, in[2], 'i', 2 * n, 0, "grip", &grip, NULL) &&
+             take(&b, in[5], 'd', n, 0, "s1", &s1, NULL) &&
+             take(&b, in[6], 'i', n, 0, "cable", &cable, NULL) &&
+             take(&b, out[0], 'd', 6 * n, 1, "ends", &ends, NULL) &&
+             take(&b, out[1], 'd', n, 1, "fabric", &fabric, NULL) &&
+             take(&b, out[2], 'd', n, 1, "span", &span, NULL) &&
+             take(&b, out[3], 'd', 2 * n, 1, "direction", &dir, NULL) &&
+             take(&b, out[4], 'd', n, 1, "rise", &rise, NULL);
+    const Py_ssize_t N = nP / 3;
+    if (ok && nP % 3) {
+        PyErr_SetString(PyExc_ValueError, "span_geometry: positions are not (N, 3)");
+        ok = 0;
+    }
+    for (Py_ssize_t i = 0; ok && i < n; ++i) {
+        for (int e = 0; e < 2; ++e)
+            if (!is_fixed[2 * i + e] && (grip[2 * i + e] < -N || grip[2 * i + e] >= N)) {
+                PyErr_SetString(PyExc_IndexError, "span_geometry: gripper index");
+                ok = 0;
+            }
+        if (ok && isnan(s1[i]) && (cable[i] < -nc || cable[i] >= nc)) {
+            PyErr_SetString(PyExc_IndexError, "span_geometry: cable index");
+            ok = 0;
+        }
+    }
+    if (!ok) {
+        release_all(&b);
+        return NULL;
+    }
+    for (Py_ssize_t i = 0; i < n; ++i) {
+        double *en = ends + 6 * i;
+        for (int e = 0; e < 2; ++e) {
+            const double *src = fixed + 6 * i + 3 * e;
+            if (!is_fixed[2 * i + e]) {
+                long long g = grip[2 * i + e];
+                src = P + 3 * (g < 0 ? g + N : g);
+            }
+            en[3 * e] = src[0], en[3 * e + 1] = src[1], en[3 * e + 2] = src[2];
+        }
+        long long c = cable[i];
+        const double end_s = isnan(s1[i]) ? lengths[c < 0 ? c + nc : c] : s1[i];
+        fabric[i] = end_s - s0[i];
+        const double dx = en[3] - en[0], dy = en[4] - en[1];
+        span[i] = sqrt(dx * dx + dy * dy);
+        const double den = np_max(span[i], 1e-12);
+        dir[2 * i] = dx / den, dir[2 * i + 1] = dy / den;
+        rise[i] = en[5] - en[2];
+    }
+    release_all(&b);
+    Py_RETURN_NONE;
+}
+
 /* ---- the diagonals' post-processing of one evaluation (Fig. 11) ----
  *
  * ``PlyModel._postprocess_diagonals`` from its span samples to the re-hung halves, when
@@ -1895,6 +1967,10 @@ static PyMethodDef methods[] = {
     {"numpy_loop", py_numpy_loop, METH_VARARGS,
      "numpy_loop(which, x, out)\n\nout = exp(x) (which 0) or log(x) (1) by the loops of "
      "set_loops (their check)."},
+    {"span_geometry", py_span_geometry, METH_VARARGS,
+     "span_geometry((fixed, is_fixed, grip, positions, s0, s1, cable, lengths), (ends, "
+     "fabric, span, direction, rise))\n\nPlyModel._span_geometry: the spans' end points "
+     "[m], fabric lengths [m], horizontal spans [m], unit directions and rises [m]."},
     {"tension_hang", py_tension_hang, METH_VARARGS,
      "tension_hang(inputs, outputs, mg, EI) -> handled\n\nPlyModel._hang's span samples "
      "of a joint Newton's answer when every span is in tension: inputs (ends, span, "

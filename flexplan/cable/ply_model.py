@@ -30,6 +30,7 @@ from __future__ import annotations
 import ctypes
 from collections import Counter
 from dataclasses import dataclass, field, replace
+from dataclasses import fields as dataclass_fields
 from functools import cached_property
 from pathlib import Path
 
@@ -91,6 +92,9 @@ FUSED_HALVES = True
 #: (``_shape``), the same samples, end slopes and shears bit for bit (False: the numpy
 #: code always).
 FUSED_HANG = True
+#: The spans' end points, fabric lengths, spans, directions and rises in one kernel call
+#: (``_cbeam.span_geometry``; False: numpy, the same values).
+FUSED_GEOMETRY = True
 #: Contact states whose layouts (with their joint Newton patterns) a model keeps, the
 #: oldest dropped first; a batch replica keeps fewer, its patterns being ``copies`` times
 #: larger (the 6x4 kit's batch of 69 copies: ~25 MB a state; every state was kept
@@ -392,6 +396,17 @@ class PlyModel:
         return out
 
     def _span_geometry(self, lay: Layout, positions: FloatArray, lengths: FloatArray):
+        """Each span's end points ``(n_s, 2, 3)`` [m] (gripper positions, fixed points
+        where pinned), fabric length, horizontal span ``(n_s,)`` [m], unit direction
+        ``(n_s, 2)`` and rise ``(n_s,)`` [m]; by the kernel where built (the same values)."""
+        if FUSED_GEOMETRY and beam.USE_COMPILED:
+            n = len(lay.cable)
+            out = (np.empty((n, 2, 3)), np.empty(n), np.empty(n), np.empty((n, 2)),
+                   np.empty(n))
+            _cbeam.span_geometry(
+                (lay.fixed, lay.is_fixed, lay.grip, np.ascontiguousarray(positions, float),
+                 lay.s0, lay.s1, lay.cable, np.ascontiguousarray(lengths, dtype=float)), out)
+            return out
         ends = lay.fixed.copy()
         for e in (0, 1):
             use = ~lay.is_fixed[:, e]
@@ -453,9 +468,9 @@ class PlyModel:
         hung = self._hang(lay, state, P, ends, fabric, span, direction, tilt, sol)
         fronts = _front_arrays(hung["layout"], hung["ends"], hung["end_slopes"],
                                hung["replaced"], self.surface)
-        return PlyEvaluation(
+        return _evaluation(
             positions=P, tilt_limited=limited, cell_cos=cos,
-            converged=self.last_converged and bool(np.all(sol.ok | sol.taut)),
+            converged=self.last_converged and bool(np.logical_and.reduce(sol.ok | sol.taut)),
             fronts=_fronts(*fronts), **hung)
 
     def evaluate_batch(self, positions: FloatArray, state: ContactState | None = None,
@@ -1715,6 +1730,19 @@ def _front_arrays(lay: Layout, ends: FloatArray, end_slopes: FloatArray,
     return spans, which, p, ang
 
 
+_EVALUATION_FIELDS = frozenset(f.name for f in dataclass_fields(PlyEvaluation))
+
+
+def _evaluation(**values) -> PlyEvaluation:
+    """``PlyEvaluation(**values)`` with every field given, without the frozen dataclass's
+    ``__init__`` (~6 us of the ~300 of an evaluation)."""
+    if values.keys() != _EVALUATION_FIELDS:
+        return PlyEvaluation(**values)  # (the dataclass's own error for a wrong field)
+    ev = object.__new__(PlyEvaluation)
+    ev.__dict__.update(values)
+    return ev
+
+
 def _fronts(spans, which, points, angles) -> tuple[Front, ...]:
     """``Front`` objects from the arrays of ``_front_arrays`` (or a selection of them),
     each with its own copy of its point; built as ``Front(...)`` would be, without the
@@ -2086,7 +2114,7 @@ def _split_batch(model: PlyModel, lay1: Layout, copies: int, P: FloatArray, cos:
         c = slice(b * n_cells, (b + 1) * n_cells)
         sb = slice(b * n_b, (b + 1) * n_b)
         mine = f_copy == b
-        out.append(PlyEvaluation(
+        out.append(_evaluation(
             positions=P[g], layout=lay_b, tilt=hung["tilt"][g], tilt_limited=limited[g],
             cell_cos=cos[c], crossover_gap=hung["crossover_gap"][c],
             converged=bool(converged[b]),

@@ -209,3 +209,49 @@ def test_mismatched_arrays_are_refused(ex2_states, cbeam):
     bad[7] = lay.grip.astype(float)
     with pytest.raises(TypeError, match="grip: expected int64"):
         cbeam.diagonal_halves(tuple(bad), tuple(outs), *tail)
+
+
+@pytest.mark.parametrize("kit", [("krogh2019-2d", "krogh2019-2d", 4),
+                                 ("krogh2019-3d", "krogh2019-ex2", 6)])
+def test_the_span_geometry_kernel_is_numpys(monkeypatch, kit, cbeam):
+    """``_cbeam.span_geometry`` (end points, fabric, spans, directions, rises) gives the
+    numpy code's evaluations, every bit, along the 2D drape and Example 2's (pinned
+    fronts, placed grippers, frozen and shear-following fabric lengths)."""
+    monkeypatch.setattr(beam, "USE_COMPILED", True)
+    problem, states = linear_states(*kit)
+    compared, answered = _compare(monkeypatch, problem, states, np.random.default_rng(9),
+                                  "FUSED_GEOMETRY", "_span_geometry")
+    assert compared > 20 and len(answered) > 20
+
+
+def test_the_span_geometry_kernel_refuses_bad_indices(ex2_states, cbeam):
+    problem, states = ex2_states
+    P, state = states[len(states) // 2]
+    model = PlyModel(problem.ply, problem.surface)
+    ev = model.evaluate(P, state)
+    lay = model.layout(state)
+    lengths = model.cable_lengths(ev.cell_cos, state)
+    n = len(lay.cable)
+    outs = (np.empty((n, 2, 3)), np.empty(n), np.empty(n), np.empty((n, 2)), np.empty(n))
+    ins = [lay.fixed, lay.is_fixed, lay.grip, ev.positions, lay.s0, lay.s1, lay.cable, lengths]
+    cbeam.span_geometry(tuple(ins), outs)
+    np.testing.assert_array_equal(outs[0], ev.ends[:n])
+    bad = list(ins)
+    bad[2] = np.where(lay.is_fixed, lay.grip, 99)
+    with pytest.raises(IndexError, match="gripper index"):
+        cbeam.span_geometry(tuple(bad), outs)
+    bad = list(ins)
+    bad[3] = ev.positions.ravel()[:-1].copy()
+    with pytest.raises(ValueError, match="not \\(N, 3\\)"):
+        cbeam.span_geometry(tuple(bad), outs)
+
+
+def test_an_evaluation_built_without_init_has_every_field(ex2_states):
+    """``_evaluation`` sets exactly the dataclass's fields (else the dataclass itself is
+    called, with its own error)."""
+    problem, states = ex2_states
+    P, state = states[len(states) // 2]
+    ev = PlyModel(problem.ply, problem.surface).evaluate(P, state)
+    assert set(vars(ev)) == pm._EVALUATION_FIELDS
+    with pytest.raises(TypeError, match="unexpected keyword"):
+        pm._evaluation(**vars(ev), extra=1)
