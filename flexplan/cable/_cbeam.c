@@ -1558,6 +1558,32 @@ static void span_samples(const double *tt, Py_ssize_t m, double L, const double 
         sv[j] = s0 + sv[j] / total * fabric;
 }
 
+/* The all-tension fits of ``n`` spans under H (``tension_fit``, pinned ends ``fe`` (n, 2),
+ * ``system`` as there, ``efit`` = exp(-k L) and ``kl`` = k L per span), then their ``m``
+ * samples ``pts`` (n, m, 3) from end A of ``ends`` (n, 2, 3) along ``dir`` (n, 2) and
+ * fabric coordinates ``s`` (n, m) from ``s0``, scaled to ``fabric``; z's exponentials by
+ * numpy's loop over the scratch ``ex`` / ``eo`` (2 m n each), the coefficients into
+ * ``coef`` (6 n), end slopes and shears (n, 2). */
+static void fit_and_sample(Py_ssize_t n, Py_ssize_t m, const double *tt, const double *span,
+                           const double *rise, const double *q, double EI, const double *H,
+                           const double *sl, const unsigned char *fe, int system,
+                           const double *efit, const double *kl, const double *ends,
+                           const double *dir, const double *s0, const double *fabric,
+                           double *coef, double *ex, double *eo, double *slopes,
+                           double *shears, double *pts, double *s)
+{
+    for (Py_ssize_t i = 0; i < n; ++i) {
+        tension_fit(span[i], rise[i], q[i], EI, H[i], sl[2 * i], sl[2 * i + 1], fe[2 * i],
+                    fe[2 * i + 1], system, efit[i], coef + 6 * i, slopes + 2 * i,
+                    shears + 2 * i);
+        z_arguments(tt, m, span[i], coef[6 * i + 5], kl[i], ex + 2 * m * i);
+    }
+    np_loop(np_exp_fn, np_exp_data, ex, eo, 2 * m * n);
+    for (Py_ssize_t i = 0; i < n; ++i)
+        span_samples(tt, m, span[i], coef + 6 * i, eo + 2 * m * i, ends + 6 * i, dir + 2 * i,
+                     s0[i], fabric[i], pts + 3 * m * i, s + m * i);
+}
+
 /* The span samples of a joint Newton's answer (``PlyModel._hang`` with the shape
  * ``PlyModel._shape`` would build), when every span is in tension there: the shapes
  * at H and the tilts (taut spans weightless chords at TAUT_H, as in ``_shape``), their
@@ -1607,15 +1633,17 @@ static PyObject *py_tension_hang(PyObject *self, PyObject *args)
         release_all(&b);
         return NULL;
     }
-    /* per span: rise, q, slopes (2), e = exp(-k L) and its argument, the coefficients
-     * (6); z's exponentials' arguments and values (2 m each) */
-    double *work = PyMem_Malloc((size_t)(n * (12 + 4 * m) + 1) * sizeof(double));
+    /* per span: rise, q, slopes (2), e = exp(-k L), its argument and k L, the
+     * coefficients (6); z's exponentials' arguments and values (2 m each); the pinned
+     * ends (2 bytes) */
+    double *work = PyMem_Malloc((size_t)(n * (13 + 4 * m) + 1) * sizeof(double) + 2 * n);
     if (work == NULL) {
         release_all(&b);
         return PyErr_NoMemory();
     }
     double *rise = work, *q = rise + n, *sl = q + n, *efit = sl + 2 * n, *arg = efit + n;
-    double *coef = arg + n, *ex = coef + 6 * n, *eo = ex + 2 * m * n;
+    double *kl = arg + n, *coef = kl + n, *ex = coef + 6 * n, *eo = ex + 2 * m * n;
+    unsigned char *fe = (unsigned char *)(eo + 2 * m * n);
     int handled = 1, system = 0;
     Py_BEGIN_ALLOW_THREADS
     for (Py_ssize_t i = 0; i < n && handled; ++i) {
@@ -1627,25 +1655,19 @@ static PyObject *py_tension_hang(PyObject *self, PyObject *args)
         for (int e = 0; e < 2; ++e) {
             const double *tg = tilt + 2 * grip[2 * i + e];
             sl[2 * i + e] = fixed[2 * i + e] ? 0.0 : tg[0] * dir[2 * i] + tg[1] * dir[2 * i + 1];
-            system |= fixed[2 * i + e] | taut[i];
+            fe[2 * i + e] = fixed[2 * i + e] | taut[i];
+            system |= fe[2 * i + e];
         }
         const double a = 0.5 * L;
         if (!(H[i] / EI * (a * a) > 1.0)) /* out of tension: the general closed form */
             handled = 0;
-        arg[i] = -(sqrt(H[i] / EI) * L);
+        kl[i] = sqrt(H[i] / EI) * L;
+        arg[i] = -kl[i];
     }
     if (handled) {
         np_loop(np_exp_fn, np_exp_data, arg, efit, n);
-        for (Py_ssize_t i = 0; i < n; ++i) {
-            const int f0 = fixed[2 * i] | taut[i], f1 = fixed[2 * i + 1] | taut[i];
-            tension_fit(span[i], rise[i], q[i], EI, H[i], sl[2 * i], sl[2 * i + 1], f0, f1,
-                        system, efit[i], coef + 6 * i, slopes + 2 * i, shears + 2 * i);
-            z_arguments(tt, m, span[i], coef[6 * i + 5], -arg[i], ex + 2 * m * i);
-        }
-        np_loop(np_exp_fn, np_exp_data, ex, eo, 2 * m * n);
-        for (Py_ssize_t i = 0; i < n; ++i)
-            span_samples(tt, m, span[i], coef + 6 * i, eo + 2 * m * i, ends + 6 * i,
-                         dir + 2 * i, s0[i], fabric[i], pts + 3 * m * i, s_abs + m * i);
+        fit_and_sample(n, m, tt, span, rise, q, EI, H, sl, fe, system, efit, kl, ends, dir,
+                       s0, fabric, coef, ex, eo, slopes, shears, pts, s_abs);
     }
     Py_END_ALLOW_THREADS
     PyMem_Free(work);
@@ -1942,16 +1964,8 @@ static PyObject *py_diagonal_halves(PyObject *self, PyObject *args)
             tmp[i] = -kl[i];
         }
         np_loop(np_exp_fn, np_exp_data, tmp, efit, n_add);
-        for (Py_ssize_t i = 0; i < n_add; ++i) {
-            tension_fit(span[i], rise[i], q[i], EI, H[i], sl[2 * i], sl[2 * i + 1],
-                        hfixed[2 * i], hfixed[2 * i + 1], any_free, efit[i], coef + 6 * i,
-                        slopes_out + 2 * i, shears + 2 * i);
-            z_arguments(tt, m, span[i], coef[6 * i + 5], kl[i], ex + 2 * m * i);
-        }
-        np_loop(np_exp_fn, np_exp_data, ex, eo, 2 * m * n_add);
-        for (Py_ssize_t i = 0; i < n_add; ++i)
-            span_samples(tt, m, span[i], coef + 6 * i, eo + 2 * m * i, ends + 6 * i,
-                         dir + 2 * i, hs0[i], half[i], hp + 3 * m * i, hs + m * i);
+        fit_and_sample(n_add, m, tt, span, rise, q, EI, H, sl, hfixed, any_free, efit, kl,
+                       ends, dir, hs0, half, coef, ex, eo, slopes_out, shears, hp, hs);
     }
     Py_END_ALLOW_THREADS
     PyMem_Free(work);

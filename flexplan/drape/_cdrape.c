@@ -37,45 +37,7 @@ static double np_max(double a, double b)
     return (isnan(a) || a >= b) ? a : b;
 }
 
-/* polynomial._Horner._scalar_in_x: sum coef[k] x^(len-1-k) */
-static double in_x(const double *coef, i64 len, double x)
-{
-    if (len == 1)
-        return coef[0];
-    double out = x * coef[0];
-    for (i64 k = 1; k < len - 1; ++k) {
-        if (coef[k] != 0.0)
-            out += coef[k];
-        out *= x;
-    }
-    if (coef[len - 1] != 0.0)
-        out += coef[len - 1];
-    return out;
-}
-
-/* polynomial._Horner.scalar: rows (highest power of y first), each of lengths[r]
- * coefficients (0: no term in that power of y) */
-static double horner(i64 n_rows, const i64 *lengths, const double *coef, double x, double y)
-{
-    if (n_rows == 0)
-        return 0.0;
-    double out = in_x(coef, lengths[0], x);
-    coef += lengths[0];
-    for (i64 r = 1; r < n_rows; ++r) {
-        i64 len = lengths[r];
-        out *= y;
-        if (len == 0)
-            continue;
-        if (len == 1) {
-            if (coef[0] != 0.0)
-                out += coef[0];
-        } else {
-            out += in_x(coef, len, x);
-        }
-        coef += len;
-    }
-    return out;
-}
+#include "../geometry/_horner.h"
 
 static int get(PyObject *obj, Py_buffer *view, int writable, Py_ssize_t item, const char *name)
 {

@@ -23,44 +23,7 @@
 
 typedef long long i64;
 
-/* _Horner._scalar_in_x: sum coef[k] x^(len-1-k) */
-static double in_x(const double *coef, i64 len, double x)
-{
-    if (len == 1)
-        return coef[0];
-    double out = x * coef[0];
-    for (i64 k = 1; k < len - 1; ++k) {
-        if (coef[k] != 0.0)
-            out += coef[k];
-        out *= x;
-    }
-    if (coef[len - 1] != 0.0)
-        out += coef[len - 1];
-    return out;
-}
-
-/* _Horner.scalar: ``n_rows`` rows of ``lengths[r]`` coefficients each */
-static double horner(i64 n_rows, const i64 *lengths, const double *coef, double x, double y)
-{
-    if (n_rows == 0)
-        return 0.0;
-    double out = in_x(coef, lengths[0], x);
-    coef += lengths[0];
-    for (i64 r = 1; r < n_rows; ++r) {
-        i64 len = lengths[r];
-        out *= y;
-        if (len == 0)
-            continue;
-        if (len == 1) {
-            if (coef[0] != 0.0)
-                out += coef[0];
-        } else {
-            out += in_x(coef, len, x);
-        }
-        coef += len;
-    }
-    return out;
-}
+#include "_horner.h"
 
 static int get(PyObject *obj, Py_buffer *view, int writable, Py_ssize_t item, const char *name)
 {
@@ -75,25 +38,37 @@ static int get(PyObject *obj, Py_buffer *view, int writable, Py_ssize_t item, co
     return 1;
 }
 
+/* The four arguments of a call (ints, coef, xy, out; out written), 8-byte items each;
+ * 0 with a Python error set and no buffer held */
+static int get_four(PyObject *args, Py_buffer view[4])
+{
+    PyObject *obj[4];
+    static const char *names[4] = {"ints", "coef", "xy", "out"};
+    if (!PyArg_ParseTuple(args, "OOOO", &obj[0], &obj[1], &obj[2], &obj[3]))
+        return 0;
+    for (int got = 0; got < 4; ++got)
+        if (!get(obj[got], &view[got], got == 3, 8, names[got])) {
+            for (int i = 0; i < got; ++i)
+                PyBuffer_Release(&view[i]);
+            return 0;
+        }
+    return 1;
+}
+
+static void release_four(Py_buffer view[4])
+{
+    for (int i = 0; i < 4; ++i)
+        PyBuffer_Release(&view[i]);
+}
+
 /* derivatives(ints, coef, xy, out): out (n, k) of k schemes at the points xy (n, 2);
  * ints: per scheme its number of rows, then each row's length; coef: the schemes'
  * coefficients in order */
 static PyObject *py_derivatives(PyObject *self, PyObject *args)
 {
-    PyObject *obj[4];
     Py_buffer view[4];
-    static const char *names[4] = {"ints", "coef", "xy", "out"};
-    if (!PyArg_ParseTuple(args, "OOOO", &obj[0], &obj[1], &obj[2], &obj[3]))
+    if (!get_four(args, view))
         return NULL;
-    int got = 0;
-    for (; got < 4; ++got)
-        if (!get(obj[got], &view[got], got == 3, 8, names[got]))
-            break;
-    if (got < 4) {
-        for (int i = 0; i < got; ++i)
-            PyBuffer_Release(&view[i]);
-        return NULL;
-    }
     const i64 *ints = view[0].buf;
     const double *coef = view[1].buf, *xy = view[2].buf;
     double *out = view[3].buf;
@@ -133,8 +108,7 @@ static PyObject *py_derivatives(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError,
                         "derivatives: schemes, coefficients and points do not match");
     }
-    for (int i = 0; i < 4; ++i)
-        PyBuffer_Release(&view[i]);
+    release_four(view);
     if (!ok)
         return NULL;
     Py_RETURN_NONE;
@@ -145,20 +119,9 @@ static PyObject *py_derivatives(PyObject *self, PyObject *args)
  * sqrt(gx gx + gy gy + 1), (gx / -length, gy / -length, 1 / length), numpy's order */
 static PyObject *py_normals(PyObject *self, PyObject *args)
 {
-    PyObject *obj[4];
     Py_buffer view[4];
-    static const char *names[4] = {"ints", "coef", "xy", "out"};
-    if (!PyArg_ParseTuple(args, "OOOO", &obj[0], &obj[1], &obj[2], &obj[3]))
+    if (!get_four(args, view))
         return NULL;
-    int got = 0;
-    for (; got < 4; ++got)
-        if (!get(obj[got], &view[got], got == 3, 8, names[got]))
-            break;
-    if (got < 4) {
-        for (int i = 0; i < got; ++i)
-            PyBuffer_Release(&view[i]);
-        return NULL;
-    }
     const i64 *ints = view[0].buf;
     const double *coef = view[1].buf, *xy = view[2].buf;
     double *out = view[3].buf;
@@ -198,8 +161,7 @@ static PyObject *py_normals(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError,
                         "normals: schemes, coefficients and points do not match");
     }
-    for (int i = 0; i < 4; ++i)
-        PyBuffer_Release(&view[i]);
+    release_four(view);
     if (!ok)
         return NULL;
     Py_RETURN_NONE;

@@ -29,6 +29,16 @@ def ex2_states():
     return linear_states("krogh2019-3d", "krogh2019-ex2", 5)
 
 
+def _mid_drape(states):
+    """A fresh model's first evaluation (model, evaluation, layout, state) half-way down
+    a straight-line drape's ``(problem, states)``."""
+    problem, states = states
+    P, state = states[len(states) // 2]
+    model = PlyModel(problem.ply, problem.surface)
+    ev = model.evaluate(P, state)
+    return model, ev, model.layout(state), state
+
+
 def _compare(monkeypatch, problem, states, rng, flag="FUSED_HALVES", kernel="_fused_halves",
              scale=1e-6):
     """Evaluate each state (a single, a second single, a batch) with and without the
@@ -173,11 +183,7 @@ def test_numpys_loops_are_read_from_the_ufuncs(cbeam):
 
 
 def test_mismatched_arrays_are_refused(ex2_states, cbeam):
-    problem, states = ex2_states
-    P, state = states[len(states) // 2]
-    model = PlyModel(problem.ply, problem.surface)
-    ev = model.evaluate(P, state)
-    lay = model.layout(state)
+    model, ev, lay, _ = _mid_drape(ex2_states)
     (guess,) = model._warm_halves.values()
     i02, i13 = model._diagonal_spans(lay)
     n_s, m = len(lay.cable), model.samples
@@ -225,11 +231,7 @@ def test_the_span_geometry_kernel_is_numpys(monkeypatch, kit, cbeam):
 
 
 def test_the_span_geometry_kernel_refuses_bad_indices(ex2_states, cbeam):
-    problem, states = ex2_states
-    P, state = states[len(states) // 2]
-    model = PlyModel(problem.ply, problem.surface)
-    ev = model.evaluate(P, state)
-    lay = model.layout(state)
+    model, ev, lay, state = _mid_drape(ex2_states)
     lengths = model.cable_lengths(ev.cell_cos, state)
     n = len(lay.cable)
     outs = (np.empty((n, 2, 3)), np.empty(n), np.empty(n), np.empty((n, 2)), np.empty(n))
