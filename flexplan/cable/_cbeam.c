@@ -1419,8 +1419,8 @@ static PyObject *py_joint_solve(PyObject *self, PyObject *args)
  * bit and the optimizer's paths stay those of the numpy code. */
 typedef void (*loop_t)(char **args, const Py_ssize_t *dims, const Py_ssize_t *steps,
                        void *data);
-static loop_t np_exp_fn = NULL, np_log_fn = NULL;
-static void *np_exp_data = NULL, *np_log_data = NULL;
+static loop_t np_exp_fn = NULL, np_log_fn = NULL, np_cos_fn = NULL, np_sin_fn = NULL;
+static void *np_exp_data = NULL, *np_log_data = NULL, *np_cos_data = NULL, *np_sin_data = NULL;
 
 static void np_loop(loop_t f, void *data, const double *x, double *out, Py_ssize_t n)
 {
@@ -1431,22 +1431,31 @@ static void np_loop(loop_t f, void *data, const double *x, double *out, Py_ssize
 
 static PyObject *py_set_loops(PyObject *self, PyObject *args)
 {
-    unsigned long long e, ed, l, ld;
-    if (!PyArg_ParseTuple(args, "KKKK", &e, &ed, &l, &ld))
+    unsigned long long e, ed, l, ld, c, cd, sn, sd;
+    if (!PyArg_ParseTuple(args, "KKKKKKKK", &e, &ed, &l, &ld, &c, &cd, &sn, &sd))
         return NULL;
     np_exp_fn = (loop_t)(uintptr_t)e, np_exp_data = (void *)(uintptr_t)ed;
     np_log_fn = (loop_t)(uintptr_t)l, np_log_data = (void *)(uintptr_t)ld;
+    np_cos_fn = (loop_t)(uintptr_t)c, np_cos_data = (void *)(uintptr_t)cd;
+    np_sin_fn = (loop_t)(uintptr_t)sn, np_sin_data = (void *)(uintptr_t)sd;
     Py_RETURN_NONE;
 }
 
-/* numpy_loop(which, x, out): out = exp(x) (which 0) or log(x) (1) by the loops set */
+/* numpy_loop(which, x, out): out = exp(x), log(x), cos(x) or sin(x) (which 0..3) by the
+ * loops set */
 static PyObject *py_numpy_loop(PyObject *self, PyObject *args)
 {
     int which;
     PyObject *ox, *oo;
     if (!PyArg_ParseTuple(args, "iOO", &which, &ox, &oo))
         return NULL;
-    loop_t f = which ? np_log_fn : np_exp_fn;
+    if (which < 0 || which > 3) {
+        PyErr_SetString(PyExc_ValueError, "numpy_loop: which is 0 (exp) .. 3 (sin)");
+        return NULL;
+    }
+    loop_t fns[4] = {np_exp_fn, np_log_fn, np_cos_fn, np_sin_fn};
+    void *datas[4] = {np_exp_data, np_log_data, np_cos_data, np_sin_data};
+    loop_t f = fns[which];
     if (f == NULL) {
         PyErr_SetString(PyExc_RuntimeError, "numpy_loop: no loops (set_loops)");
         return NULL;
@@ -1459,7 +1468,7 @@ static PyObject *py_numpy_loop(PyObject *self, PyObject *args)
         PyBuffer_Release(&vx);
         return NULL;
     }
-    np_loop(f, which ? np_log_data : np_exp_data, vx.buf, vo.buf, n);
+    np_loop(f, datas[which], vx.buf, vo.buf, n);
     PyBuffer_Release(&vx);
     PyBuffer_Release(&vo);
     Py_RETURN_NONE;
@@ -1529,6 +1538,23 @@ static void z_arguments(const double *tt, Py_ssize_t m, double L, double k, doub
     }
 }
 
+/* ``_arc_coordinates`` of one span's samples ``pt`` (m, 3), plus its ``s0``: the fabric
+ * coordinates ``sv`` (m,) from end A, scaled to ``fabric`` */
+static void arc_coordinates(const double *pt, Py_ssize_t m, double s0, double fabric,
+                            double *sv)
+{
+    sv[0] = 0.0;
+    for (Py_ssize_t j = 1; j < m; ++j) {
+        const double dx = pt[3 * j] - pt[3 * j - 3], dy = pt[3 * j + 1] - pt[3 * j - 2];
+        const double dz = pt[3 * j + 2] - pt[3 * j - 1];
+        const double seg = sqrt((dx * dx + dy * dy) + dz * dz);
+        sv[j] = j == 1 ? seg : sv[j - 1] + seg;
+    }
+    const double total = np_max(sv[m - 1], 1e-300);
+    for (Py_ssize_t j = 0; j < m; ++j)
+        sv[j] = s0 + sv[j] / total * fabric;
+}
+
 /* A span's samples ``pt`` (m, 3) from end A ``e0`` along ``dir`` (2,) and its fabric
  * coordinates ``sv`` (m,) from ``s0``, scaled to ``fabric``; ``g`` (2 m): numpy's exp
  * of ``z_arguments`` */
@@ -1546,16 +1572,7 @@ static void span_samples(const double *tt, Py_ssize_t m, double L, const double 
         pt[3 * j + 1] = e0[1] + t * dir[1];
         pt[3 * j + 2] = e0[2] + z;
     }
-    sv[0] = 0.0;
-    for (Py_ssize_t j = 1; j < m; ++j) {
-        const double dx = pt[3 * j] - pt[3 * j - 3], dy = pt[3 * j + 1] - pt[3 * j - 2];
-        const double dz = pt[3 * j + 2] - pt[3 * j - 1];
-        const double seg = sqrt((dx * dx + dy * dy) + dz * dz);
-        sv[j] = j == 1 ? seg : sv[j - 1] + seg;
-    }
-    const double total = np_max(sv[m - 1], 1e-300);
-    for (Py_ssize_t j = 0; j < m; ++j)
-        sv[j] = s0 + sv[j] / total * fabric;
+    arc_coordinates(pt, m, s0, fabric, sv);
 }
 
 /* The all-tension fits of ``n`` spans under H (``tension_fit``, pinned ends ``fe`` (n, 2),
@@ -1743,6 +1760,209 @@ static PyObject *py_span_geometry(PyObject *self, PyObject *args)
         dir[2 * i] = dx / den, dir[2 * i + 1] = dy / den;
         rise[i] = en[5] - en[2];
     }
+    release_all(&b);
+    Py_RETURN_NONE;
+}
+
+/* ---- shapes of any regime from their coefficients: end values and samples ----
+ *
+ * ``CableShape._end_values`` (``_eval12_series / _compression / _tension``) and
+ * ``CableShape.z`` (``dz(t, 0)``: ``_eval_*``) of shapes solved by the general closed
+ * form (no all-tension fit), real, in numpy's arithmetic: the series regime's phi
+ * functions by ``_horner_pair``'s Horner sums (the table of ``beam._SERIES_COEF``), the
+ * other regimes' cos, sin and exp by numpy's loops. Then, for the samples, the points
+ * and fabric coordinates as ``span_samples`` takes them and the end shears of
+ * ``CableShape.end_shears``. */
+typedef struct {
+    const long long *regime;
+    const double *span, *H, *EI, *q, *k, *A, *B, *c1, *c2, *P, *table;
+    Py_ssize_t terms;
+} gshape_t;
+
+/* phi0..phi3 (and phi4) of ``_phis`` at u for lam */
+static void phis_real(const gshape_t *g, double lam, double u, double ph[5])
+{
+    const double u2 = u * u, w = lam * u2, *t3 = g->table, *t4 = g->table + g->terms;
+    double s3 = t3[g->terms - 1], s4 = t4[g->terms - 1]; /* coef[:, -1] * ones */
+    for (Py_ssize_t i = g->terms - 2; i >= 0; --i) {
+        s3 = s3 * w + t3[i];
+        s4 = s4 * w + t4[i];
+    }
+    ph[3] = u2 * u * s3;
+    ph[4] = u2 * u2 * s4;
+    ph[2] = 0.5 * u2 + lam * ph[4];
+    ph[1] = u + lam * ph[3];
+    ph[0] = 1.0 + lam * ph[2];
+}
+
+/* the numpy-loop arguments a cable needs at the local x ``t`` (two per point: cos and
+ * sin of k u in compression, exp(-k t) and exp(-k (L - t)) in tension, none in series) */
+static void trig_arguments(const gshape_t *g, Py_ssize_t i, double t, double *x0, double *x1)
+{
+    const double k = g->k[i], L = g->span[i];
+    if (g->regime[i] == 1) {
+        *x0 = *x1 = k * (t - 0.5 * L);
+    } else {
+        *x0 = -k * t;
+        *x1 = -k * (L - t);
+    }
+}
+
+/* z', z'' (``_eval12_*``) of cable i at t, with v0, v1 numpy's values of its two
+ * arguments (cos, sin or the two exponentials) */
+static void eval12(const gshape_t *g, Py_ssize_t i, double t, double v0, double v1,
+                   double *d1, double *d2)
+{
+    const double k = g->k[i], L = g->span[i], c1 = g->c1[i], c2 = g->c2[i];
+    const double B = g->B[i], P = g->P[i];
+    if (g->regime[i] == 0) {
+        double ph[5];
+        const double lam = g->H[i] / g->EI[i], p = g->q[i] / g->EI[i];
+        phis_real(g, lam, t - 0.5 * L, ph);
+        *d1 = B + c1 * ph[1] + c2 * ph[2] - p * ph[3];
+        *d2 = c1 * ph[0] + c2 * ph[1] - p * ph[2];
+        return;
+    }
+    const double u = t - 0.5 * L, poly1 = B + 2.0 * P * u, poly2 = 2.0 * P + 0.0 * u;
+    if (g->regime[i] == 1) {
+        const double hom1 = c2 * v0 + (-c1) * v1, hom2 = (-c1) * v0 + (-c2) * v1;
+        *d1 = poly1 + k * hom1;
+        *d2 = poly2 + k * k * hom2;
+    } else { /* v0 = f = exp(-k t), v1 = g = exp(-k (L - t)) */
+        *d1 = poly1 + k * (c2 * v1 + (-c1) * v0);
+        *d2 = poly2 + k * k * (c2 * v1 + c1 * v0);
+    }
+}
+
+/* z (``_eval_*``, order 0) of cable i at t, v0, v1 as for ``eval12`` */
+static double eval0(const gshape_t *g, Py_ssize_t i, double t, double v0, double v1)
+{
+    const double L = g->span[i], c1 = g->c1[i], c2 = g->c2[i];
+    const double A = g->A[i], B = g->B[i], P = g->P[i];
+    if (g->regime[i] == 0) {
+        double ph[5];
+        const double a = 0.5 * L, lam = g->H[i] / g->EI[i], p = g->q[i] / g->EI[i];
+        phis_real(g, lam, t - a, ph);
+        return A + B * (t - a) + c1 * ph[2] + c2 * ph[3] - p * ph[4];
+    }
+    const double u = t - 0.5 * L, poly = A + u * (B + P * u);
+    if (g->regime[i] == 1)
+        return poly + (c1 * v0 + c2 * v1);
+    return poly + (c2 * v1 + c1 * v0);
+}
+
+/* general_values(shape, ends_out[, samples]): shape = (regime, span, H, EI, q, k, A, B,
+ * c1, c2, P, series table (2, terms)); ends_out (2, 2, n): z' and z'' at x = 0 and L
+ * (``_end_values``' layout); samples, optional: (t (m,), ends (n, 2, 3), direction
+ * (n, 2), s0, fabric, points (n, m, 3), s (n, m), end_shears (n, 2)) */
+static PyObject *py_general_values(PyObject *self, PyObject *args)
+{
+    PyObject *sh, *o_end, *smp = NULL;
+    if (!PyArg_ParseTuple(args, "O!O|O!", &PyTuple_Type, &sh, &o_end, &PyTuple_Type, &smp))
+        return NULL;
+    if (PyTuple_GET_SIZE(sh) != 12 || (smp != NULL && PyTuple_GET_SIZE(smp) != 8)) {
+        PyErr_SetString(PyExc_ValueError, "general_values: 12 shape and 8 sample arrays");
+        return NULL;
+    }
+    if (np_exp_fn == NULL || np_cos_fn == NULL || np_sin_fn == NULL) {
+        PyErr_SetString(PyExc_RuntimeError, "general_values: no loops (set_loops)");
+        return NULL;
+    }
+    static const char *names[11] = {"span", "H", "EI", "q", "k", "A", "B", "c1", "c2", "P",
+                                    "table"};
+    bufs_t b = {.got = 0};
+    gshape_t g;
+    Py_ssize_t n, nt;
+    const double **dst[10] = {&g.span, &g.H, &g.EI, &g.q, &g.k, &g.A, &g.B, &g.c1, &g.c2,
+                              &g.P};
+    double *endv;
+    int ok = take(&b, PyTuple_GET_ITEM(sh, 0), 'i', -1, 0, "regime", &g.regime, &n);
+    for (int j = 0; ok && j < 10; ++j)
+        ok = take(&b, PyTuple_GET_ITEM(sh, j + 1), 'd', n, 0, names[j], dst[j], NULL);
+    ok = ok && take(&b, PyTuple_GET_ITEM(sh, 11), 'd', -1, 0, "table", &g.table, &nt) &&
+         take(&b, o_end, 'd', 4 * n, 1, "end_values", &endv, NULL);
+    if (ok && (nt < 2 || nt % 2)) {
+        PyErr_SetString(PyExc_ValueError, "general_values: table is not (2, terms)");
+        ok = 0;
+    }
+    g.terms = nt / 2;
+    for (Py_ssize_t i = 0; ok && i < n; ++i)
+        if (g.regime[i] < 0 || g.regime[i] > 2) {
+            PyErr_SetString(PyExc_ValueError, "general_values: regime is 0, 1 or 2");
+            ok = 0;
+        }
+    const double *tt = NULL, *ends = NULL, *dir = NULL, *s0 = NULL, *fabric = NULL;
+    double *pts = NULL, *s_out = NULL, *shears = NULL;
+    Py_ssize_t m = 0;
+    if (ok && smp != NULL)
+        ok = take(&b, PyTuple_GET_ITEM(smp, 0), 'd', -1, 0, "t", &tt, &m) && m >= 2 &&
+             take(&b, PyTuple_GET_ITEM(smp, 1), 'd', 6 * n, 0, "ends", &ends, NULL) &&
+             take(&b, PyTuple_GET_ITEM(smp, 2), 'd', 2 * n, 0, "direction", &dir, NULL) &&
+             take(&b, PyTuple_GET_ITEM(smp, 3), 'd', n, 0, "s0", &s0, NULL) &&
+             take(&b, PyTuple_GET_ITEM(smp, 4), 'd', n, 0, "fabric", &fabric, NULL) &&
+             take(&b, PyTuple_GET_ITEM(smp, 5), 'd', 3 * m * n, 1, "points", &pts, NULL) &&
+             take(&b, PyTuple_GET_ITEM(smp, 6), 'd', m * n, 1, "s", &s_out, NULL) &&
+             take(&b, PyTuple_GET_ITEM(smp, 7), 'd', 2 * n, 1, "end_shears", &shears, NULL);
+    if (!ok) {
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "general_values: t needs 2 samples or more");
+        release_all(&b);
+        return NULL;
+    }
+    /* numpy-loop arguments: 2 per end (4 per cable), then 2 per sample (2 m per cable) */
+    const Py_ssize_t per = 4 + 2 * m, total = n * per;
+    double *work = PyMem_Malloc((size_t)(3 * total + 1) * sizeof(double));
+    if (work == NULL) {
+        release_all(&b);
+        return PyErr_NoMemory();
+    }
+    double *x = work, *vc = x + total, *vs = vc + total; /* cos / exp and sin values */
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < n; ++i) {
+        double *xi = x + per * i;
+        const double L = g.span[i];
+        trig_arguments(&g, i, L * 0.0, &xi[0], &xi[1]);
+        trig_arguments(&g, i, L * 1.0, &xi[2], &xi[3]);
+        for (Py_ssize_t j = 0; j < m; ++j)
+            trig_arguments(&g, i, tt[j] * L, &xi[4 + 2 * j], &xi[5 + 2 * j]);
+    }
+    /* the exponentials (tension) and the cosines and sines (compression) of all of them,
+     * each by numpy's loop; a cable reads the values its regime asks for */
+    np_loop(np_exp_fn, np_exp_data, x, vc, total);
+    np_loop(np_cos_fn, np_cos_data, x, vs, total);
+    for (Py_ssize_t i = 0; i < n; ++i)
+        if (g.regime[i] == 1)
+            for (Py_ssize_t j = 0; j < per; j += 2)
+                vc[per * i + j] = vs[per * i + j];
+    np_loop(np_sin_fn, np_sin_data, x, vs, total);
+    for (Py_ssize_t i = 0; i < n; ++i) {
+        const double *c = vc + per * i, *sn = vs + per * i, L = g.span[i];
+        const int comp = g.regime[i] == 1;
+        double d1a, d2a, d1b, d2b;
+        eval12(&g, i, L * 0.0, c[0], comp ? sn[1] : c[1], &d1a, &d2a);
+        eval12(&g, i, L * 1.0, c[2], comp ? sn[3] : c[3], &d1b, &d2b);
+        endv[i] = d1a, endv[n + i] = d1b, endv[2 * n + i] = d2a, endv[3 * n + i] = d2b;
+        if (pts == NULL)
+            continue;
+        double *pt = pts + 3 * m * i, *sv = s_out + m * i;
+        const double *e0 = ends + 6 * i;
+        for (Py_ssize_t j = 0; j < m; ++j) {
+            const double t = tt[j] * L;
+            const double v1 = comp ? sn[5 + 2 * j] : c[5 + 2 * j];
+            const double z = eval0(&g, i, t, c[4 + 2 * j], v1);
+            pt[3 * j] = e0[0] + t * dir[2 * i];
+            pt[3 * j + 1] = e0[1] + t * dir[2 * i + 1];
+            pt[3 * j + 2] = e0[2] + z;
+        }
+        arc_coordinates(pt, m, s0[i], fabric[i], sv);
+        double f_mid = g.H[i] * g.B[i];
+        if (g.regime[i] == 0)
+            f_mid = f_mid - g.EI[i] * g.c2[i];
+        const double hw = 0.5 * g.q[i] * L;
+        shears[2 * i] = hw - f_mid, shears[2 * i + 1] = hw + f_mid;
+    }
+    Py_END_ALLOW_THREADS
+    PyMem_Free(work);
     release_all(&b);
     Py_RETURN_NONE;
 }
@@ -1981,6 +2201,12 @@ static PyMethodDef methods[] = {
     {"numpy_loop", py_numpy_loop, METH_VARARGS,
      "numpy_loop(which, x, out)\n\nout = exp(x) (which 0) or log(x) (1) by the loops of "
      "set_loops (their check)."},
+    {"general_values", py_general_values, METH_VARARGS,
+     "general_values(shape, end_values[, samples])\n\nCableShape._end_values (into "
+     "end_values (2, 2, n)) of real shapes solved by the general closed form, and with "
+     "samples (t, ends, direction, s0, fabric, points, s, end_shears) PlyModel._hang's "
+     "samples, fabric coordinates and end shears of them. shape: (regime, span, H, EI, q, "
+     "k, A, B, c1, c2, P, series table)."},
     {"span_geometry", py_span_geometry, METH_VARARGS,
      "span_geometry((fixed, is_fixed, grip, positions, s0, s1, cable, lengths), (ends, "
      "fabric, span, direction, rise))\n\nPlyModel._span_geometry: the spans' end points "

@@ -42,6 +42,7 @@ compression, complex steps) take the general path; both agree to round-off
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import logging
 import math
@@ -267,6 +268,10 @@ class CableShape:
         """(2, 2, n): z' [-] and z'' [1/m] (first index) at x = 0 and x = L (second)."""
         if self._fit is not None:
             return _tension_end_values(self._fit)
+        if self.compiled_values_apply():  # the same expressions in C, numpy's cos / sin / exp
+            out = np.empty((2, 2, self.n))
+            _cbeam.general_values(self.general_arrays(), out)
+            return out
         ends = self.span[:, None] * np.array([0.0, 1.0])
         if len(self.groups) == 1:  # dz(ends, 1) and dz(ends, 2), the basis evaluated once
             reg, idx = self.groups[0]
@@ -277,6 +282,23 @@ class CableShape:
             for reg, idx in self.groups:
                 d1[idx], d2[idx] = _EVAL12[reg](self, idx, ends[idx])
         return np.array([d1.T, d2.T])
+
+    def compiled_values_apply(self) -> bool:
+        """Whether ``_cbeam.general_values`` takes this shape's end values and samples: a
+        real shape of the general closed form (no all-tension fit), with the kernel and
+        numpy's loops (``LOOPS_SET``)."""
+        return (self._fit is None and USE_COMPILED and LOOPS_SET
+                and all(v.dtype == np.float64 for v in (self.H, self.k, self.A, self.B,
+                                                         self.c1, self.c2, self.P)))
+
+    def general_arrays(self) -> tuple[NDArray, ...]:
+        """The shape as ``_cbeam.general_values`` reads it (C-contiguous copies where
+        needed): regime, span, H, EI, q, k, A, B, c1, c2, P and the series table."""
+        f64 = np.ascontiguousarray
+        return (np.ascontiguousarray(self.regime, dtype=np.int64),
+                *(f64(v, dtype=float) for v in (self.span, self.H, self.EI, self.q, self.k,
+                                                self.A, self.B, self.c1, self.c2, self.P)),
+                _SERIES_COEF)
 
     def end_slopes(self) -> FloatArray:
         """z' at x = 0 and x = L: ``(n, 2)`` [-]."""
@@ -1768,6 +1790,71 @@ def compiled_allowed() -> bool:
     """Whether ``FLEXPLAN_COMPILED`` leaves the compiled kernels on (the cable model's
     here, the drape constraints' in ``flexplan.drape.constraints``)."""
     return os.environ.get("FLEXPLAN_COMPILED", "1").strip().lower() not in _SWITCHED_OFF
+
+
+def _ufunc_loop(uf: np.ufunc) -> tuple[int, int] | None:
+    """(address, data) of numpy's own float64 -> float64 inner loop of the one-argument
+    ufunc ``uf``, read from the ufunc object: ``PyUFuncObject``'s public layout on 64-bit
+    CPython (nin, nout, nargs at bytes 16, 20, 24; the loop and data arrays at 32 and 40;
+    ntypes at 48; the name at 56; the type signatures at 64), after the fields it can
+    check (the counts, the name) agree; None otherwise."""
+    if ctypes.sizeof(ctypes.c_void_p) != 8:
+        return None
+    base = id(uf)
+
+    def word(offset: int, kind=ctypes.c_void_p):
+        return kind.from_address(base + offset).value
+
+    if [word(16 + 4 * i, ctypes.c_int) for i in range(3)] != [1, 1, 2]:
+        return None
+    ntypes, name, types = word(48, ctypes.c_int), word(56), word(64)
+    if not (0 < ntypes <= 64 and name and types):
+        return None
+    if ctypes.string_at(name) != uf.__name__.encode():
+        return None
+    sig = bytes([np.dtype(np.float64).num] * 2)
+    table = ctypes.string_at(types, 2 * ntypes)
+    for k in range(ntypes):
+        if table[2 * k: 2 * k + 2] == sig:
+            fn = ctypes.c_void_p.from_address(word(32) + 8 * k).value
+            data = ctypes.c_void_p.from_address(word(40) + 8 * k).value
+            return (fn, data or 0) if fn else None
+    return None
+
+
+def _numpy_loops() -> bool:
+    """Set ``_cbeam``'s exp, log, cos and sin to numpy's own loops (``_ufunc_loop``) if
+    they give np.exp's, np.log's, np.cos's and np.sin's values bit for bit on a fixed
+    test set (ordinary, tiny, huge, overflowing and special arguments, in runs of several
+    lengths); whether it did. The kernels that replace numpy code calling these ufuncs
+    call them (numpy's SIMD versions differ from the C library's in the last bit of some
+    values: other optimizer paths)."""
+    if _cbeam is None:
+        return False
+    ufuncs = (np.exp, np.log, np.cos, np.sin)
+    loops = [_ufunc_loop(uf) for uf in ufuncs]
+    if None in loops:
+        return False
+    _cbeam.set_loops(*(v for loop in loops for v in loop))
+    rng = np.random.default_rng(7)
+    special = [0.0, -0.0, 1.0, -1.0, 709.8, -745.2, 1e-310, np.inf, -np.inf, np.nan]
+    x = np.concatenate([rng.uniform(-60.0, 60.0, 4000), np.exp(rng.uniform(-700, 700, 997)),
+                        special])
+    for which, uf in enumerate(ufuncs):
+        with np.errstate(all="ignore"):
+            want = uf(x)
+        for lo, hi in ((0, len(x)), (0, 1), (3, 10), (17, 30)):
+            out = np.empty(hi - lo)
+            with np.errstate(all="ignore"):
+                _cbeam.numpy_loop(which, x[lo:hi].copy(), out)
+            if not np.array_equal(out, want[lo:hi], equal_nan=True):
+                return False
+    return True
+
+
+#: whether ``_cbeam`` has numpy's own exp, log, cos and sin (``_numpy_loops``): the
+#: kernels that replace numpy code calling them answer only then
+LOOPS_SET = _numpy_loops()
 
 
 #: Since session 27 the kernel answers every batch: its tension path is real arithmetic

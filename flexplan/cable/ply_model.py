@@ -95,6 +95,9 @@ FUSED_HANG = True
 #: The spans' end points, fabric lengths, spans, directions and rises in one kernel call
 #: (``_cbeam.span_geometry``; False: numpy, the same values).
 FUSED_GEOMETRY = True
+#: Shapes of the general closed form (a span in compression or near H = 0) sampled by the
+#: kernel (``_cbeam.general_values``; False: numpy, the same values).
+FUSED_GENERAL = True
 #: Contact states whose layouts (with their joint Newton patterns) a model keeps, the
 #: oldest dropped first; a batch replica keeps fewer, its patterns being ``copies`` times
 #: larger (the 6x4 kit's batch of 69 copies: ~25 MB a state; every state was kept
@@ -640,6 +643,23 @@ class PlyModel:
              lay.s0, fabric, self._t), out, float(self.material.mg), EI)
         return out if done else None
 
+    def _general_samples(self, lay, ends, fabric, direction, shape):
+        """``_hang``'s samples, fabric coordinates, end slopes and shears of a shape of the
+        general closed form by ``_cbeam.general_values`` (the numpy expressions, numpy's
+        cos, sin and exp), or None where it does not apply (an all-tension fit, complex
+        arrays, no kernel; ``FUSED_GENERAL`` off)."""
+        if not (FUSED_GENERAL and shape.compiled_values_apply()):
+            return None
+        n, m = shape.n, self.samples
+        pts, s_abs, shears = np.empty((n, m, 3)), np.empty((n, m)), np.empty((n, 2))
+        values = np.empty((2, 2, n))
+        _cbeam.general_values(shape.general_arrays(), values,
+                              (self._t, np.ascontiguousarray(ends),
+                               np.ascontiguousarray(direction), lay.s0, fabric, pts, s_abs,
+                               shears))
+        shape.__dict__.setdefault("_end_values", values)  # (the shape's cached end values)
+        return pts, s_abs, values[0].T.copy(), shears
+
     def _hang(self, lay, state, P, ends, fabric, span, direction, tilt, sol) -> dict:
         """Samples, heights, end values and the diagonal post-processing of solved spans:
         the span fields of a ``PlyEvaluation`` (layout extended by re-hung halves)."""
@@ -648,13 +668,15 @@ class PlyModel:
         shape = sol.shape
         sampled = None if shape is not None else self._fused_samples(lay, ends, fabric, span,
                                                                       direction, tilt, sol)
-        if sampled is not None:
-            pts, s_abs, end_slopes, end_shears = sampled
-        else:
+        if sampled is None:
             if shape is None:  # deferred by the joint Newton: not all in tension after all
                 rise = ends[:, 1, 2] - ends[:, 0, 2]
                 shape = self._shape(lay, span, rise, fabric, direction, H, tilt, taut,
                                     lay.is_fixed)
+            sampled = self._general_samples(lay, ends, fabric, direction, shape)
+        if sampled is not None:
+            pts, s_abs, end_slopes, end_shears = sampled
+        else:
             t = self._t[None, :] * span[:, None]
             z = shape.z(t)
             pts = ends[:, :1, :] + np.zeros((1, self.samples, 1))
@@ -1810,64 +1832,9 @@ if _DGESV is not None:
 _DGESV_SET = _DGESV is not None
 
 
-def _ufunc_loop(uf: np.ufunc) -> tuple[int, int] | None:
-    """(address, data) of numpy's own float64 -> float64 inner loop of the one-argument
-    ufunc ``uf``, read from the ufunc object: ``PyUFuncObject``'s public layout on 64-bit
-    CPython (nin, nout, nargs at bytes 16, 20, 24; the loop and data arrays at 32 and 40;
-    ntypes at 48; the name at 56; the type signatures at 64), after the fields it can
-    check (the counts, the name) agree; None otherwise."""
-    if ctypes.sizeof(ctypes.c_void_p) != 8:
-        return None
-    base = id(uf)
-
-    def word(offset: int, kind=ctypes.c_void_p):
-        return kind.from_address(base + offset).value
-
-    if [word(16 + 4 * i, ctypes.c_int) for i in range(3)] != [1, 1, 2]:
-        return None
-    ntypes, name, types = word(48, ctypes.c_int), word(56), word(64)
-    if not (0 < ntypes <= 64 and name and types):
-        return None
-    if ctypes.string_at(name) != uf.__name__.encode():
-        return None
-    sig = bytes([np.dtype(np.float64).num] * 2)
-    table = ctypes.string_at(types, 2 * ntypes)
-    for k in range(ntypes):
-        if table[2 * k: 2 * k + 2] == sig:
-            fn = ctypes.c_void_p.from_address(word(32) + 8 * k).value
-            data = ctypes.c_void_p.from_address(word(40) + 8 * k).value
-            return (fn, data or 0) if fn else None
-    return None
-
-
-def _numpy_loops() -> bool:
-    """Set ``_cbeam``'s exp and log to numpy's own loops (``_ufunc_loop``) if they give
-    np.exp's and np.log's values bit for bit on a fixed test set (ordinary, tiny, huge,
-    overflowing and special arguments, in runs of several lengths); whether it did."""
-    if _cbeam is None:
-        return False
-    loops = [_ufunc_loop(np.exp), _ufunc_loop(np.log)]
-    if None in loops:
-        return False
-    _cbeam.set_loops(*loops[0], *loops[1])
-    rng = np.random.default_rng(7)
-    special = [0.0, -0.0, 1.0, -1.0, 709.8, -745.2, 1e-310, np.inf, -np.inf, np.nan]
-    x = np.concatenate([rng.uniform(-60.0, 60.0, 4000), np.exp(rng.uniform(-700, 700, 997)),
-                        special])
-    for which, uf in ((0, np.exp), (1, np.log)):
-        with np.errstate(all="ignore"):
-            want = uf(x)
-        for lo, hi in ((0, len(x)), (0, 1), (3, 10), (17, 30)):
-            out = np.empty(hi - lo)
-            with np.errstate(all="ignore"):
-                _cbeam.numpy_loop(which, x[lo:hi].copy(), out)
-            if not np.array_equal(out, want[lo:hi], equal_nan=True):
-                return False
-    return True
-
-
-#: whether ``_cbeam`` calls numpy's own exp and log (``FUSED_HALVES``)
-_LOOPS_SET = _numpy_loops()
+#: whether ``_cbeam`` calls numpy's own exp and log (``FUSED_HALVES``; ``beam._numpy_loops``)
+_LOOPS_SET = beam.LOOPS_SET
+_ufunc_loop = beam._ufunc_loop
 
 
 def _fused_hang() -> bool:

@@ -257,3 +257,67 @@ def test_an_evaluation_built_without_init_has_every_field(ex2_states):
     assert set(vars(ev)) == pm._EVALUATION_FIELDS
     with pytest.raises(TypeError, match="unexpected keyword"):
         pm._evaluation(**vars(ev), extra=1)
+
+
+def _random_shapes(rng, n):
+    """n cables across the three regimes (tension, compression short of the first pole,
+    near H = 0), random ends and slopes, mixed in one batch."""
+    span = rng.uniform(0.05, 0.3, n)
+    EI = np.full(n, 9e-5)
+    pole = -np.pi**2 * EI / span**2
+    H = np.concatenate([rng.uniform(0.05, 5.0, n // 3),
+                        rng.uniform(0.05, 0.9, n // 3) * pole[: n // 3],
+                        rng.uniform(-1.0, 1.0, n - 2 * (n // 3)) * EI[0] / span[-1] ** 2])
+    return beam.solve_shape(span, rng.uniform(-0.05, 0.05, n), rng.uniform(5.0, 20.0, n), EI,
+                            H, rng.uniform(-0.5, 0.5, n), rng.uniform(-0.5, 0.5, n),
+                            rng.random(n) < 0.4, rng.random(n) < 0.4)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_general_shapes_end_values_and_samples_are_numpys(monkeypatch, seed, cbeam):
+    """``_cbeam.general_values`` against ``CableShape._end_values`` / ``z`` / ``end_shears``
+    in numpy on batches of every regime mix (one regime alone, two, all three): every
+    bit."""
+    monkeypatch.setattr(beam, "USE_COMPILED", True)
+    rng = np.random.default_rng(seed)
+    t_unit = np.linspace(0.0, 1.0, 21)
+    checked = set()
+    for n in (1, 3, 7, 30):
+        shapes = [_random_shapes(rng, n)]
+        shapes += [beam.solve_shape(*(getattr(shapes[0], f)[idx] for f in (
+            "span", "rise", "q", "EI", "H", "slope0", "slope1", "free0", "free1")))
+            for _, idx in shapes[0].groups]  # each regime alone
+        for sh in shapes:
+            if sh._fit is not None:  # all in tension: the fit's own path
+                continue
+            assert sh.compiled_values_apply()
+            checked.add(tuple(reg for reg, _ in sh.groups))
+            got = np.empty((2, 2, sh.n))
+            cbeam.general_values(sh.general_arrays(), got)
+            pts, s = np.empty((sh.n, 21, 3)), np.empty((sh.n, 21))
+            shears, again = np.empty((sh.n, 2)), np.empty((2, 2, sh.n))
+            ends = np.zeros((sh.n, 2, 3))
+            direction = np.tile([1.0, 0.0], (sh.n, 1))
+            cbeam.general_values(sh.general_arrays(), again,
+                                 (t_unit, ends, direction, np.zeros(sh.n), sh.span, pts, s,
+                                  shears))
+            monkeypatch.setattr(beam, "LOOPS_SET", False)  # numpy's own expressions
+            fresh = beam.solve_shape(sh.span, sh.rise, sh.q, sh.EI, sh.H, sh.slope0,
+                                     sh.slope1, sh.free0, sh.free1)
+            np.testing.assert_array_equal(got, fresh._end_values)
+            np.testing.assert_array_equal(again, got)
+            np.testing.assert_array_equal(pts[:, :, 2], fresh.z(t_unit * sh.span[:, None]))
+            np.testing.assert_array_equal(shears, fresh.end_shears())
+            monkeypatch.setattr(beam, "LOOPS_SET", True)
+    assert {(0,), (1,), (0, 1, 2)} <= checked  # series, compression alone, and all mixed
+
+
+def test_numpys_trigonometric_loops_are_read_too(cbeam):
+    rng = np.random.default_rng(4)
+    x = np.concatenate([rng.uniform(-50.0, 50.0, 5000), rng.uniform(-1e6, 1e6, 500)])
+    for which, uf in ((2, np.cos), (3, np.sin)):
+        out = np.empty_like(x)
+        cbeam.numpy_loop(which, x, out)
+        np.testing.assert_array_equal(out, uf(x))
+    with pytest.raises(ValueError, match="which is 0"):
+        cbeam.numpy_loop(4, x, np.empty_like(x))
