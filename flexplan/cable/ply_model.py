@@ -841,11 +841,12 @@ class PlyModel:
         return J[np.ix_(idx, range(dim), idx, range(dim))].reshape(len(idx) * dim, -1)
 
     @staticmethod
-    def _first_poles(lay: Layout, taut: np.ndarray, free_end: np.ndarray) -> FloatArray:
+    def _first_poles(lay: Layout, free_end: np.ndarray) -> FloatArray:
         """-(k L)^2 of each span's first pole ``(n_s,)`` [-] with the pinned ends
-        ``free_end`` (n_s, 2), cached per layout and taut spans: ``singular_loads(...)[:,
-        0]`` is this times EI / L^2 (``beam._first_pole``'s arithmetic)."""
-        key = ("first poles", taut.tobytes())
+        ``free_end`` (n_s, 2; taut spans' ends included), cached per layout and pinned
+        ends: ``singular_loads(...)[:, 0]`` is this times EI / L^2 (``beam._first_pole``'s
+        arithmetic)."""
+        key = ("first poles", free_end.tobytes())
         out = lay.cache.get(key)
         if out is None:
             n_fixed = np.add(~free_end[:, 0], ~free_end[:, 1], dtype=np.intp)
@@ -886,7 +887,7 @@ class PlyModel:
         taut = chord >= fabric * (1.0 - LENGTH_RTOL)
         slack = ~taut
         free_end = free_end | taut[:, None]
-        pole = self._first_poles(lay, taut, free_end) * (mat.EI / span**2)
+        pole = self._first_poles(lay, free_end) * (mat.EI / span**2)
         q = np.where(taut, 0.0, mat.mg * chord / np.maximum(span, 1e-12))
         excess = np.maximum(fabric - chord, 1e-300)  # [m] slack spans: > 0
         fresh_span = slack & ~(np.isfinite(H) & (H < 0.01 * TAUT_H))
