@@ -1967,6 +1967,132 @@ static PyObject *py_general_values(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+/* general_shape(inputs, outputs, any_compression, rtol) -> ok: ``beam._solve``'s general
+ * closed form for real cables whose regimes are given (``_regimes``): k, the end values
+ * of each regime (``_ends_series / _compression / _tension``, numpy's cos, sin and exp by
+ * its loops, the series by ``_phis``), P, the end system (``_end_system``: the critical
+ * load test on every cable where some cable is in compression), A, B and the
+ * coefficients (``_COEF``), numpy's expressions in its order. inputs: (regime, span,
+ * rise, q, EI, H, slope0, slope1, free0, free1, series table); outputs: (k, A, B, c1, c2,
+ * P). */
+static PyObject *py_general_shape(PyObject *self, PyObject *args)
+{
+    PyObject *in, *outs;
+    int any_comp;
+    double rtol;
+    if (!PyArg_ParseTuple(args, "O!O!pd", &PyTuple_Type, &in, &PyTuple_Type, &outs,
+                          &any_comp, &rtol))
+        return NULL;
+    if (PyTuple_GET_SIZE(in) != 11 || PyTuple_GET_SIZE(outs) != 6) {
+        PyErr_SetString(PyExc_ValueError, "general_shape: 11 input and 6 output arrays");
+        return NULL;
+    }
+    if (np_exp_fn == NULL || np_cos_fn == NULL || np_sin_fn == NULL) {
+        PyErr_SetString(PyExc_RuntimeError, "general_shape: no loops (set_loops)");
+        return NULL;
+    }
+    static const char *in_names[7] = {"span", "rise", "q", "EI", "H", "slope0", "slope1"};
+    static const char *out_names[6] = {"k", "A", "B", "c1", "c2", "P"};
+    bufs_t b = {.got = 0};
+    const long long *regime;
+    const double *v[7], *table;
+    const unsigned char *f0, *f1;
+    double *o[6];
+    Py_ssize_t n, nt;
+    int ok = take(&b, PyTuple_GET_ITEM(in, 0), 'i', -1, 0, "regime", &regime, &n);
+    for (int j = 0; ok && j < 7; ++j)
+        ok = take(&b, PyTuple_GET_ITEM(in, j + 1), 'd', n, 0, in_names[j], &v[j], NULL);
+    ok = ok && take(&b, PyTuple_GET_ITEM(in, 8), 'b', n, 0, "free0", &f0, NULL) &&
+         take(&b, PyTuple_GET_ITEM(in, 9), 'b', n, 0, "free1", &f1, NULL) &&
+         take(&b, PyTuple_GET_ITEM(in, 10), 'd', -1, 0, "table", &table, &nt);
+    for (int j = 0; ok && j < 6; ++j)
+        ok = take(&b, PyTuple_GET_ITEM(outs, j), 'd', n, 1, out_names[j], &o[j], NULL);
+    if (ok && (nt < 2 || nt % 2)) {
+        PyErr_SetString(PyExc_ValueError, "general_shape: table is not (2, terms)");
+        ok = 0;
+    }
+    for (Py_ssize_t i = 0; ok && i < n; ++i)
+        if (regime[i] < 0 || regime[i] > 2) {
+            PyErr_SetString(PyExc_ValueError, "general_shape: regime is 0, 1 or 2");
+            ok = 0;
+        }
+    if (!ok) {
+        release_all(&b);
+        return NULL;
+    }
+    const double *span = v[0], *rise = v[1], *q = v[2], *EI = v[3], *H = v[4], *s0 = v[5];
+    const double *s1 = v[6];
+    double *k = o[0], *A = o[1], *B = o[2], *c1 = o[3], *c2 = o[4], *P = o[5];
+    gshape_t g = {.table = table, .terms = nt / 2};
+    double *work = PyMem_Malloc((size_t)(4 * n + 1) * sizeof(double));
+    if (work == NULL) {
+        release_all(&b);
+        return PyErr_NoMemory();
+    }
+    double *x = work, *vc = x + n, *vs = vc + n, *ve = vs + n;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < n; ++i) {
+        const double lam = H[i] / EI[i], a = 0.5 * span[i];
+        k[i] = sqrt(lam < 0.0 ? -lam : lam);
+        x[i] = regime[i] == 2 ? -2.0 * k[i] * a : k[i] * a;
+    }
+    np_loop(np_cos_fn, np_cos_data, x, vc, n);
+    np_loop(np_sin_fn, np_sin_data, x, vs, n);
+    np_loop(np_exp_fn, np_exp_data, x, ve, n);
+    for (Py_ssize_t i = 0; i < n; ++i) {
+        const double a = 0.5 * span[i], lam = H[i] / EI[i], kk = k[i];
+        double E, E1, E2, O, Oh1, O2, r, r1, r2;
+        if (regime[i] == 0) {
+            double ph[5];
+            const double p = q[i] / EI[i];
+            phis_real(&g, lam, a, ph);
+            const double ia2 = 1.0 / (a * a), ia3 = ia2 / a;
+            E = ph[2] * ia2, E1 = ph[1] * ia2, E2 = ph[0] * ia2;
+            O = ph[3] * ia3, Oh1 = (ph[2] - ph[3] / a) * ia3, O2 = ph[1] * ia3;
+            r = -p * ph[4], r1 = -p * ph[3], r2 = -p * ph[2];
+            P[i] = 0.0;
+        } else {
+            const double pp = q[i] / (2.0 * H[i]), k2 = kk * kk;
+            if (regime[i] == 1) {
+                const double c = vc[i], sn = vs[i];
+                E = c, E1 = -kk * sn, E2 = -k2 * c;
+                O = sn, Oh1 = kk * c - sn / a, O2 = -k2 * sn;
+            } else {
+                const double e = ve[i], ep = 0.5 * (1.0 + e), em = 0.5 * (1.0 - e);
+                E = ep, E1 = kk * em, E2 = k2 * ep;
+                O = em, Oh1 = kk * ep - em / a, O2 = k2 * em;
+            }
+            r = pp * a * a, r1 = 2.0 * pp * a, r2 = 2.0 * pp;
+            P[i] = r2 * 0.5;
+        }
+        const double chord_slope = rise[i] / span[i];
+        const double m00 = f0[i] ? E2 : -E1, m01 = f0[i] ? -O2 : Oh1;
+        const double b0 = f0[i] ? -r2 : s0[i] + r1 - chord_slope;
+        const double m10 = f1[i] ? E2 : E1, m11 = f1[i] ? O2 : Oh1;
+        const double b1 = f1[i] ? -r2 : s1[i] - r1 - chord_slope;
+        double det = m00 * m11 - m01 * m10;
+        if (any_comp) {
+            const double scale = np_max(fabs(m00), fabs(m01)) * np_max(fabs(m10), fabs(m11));
+            if (!(fabs(det) > rtol * scale))
+                det = NAN;
+        }
+        const double inv = 1.0 / det;
+        const double C = (b0 * m11 - m01 * b1) * inv, D = (m00 * b1 - m10 * b0) * inv;
+        A[i] = 0.5 * rise[i] - r - E * C;
+        B[i] = (0.5 * rise[i] - O * D) / a;
+        if (regime[i] == 0)
+            c1[i] = C / (a * a), c2[i] = D / (a * a * a);
+        else if (regime[i] == 1)
+            c1[i] = C, c2[i] = D;
+        else
+            c1[i] = 0.5 * (C - D), c2[i] = 0.5 * (C + D);
+    }
+    Py_END_ALLOW_THREADS
+    PyMem_Free(work);
+    release_all(&b);
+    Py_RETURN_NONE;
+}
+
 /* ---- the diagonals' post-processing of one evaluation (Fig. 11) ----
  *
  * ``PlyModel._postprocess_diagonals`` from its span samples to the re-hung halves, when
@@ -2201,6 +2327,10 @@ static PyMethodDef methods[] = {
     {"numpy_loop", py_numpy_loop, METH_VARARGS,
      "numpy_loop(which, x, out)\n\nout = exp(x) (which 0) or log(x) (1) by the loops of "
      "set_loops (their check)."},
+    {"general_shape", py_general_shape, METH_VARARGS,
+     "general_shape(inputs, outputs, any_compression, rtol)\n\nbeam._solve's general closed "
+     "form of real cables of given regimes: inputs (regime, span, rise, q, EI, H, slope0, "
+     "slope1, free0, free1, series table), outputs (k, A, B, c1, c2, P) written."},
     {"general_values", py_general_values, METH_VARARGS,
      "general_values(shape, end_values[, samples])\n\nCableShape._end_values (into "
      "end_values (2, 2, n)) of real shapes solved by the general closed form, and with "

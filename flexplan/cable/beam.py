@@ -1588,6 +1588,21 @@ def _solve(span, rise, q, EI, H, slope0, slope1, free0, free1) -> CableShape:
     lam_re = lam.real
     regime, groups = _regimes(lam_re * (a * a))
     n = span.shape[0]
+    if (USE_COMPILED and LOOPS_SET and lam.dtype == np.float64 and slope0.dtype == np.float64
+            and slope1.dtype == np.float64):  # real: the same expressions in C
+        f64 = np.ascontiguousarray
+        out = tuple(np.empty(n) for _ in range(6))  # k, A, B, c1, c2, P
+        _cbeam.general_shape(
+            (np.ascontiguousarray(regime, dtype=np.int64), *(f64(v, dtype=float) for v in (
+                span, rise, q, EI, H, slope0, slope1)), f64(free0, dtype=bool),
+             f64(free1, dtype=bool), _SERIES_COEF), out,
+            any(reg == COMPRESSION for reg, _ in groups), CRITICAL_LOAD_RTOL)
+        k, A, B, c1, c2, P = out
+        return CableShape(
+            span=span, rise=rise, q=q, EI=EI, H=H, slope0=slope0, slope1=slope1,
+            free0=free0, free1=free1, regime=regime, k=k, A=A, B=B, c1=c1, c2=c2,
+            P=P, groups=groups,
+        )
     if len(groups) == 1 and groups[0][0] != SERIES:
         k = np.sqrt(-lam if groups[0][0] == COMPRESSION else lam)
     else:  # analytic in lambda on each side (complex steps), sqrt|lambda| for real lambda

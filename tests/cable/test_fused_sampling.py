@@ -321,3 +321,49 @@ def test_numpys_trigonometric_loops_are_read_too(cbeam):
         np.testing.assert_array_equal(out, uf(x))
     with pytest.raises(ValueError, match="which is 0"):
         cbeam.numpy_loop(4, x, np.empty_like(x))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_general_closed_form_in_c_is_numpys(monkeypatch, seed, cbeam):
+    """``_cbeam.general_shape`` (``beam._solve``'s general closed form) against numpy's on
+    batches of every regime mix, with cables on and next to critical loads (the end
+    system's singular test, NaN shapes): every coefficient, every bit."""
+    monkeypatch.setattr(beam, "USE_COMPILED", True)
+    rng = np.random.default_rng(100 + seed)
+    fields = ("regime", "k", "A", "B", "c1", "c2", "P")
+    compared = 0
+    for n in (1, 2, 5, 12, 40):
+        sh = _random_shapes(rng, n)
+        args = [getattr(sh, f).copy() for f in ("span", "rise", "q", "EI", "H", "slope0",
+                                                "slope1", "free0", "free1")]
+        # some cables onto their critical loads (pinned-pinned, clamped-clamped), or 1e-13
+        # away: the singular test decides
+        poles = beam.singular_loads(args[0], args[3], args[7], args[8])[:, 0]
+        on = rng.random(n) < 0.3
+        args[4] = np.where(on, poles * (1.0 + rng.choice([0.0, 1e-13, -1e-13], n)),
+                           args[4])
+        got = beam.solve_shape(*args)
+        monkeypatch.setattr(beam, "LOOPS_SET", False)
+        want = beam.solve_shape(*args)
+        monkeypatch.setattr(beam, "LOOPS_SET", True)
+        if want._fit is not None:
+            continue
+        for f in fields:
+            np.testing.assert_array_equal(getattr(got, f), getattr(want, f), err_msg=f)
+        assert [(r, np.asarray(i).tolist() if not isinstance(i, slice) else i)
+                for r, i in got.groups] == [(r, np.asarray(i).tolist() if not isinstance(
+                    i, slice) else i) for r, i in want.groups]
+        compared += 1
+    assert compared >= 3
+
+
+def test_the_general_closed_form_kernel_refuses_bad_input(cbeam):
+    n = 3
+    f = np.ones(n)
+    ins = (np.array([0, 1, 3], dtype=np.int64), f, f, f, f, f, f, f, np.zeros(n, bool),
+           np.zeros(n, bool), beam._SERIES_COEF)
+    outs = tuple(np.empty(n) for _ in range(6))
+    with pytest.raises(ValueError, match="regime is 0, 1 or 2"):
+        cbeam.general_shape(ins, outs, False, 1e-12)
+    with pytest.raises(ValueError, match="11 input and 6 output"):
+        cbeam.general_shape(ins[:5], outs, False, 1e-12)
