@@ -628,15 +628,17 @@ static PyObject *py_joint_values(PyObject *self, PyObject *args)
 /* beam._newton_loop for one cable: the safeguarded Newton on w = log(H - pole) inside
  * (w_lo, w_hi), on log((length - chord) / excess); the same arithmetic, step by step.
  * Updates w, w_lo, w_hi and ok in place, writes H and the iterations. Returns 1 when
- * ``give_up_low`` and a step of a cable not yet longer than its fabric leaves the bracket
- * at its lower end (the caller then fails every cable), else 0. */
+ * ``give_up_low`` is 1 and a step of a cable not yet longer than its fabric leaves the
+ * bracket at its lower end (the caller then fails every cable), else 0; with
+ * ``give_up_low`` 2 such a step is taken as with 0 and the return is 2 if one was met
+ * (whether a run with 1 would have stopped). */
 static int newton_loop(double span, double rise, double q, double EI, double fabric,
                        double s0, double s1, int f0, int f1, double chord, double excess,
                        double pole, double *w, double *w_lo, double *w_hi, unsigned char *ok,
                        double *H, long long *its, int max_iter, int give_up_low, double rtol)
 {
     const double w_lo0 = *w_lo;
-    int done = !*ok;
+    int done = !*ok, met = 0;
     *H = pole + exp(*w);
     *its = 0;
     for (int it = 0; it < max_iter && !done; ++it) {
@@ -654,8 +656,11 @@ static int newton_loop(double span, double rise, double q, double EI, double fab
         if (!isnan(step)) /* np.minimum / np.maximum: NaN stays NaN */
             step = step < -10.0 ? -10.0 : (step > 10.0 ? 10.0 : step);
         double w_new = wa + step;
-        if (give_up_low && lo <= w_lo0 && !(w_new > lo))
-            return 1;
+        if (give_up_low && lo <= w_lo0 && !(w_new > lo)) {
+            if (give_up_low == 1)
+                return 1;
+            met = 2;
+        }
         if (!isfinite(w_new) || w_new <= lo || w_new >= hi)
             w_new = isfinite(hi) ? 0.5 * (lo + hi) : (wa > lo ? wa : lo) + 2.0;
         int stalled = (hi - lo) <= 1e-15 * (fabs(wa) > 1.0 ? fabs(wa) : 1.0);
@@ -666,7 +671,7 @@ static int newton_loop(double span, double rise, double q, double EI, double fab
         }
     }
     *ok = (unsigned char)(*ok && done && isfinite(*H));
-    return 0;
+    return met;
 }
 
 static PyObject *py_newton_loop(PyObject *self, PyObject *args)
@@ -679,14 +684,18 @@ static PyObject *py_newton_loop(PyObject *self, PyObject *args)
     Py_buffer view[NB];
     int max_iter, give_up_low;
     double rtol;
-    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOOOOOOOipd", &obj[0], &obj[1], &obj[2], &obj[3],
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOOOOOOOiid", &obj[0], &obj[1], &obj[2], &obj[3],
                           &obj[4], &obj[5], &obj[6], &obj[7], &obj[8], &obj[9], &obj[10],
                           &obj[11], &obj[12], &obj[13], &obj[14], &obj[15], &obj[16],
                           &obj[17], &max_iter, &give_up_low, &rtol))
         return NULL;
+    if (give_up_low < 0 || give_up_low > 2) {
+        PyErr_SetString(PyExc_ValueError, "newton_loop: give_up_low is 0, 1 or 2");
+        return NULL;
+    }
     Py_ssize_t n;
     int got = get_all(obj, view, NB, names, "fffffffbbffffffbfi", 12, &n);
-    int gave_up = 0;
+    int gave_up = 0, met = 0;
     if (got == NB) {
         const double *d[12]; /* the float64 inputs (free0 and free1 are bool: not here) */
         for (int k = 0; k < 12; ++k)
@@ -697,17 +706,20 @@ static PyObject *py_newton_loop(PyObject *self, PyObject *args)
         double *H = view[16].buf;
         long long *its = view[17].buf;
         Py_BEGIN_ALLOW_THREADS
-        for (Py_ssize_t i = 0; i < n && !gave_up; ++i)
-            gave_up = newton_loop(d[0][i], d[1][i], d[2][i], d[3][i], d[4][i], d[5][i],
-                                  d[6][i], f0[i], f1[i], d[9][i], d[10][i], d[11][i], &w[i],
-                                  &w_lo[i], &w_hi[i], &ok[i], &H[i], &its[i], max_iter,
-                                  give_up_low, rtol);
+        for (Py_ssize_t i = 0; i < n && !gave_up; ++i) {
+            int r = newton_loop(d[0][i], d[1][i], d[2][i], d[3][i], d[4][i], d[5][i],
+                                d[6][i], f0[i], f1[i], d[9][i], d[10][i], d[11][i], &w[i],
+                                &w_lo[i], &w_hi[i], &ok[i], &H[i], &its[i], max_iter,
+                                give_up_low, rtol);
+            gave_up = r == 1;
+            met |= r == 2;
+        }
         Py_END_ALLOW_THREADS
     }
     release(view, got);
     if (got < NB)
         return NULL;
-    return PyBool_FromLong(gave_up);
+    return PyBool_FromLong(gave_up || met);
 }
 
 /* ---- the joint Newton's system (ply_model.PlyModel._solve_joint) ----
@@ -2392,7 +2404,8 @@ static PyMethodDef methods[] = {
      "newton_loop(span, rise, q, EI, fabric, slope0, slope1, free0, free1, chord, excess, "
      "pole, w, w_lo, w_hi, ok, H, its, max_iter, give_up_low, rtol) -> gave_up\n\n"
      "beam._newton_loop per cable: w, w_lo, w_hi (float64) and ok (bool) updated in place, "
-     "H [N] and its (int64) written; True when give_up_low stopped it."},
+     "H [N] and its (int64) written; True when give_up_low (1) stopped it, or (2) would "
+     "have stopped it (the loop then runs as with 0)."},
     {"length_and_derivative", py_length_and_derivative, METH_VARARGS,
      "length_and_derivative(span, rise, q, EI, H, slope0, slope1, free0, free1, length, "
      "dlength)\n\nArc length [m] and d length / dH [m/N] of n cables into the last two "

@@ -1962,7 +1962,8 @@ _WARM_NEWTON = 12
 
 
 def _newton_branch1(span, rise, q, EI, fabric, s0, s1, f0, f1, chord, pole, w, w_lo,
-                    max_iter: int) -> tuple[FloatArray, IntArray, CableShape] | None:
+                    max_iter: int, out_of_tension: list | None = None
+                    ) -> tuple[FloatArray, IntArray, CableShape] | None:
     """Safeguarded Newton of ``_newton_length`` on branch 1 for an all-tension batch,
     every cable evaluated every step (converged ones at their H: no gathers, and the
     last step's shape, with its quadrature, is the solution's). ``w`` = log(H - pole)
@@ -1975,7 +1976,8 @@ def _newton_branch1(span, rise, q, EI, fabric, s0, s1, f0, f1, chord, pole, w, w
     a2 = a * a
     batch = _TensionBatch(span, rise, q, EI, s0, s1, f0, f1, a2)
     if USE_COMPILED:  # the same Newton per cable in C, then the shape at its answer
-        return _newton_branch1_compiled(batch, fabric, chord, pole, w, w_lo, max_iter)
+        return _newton_branch1_compiled(batch, fabric, chord, pole, w, w_lo, max_iter,
+                                        out_of_tension)
     inv_excess = 1.0 / (fabric - chord)
     tol = LENGTH_SOLVE_RTOL * fabric
     lo, hi = w_lo, np.full(n, np.inf)
@@ -2018,21 +2020,33 @@ def _newton_branch1(span, rise, q, EI, fabric, s0, s1, f0, f1, chord, pole, w, w
 
 
 def _newton_branch1_compiled(batch: _TensionBatch, fabric, chord, pole, w, w_lo,
-                             max_iter: int) -> tuple[FloatArray, IntArray, CableShape] | None:
+                             max_iter: int, out_of_tension: list | None = None
+                             ) -> tuple[FloatArray, IntArray, CableShape] | None:
     """``_newton_branch1`` by the kernel's Newton (``_newton_loop``, compiled: the same
     safeguarded steps on log(H - pole), cable by cable, each on its own grid), then the
     all-tension shape at its H; None as there (a cable not converged within
-    ``max_iter`` steps or out of tension at its answer)."""
+    ``max_iter`` steps or out of tension at its answer).
+
+    ``out_of_tension`` (a list): where every cable converged but some answer is out of
+    tension, and no step met ``_newton_loop``'s ``give_up_low`` test, (H, iterations) is
+    appended to it: then the answer of ``_newton_length``'s untested search from the same
+    start (``_branch1_untested``: the lean loop again, which fails the same way, then the
+    general loop, whose steps are these same steps) is known, bit for bit."""
     n = batch.span.shape[0]
     w, w_lo = np.array(w, dtype=float), np.array(w_lo, dtype=float)
-    H, ok, its = _newton_loop(batch.span, batch.rise, batch.q, batch.EI, fabric, batch.slope0,
-                              batch.slope1, batch.free0, batch.free1, chord, fabric - chord,
-                              pole, w, w_lo, np.full(n, np.inf), np.ones(n, np.bool_),
-                              max_iter)
+    H, its = np.empty(n), np.empty(n, np.int64)
+    ok = np.ones(n, np.bool_)
+    args = _kernel_args(n, batch.span, batch.rise, batch.q, batch.EI, fabric, batch.slope0,
+                        batch.slope1, batch.free0, batch.free1)
+    # mode 2: the steps of mode 0 (no give-up), reporting whether mode 1 would have stopped
+    met = _cbeam.newton_loop(*args, *_kernel_args(n, chord, fabric - chord, pole), w, w_lo,
+                             np.full(n, np.inf), ok, H, its, max_iter, 2, LENGTH_SOLVE_RTOL)
     if not np.logical_and.reduce(ok):
         return None
     lam = H / batch.EI
     if not np.minimum.reduce(lam * batch.a2) > _SERIES_KA**2:
+        if out_of_tension is not None and not met:
+            out_of_tension.append((H, its.astype(np.int_)))
         return None
     return H, its.astype(np.int_), _tension_shape(_fit_tension(batch, H, lam))
 
@@ -2062,12 +2076,22 @@ def _solve_length_warm(span, rise, q, EI, fabric, s0, s1, f0, f1, guess
     if not np.minimum.reduce(w - w_lo) > 0.0:
         return None
     w = np.maximum(w, w_lo + 1e-3)
+    general: list = []
     res = _newton_branch1(span, rise, q, EI, fabric, s0, s1, f0, f1, chord, pole, w, w_lo,
-                          _WARM_NEWTON)
+                          _WARM_NEWTON, general)
+    n = span.shape[0]
+    if res is None and general:
+        # converged out of tension: the general path's own answer (its untested search
+        # from this start takes these steps; ``_newton_branch1_compiled``), its shape by
+        # the general closed form as there
+        H, its = general[0]
+        return LengthSolution(H=H, shape=_solve(span, rise, q, EI, H, s0, s1, f0, f1),
+                              ok=np.ones(n, np.bool_), taut=np.zeros(n, np.bool_),
+                              iterations=its, branch=np.ones(n, np.int_),
+                              fabric_length=fabric)
     if res is None:
         return None
     H, its, shape = res
-    n = span.shape[0]
     return LengthSolution(H=H, shape=shape, ok=np.ones(n, np.bool_),
                           taut=np.zeros(n, np.bool_), iterations=its,
                           branch=np.ones(n, np.int_), fabric_length=fabric)

@@ -367,3 +367,45 @@ def test_the_general_closed_form_kernel_refuses_bad_input(cbeam):
         cbeam.general_shape(ins, outs, False, 1e-12)
     with pytest.raises(ValueError, match="11 input and 6 output"):
         cbeam.general_shape(ins[:5], outs, False, 1e-12)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_an_answer_out_of_tension_is_the_general_paths_own(monkeypatch, seed, cbeam):
+    """``solve_length`` from warm starts whose answers are out of tension (compression or
+    near H = 0): ``_solve_length_warm`` returns the general path's answer from its own
+    Newton run (``_newton_branch1_compiled``'s ``out_of_tension``) without running it
+    twice more; the same solution, every bit, as the general path taken in full."""
+    monkeypatch.setattr(beam, "USE_COMPILED", True)
+    rng = np.random.default_rng(200 + seed)
+    shortcuts = 0
+    for n in (1, 3, 8, 20):
+        sh = _random_shapes(rng, n)
+        fabric = sh.length()
+        guess = sh.H + 1e-3 * np.abs(sh.H) + 1e-6
+        args = (sh.span, sh.rise, sh.q, sh.EI, fabric, sh.slope0, sh.slope1, sh.free0,
+                sh.free1)
+        found: list = []
+        compiled = beam._newton_branch1_compiled
+
+        def spy(*a, found=found, compiled=compiled):
+            out = compiled(*a)
+            if a[-1] is not None and a[-1]:
+                found.append(True)
+            return out
+
+        monkeypatch.setattr(beam, "_newton_branch1_compiled", spy)
+        got = beam.solve_length(*args, H_guess=guess)
+        monkeypatch.setattr(beam, "_newton_branch1_compiled", compiled)
+        monkeypatch.setattr(beam, "_solve_length_warm", lambda *a: None)  # the full path
+        want = beam.solve_length(*args, H_guess=guess)
+        monkeypatch.undo()
+        monkeypatch.setattr(beam, "USE_COMPILED", True)
+        shortcuts += bool(found)
+        for f in ("H", "ok", "taut", "iterations", "branch", "fabric_length"):
+            a, b = getattr(got, f), getattr(want, f)
+            assert a.dtype == b.dtype, f
+            np.testing.assert_array_equal(a, b, err_msg=f)
+        for f in ("regime", "k", "A", "B", "c1", "c2", "P"):
+            np.testing.assert_array_equal(getattr(got.shape, f), getattr(want.shape, f),
+                                          err_msg=f)
+    assert shortcuts >= 2

@@ -52,9 +52,11 @@ def test_untested_branch1_equals_tested_search(monkeypatch, seed):
 
 def test_cases_covered(monkeypatch):
     """The seeds above include compressed and stretched cables (H < 0 < H), and the warm
-    starts near the solution take the untested path."""
+    starts near the solution skip the branch test: by the untested path, or (answers out
+    of tension, since session 32) by the warm path's own Newton run, whose steps are the
+    untested path's (``_newton_branch1_compiled``'s ``out_of_tension``)."""
     H, hits = [], 0
-    original = beam._branch1_untested
+    original, warm = beam._branch1_untested, beam._solve_length_warm
 
     def counting(*a, **k):
         nonlocal hits
@@ -62,7 +64,14 @@ def test_cases_covered(monkeypatch):
         hits += out is not None
         return out
 
+    def counting_warm(*a, **k):
+        nonlocal hits
+        out = warm(*a, **k)
+        hits += out is not None and out.shape._fit is None  # out of tension
+        return out
+
     monkeypatch.setattr(beam, "_branch1_untested", counting)
+    monkeypatch.setattr(beam, "_solve_length_warm", counting_warm)
     for seed in range(40):
         args = _cables(seed, 1 + seed % 4)
         sol = beam.solve_length(*args)
