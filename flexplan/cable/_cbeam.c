@@ -722,6 +722,26 @@ static PyObject *py_newton_loop(PyObject *self, PyObject *args)
     return PyBool_FromLong(gave_up || met);
 }
 
+/* ---- numpy's own elementwise loops (set_loops) ----
+ *
+ * numpy's float64 exp and log (its SIMD versions where the CPU has them, e.g. AVX-512)
+ * differ from libm's in the last bit of some values (exp: 4,626 of 100,000 random
+ * arguments on an AVX-512 machine). A kernel that replaces numpy code calling np.exp or
+ * np.log calls numpy's own inner loops through these pointers (ply_model reads them from
+ * the ufuncs and checks them against np.exp / np.log), so its values are numpy's bit for
+ * bit and the optimizer's paths stay those of the numpy code. */
+typedef void (*loop_t)(char **args, const Py_ssize_t *dims, const Py_ssize_t *steps,
+                       void *data);
+static loop_t np_exp_fn = NULL, np_log_fn = NULL, np_cos_fn = NULL, np_sin_fn = NULL;
+static void *np_exp_data = NULL, *np_log_data = NULL, *np_cos_data = NULL, *np_sin_data = NULL;
+
+static void np_loop(loop_t f, void *data, const double *x, double *out, Py_ssize_t n)
+{
+    char *args[2] = {(char *)x, (char *)out};
+    Py_ssize_t dims[1] = {n}, steps[2] = {sizeof(double), sizeof(double)};
+    f(args, dims, steps, data);
+}
+
 /* ---- the joint Newton's system (ply_model.PlyModel._solve_joint) ----
  *
  * One step's residual and Jacobian of the stacked joint systems, from the pattern arrays
@@ -1111,7 +1131,7 @@ static int check_upd(upd_fixed_t *f, Py_ssize_t ns, Py_ssize_t nt, Py_ssize_t ng
 static void update_core(const upd_fixed_t *f, const double *step, const long long *act,
                         Py_ssize_t na, unsigned char *alive, const double *H, double *H_new,
                         double *tilt_new, unsigned char *went_over, unsigned char *small,
-                        unsigned char *hit, long long counts[4])
+                        unsigned char *hit, long long counts[4], double *numpy_exp)
 {
     Py_ssize_t B = f->B, m = f->m, n1 = f->n1, nc = f->nc;
     int dim = f->dim;
@@ -1141,6 +1161,22 @@ static void update_core(const upd_fixed_t *f, const double *step, const long lon
         moving += alive[c];
     }
     if (moving > 0) {
+        /* with ``numpy_exp`` (B n1 doubles of scratch) the exponentials are numpy's
+         * (``_joint_update_numpy``, the loop's update where grippers are held), else the
+         * C library's (``joint_update``, the loop's update without held grippers) */
+        Py_ssize_t ne = 0;
+        if (numpy_exp != NULL) {
+            for (Py_ssize_t a = 0; a < na; ++a) {
+                long long c = act[a];
+                if (!alive[c])
+                    continue;
+                for (Py_ssize_t i = 0; i < n1; ++i)
+                    if (slack[c * n1 + i])
+                        numpy_exp[ne++] = step[a * m + i];
+            }
+            np_loop(np_exp_fn, np_exp_data, numpy_exp, numpy_exp, ne);
+            ne = 0;
+        }
         for (Py_ssize_t a = 0; a < na; ++a) {
             long long c = act[a];
             if (!alive[c])
@@ -1149,7 +1185,8 @@ static void update_core(const upd_fixed_t *f, const double *step, const long lon
             for (Py_ssize_t i = 0; i < n1; ++i) {
                 Py_ssize_t sp = c * n1 + i;
                 if (slack[sp])
-                    H_new[sp] = pole[sp] + (H[sp] - pole[sp]) * exp(row[i]);
+                    H_new[sp] = pole[sp] + (H[sp] - pole[sp])
+                                               * (numpy_exp ? numpy_exp[ne++] : exp(row[i]));
             }
             for (Py_ssize_t j = 0; j < nc; ++j) {
                 double *t = tilt_new + 2 * f->all_grips[c * nc + j];
@@ -1244,7 +1281,8 @@ static PyObject *py_joint_update(PyObject *self, PyObject *args)
     }
     long long counts[4];
     Py_BEGIN_ALLOW_THREADS
-    update_core(&f, step, act, na, alive, H, H_new, tilt_new, went_over, small, hit, counts);
+    update_core(&f, step, act, na, alive, H, H_new, tilt_new, went_over, small, hit, counts,
+                NULL);
     Py_END_ALLOW_THREADS
     PyMem_Free(hit);
     release_all(&b);
@@ -1282,25 +1320,61 @@ static int dgesv_solve(const double *A, double *b, Py_ssize_t n, double *work,
     return info == 0;
 }
 
-/* The joint Newton of ``PlyModel._solve_joint`` without held grippers, whole: per step
- * the residual, the convergence test (|length - fabric| / fabric < 1e-11 and every
- * moment below ``tol_m``), the Jacobian, each unfinished copy's solve and the update,
- * up to ``newton`` steps; the order, the rules and the arithmetic of the numpy loop,
- * step for step (each copy's system by numpy's dgesv; a copy whose solve meets an
- * exactly zero pivot ends, as there per copy). H (ns,) and
- * the tilts (N, 2) are updated in place to the last step's, ``alive``, ``done`` (B,)
- * and ``went_over`` (N,) too. Returns the exits (not finite, H step too long, tilt
- * step too long, over the tilt limit, singular). */
+/* ``PlyModel._releases`` for copy c: would a full Newton step of its system (``J_full``
+ * and ``R_full`` (m, m) and (m,), the held grippers' balance included) bring one of its
+ * held grippers (local columns ``held``, nh of them, dim per gripper) back inside the
+ * tilt limit? A singular system counts as a release, as there. ``x`` (m) and ``A``
+ * (m * m) are work, ``ipiv`` (m). */
+static int releases(const upd_fixed_t *u, const double *J_full, const double *R_full,
+                    long long c, const double *tilt, const long long *held, Py_ssize_t nh,
+                    double *x, double *A, long long *ipiv)
+{
+    Py_ssize_t m = u->m, n1 = u->n1;
+    int dim = u->dim;
+    for (Py_ssize_t j = 0; j < m; ++j)
+        x[j] = -R_full[j];
+    if (!dgesv_solve(J_full, x, m, A, ipiv))
+        return 1;
+    int out = 0;
+    double limit = u->max_slope * (1 - 1e-9);
+    for (Py_ssize_t k = 0; k < nh; k += dim) {
+        long long h = held[k];
+        long long g = u->all_grips[c * u->nc + (h - n1) / dim];
+        double v0 = tilt[2 * g] + x[h];
+        double sq = v0 * v0;
+        if (dim == 2) {
+            double v1 = tilt[2 * g + 1] + x[h + 1];
+            sq = sq + v1 * v1;
+        }
+        if (sqrt(sq) < limit)
+            out = 1;
+    }
+    return out;
+}
+
+/* The joint Newton of ``PlyModel._solve_joint``, whole: per step the residual, the
+ * convergence test (|length - fabric| / fabric < 1e-11 and every moment below
+ * ``tol_m``), the Jacobian, each unfinished copy's solve and the update, up to
+ * ``newton`` steps; the order, the rules and the arithmetic of the numpy loop, step for
+ * step (each copy's system by numpy's dgesv; a copy whose solve meets an exactly zero
+ * pivot ends, as there per copy). With held grippers (their local columns ``held``):
+ * their residual rows are zero and their Jacobian rows identity (their tilts stay), no
+ * early exit before the Jacobian, and a copy that converges, or whose step is small,
+ * ends "hold released" where the full system's step (``releases``) would bring a held
+ * gripper back inside the limit. H (ns,) and the tilts (N, 2) are updated in place to
+ * the last step's, ``alive``, ``done`` (B,) and ``went_over`` (N,) too. Returns the
+ * exits (not finite, H step too long, tilt step too long, over the tilt limit,
+ * singular, hold released). */
 static PyObject *py_joint_solve(PyObject *self, PyObject *args)
 {
-    PyObject *fxr, *fxj, *fxu, *o[5];
+    PyObject *fxr, *fxj, *fxu, *o[6];
     double scale, tol_m;
     int newton;
     upd_fixed_t u;
-    if (!PyArg_ParseTuple(args, "O!O!O!ddnnnnddddidOOOOO", &PyTuple_Type, &fxr, &PyTuple_Type,
+    if (!PyArg_ParseTuple(args, "O!O!O!ddnnnnddddidOOOOOO", &PyTuple_Type, &fxr, &PyTuple_Type,
                           &fxj, &PyTuple_Type, &fxu, &u.EI, &scale, &u.B, &u.m, &u.nc, &u.N1,
                           &u.max_slope, &u.max_log, &u.max_tilt, &u.accept, &newton, &tol_m,
-                          &o[0], &o[1], &o[2], &o[3], &o[4]))
+                          &o[0], &o[1], &o[2], &o[3], &o[4], &o[5]))
         return NULL;
     if (PyTuple_GET_SIZE(fxu) != 6) {
         PyErr_SetString(PyExc_ValueError, "joint_solve: 6 fixed update arrays expected");
@@ -1315,7 +1389,8 @@ static PyObject *py_joint_solve(PyObject *self, PyObject *args)
     jac_fixed_t fj;
     double *H, *tilt;
     unsigned char *alive, *done, *went_over;
-    Py_ssize_t nt, ng, B = u.B, m = u.m;
+    const long long *held;
+    Py_ssize_t nt, ng, nh, B = u.B, m = u.m;
     int ok = take_res_fixed(&b, fxr, &fr) && take_jac_fixed(&b, fxj, &fj);
     Py_ssize_t ns = fr.ns;
     u.n1 = B > 0 ? ns / B : 0;
@@ -1329,7 +1404,13 @@ static PyObject *py_joint_solve(PyObject *self, PyObject *args)
          && take(&b, o[2], 'b', B, 1, "alive", &alive, NULL)
          && take(&b, o[3], 'b', B, 1, "done", &done, NULL)
          && take(&b, o[4], 'b', -1, 1, "went_over", &went_over, &ng)
-         && check_res(&fr, B, m, nt) && check_jac(&fj, B, m, n1) && check_upd(&u, ns, nt, ng);
+         && take(&b, o[5], 'i', -1, 0, "held", &held, &nh)
+         && check_res(&fr, B, m, nt) && check_jac(&fj, B, m, n1) && check_upd(&u, ns, nt, ng)
+         && indices_in(held, nh, n1, m, "held") && nh % u.dim == 0;
+    if (ok && nh && np_exp_fn == NULL) { /* held grippers' update: numpy's exp */
+        PyErr_SetString(PyExc_RuntimeError, "joint_solve: held grippers need set_loops");
+        ok = 0;
+    }
     if (!ok) {
         if (!PyErr_Occurred())
             PyErr_SetString(PyExc_ValueError, "joint_solve: inconsistent sizes");
@@ -1337,9 +1418,10 @@ static PyObject *py_joint_solve(PyObject *self, PyObject *args)
         return NULL;
     }
     /* work: slopes, L, M, S, r_len, oc, H_new | R, step, rel | J, A (the column-major
-     * copy dgesv factors) | tilt_new */
+     * copy dgesv factors) | tilt_new | with held grippers R_full, J_full, x (the release
+     * test's step) */
     Py_ssize_t nd_work = 2 * ns + ns + 2 * ns + 9 * ns + ns + ns + ns + 2 * B * m + B
-                         + B * m * m + m * m + nt;
+                         + B * m * m + m * m + nt + (nh ? B * m + B * m * m + m + ns : 0);
     double *work = PyMem_Malloc((size_t)(nd_work > 0 ? nd_work : 1) * sizeof(double));
     unsigned char *flags = PyMem_Malloc((size_t)(4 * B));
     long long *act = PyMem_Malloc((size_t)(B + m) * sizeof(long long)), *ipiv = act + B;
@@ -1353,15 +1435,22 @@ static PyObject *py_joint_solve(PyObject *self, PyObject *args)
     double *slopes = work, *L = slopes + 2 * ns, *M = L + ns, *S = M + 2 * ns,
            *r_len = S + 9 * ns, *oc = r_len + ns, *H_new = oc + ns, *R = H_new + ns,
            *step = R + B * m, *rel = step + B * m, *J = rel + B, *A = J + B * m * m,
-           *tilt_new = A + m * m;
+           *tilt_new = A + m * m, *R_full = tilt_new + nt, *J_full = R_full + B * m,
+           *xr = J_full + B * m * m, *ex = xr + m;
     unsigned char *bad = flags, *conv = flags + B, *small = flags + 2 * B,
                   *hit = flags + 3 * B;
-    long long exits[5] = {0, 0, 0, 0, 0}, counts[4];
+    long long exits[6] = {0, 0, 0, 0, 0, 0}, counts[4];
     Py_BEGIN_ALLOW_THREADS
     for (int it = 0; it < newton; ++it) {
         residual_core(&fr, u.EI, scale, B, m, H, tilt, slopes, L, M, S, r_len, oc, R, bad,
                       rel);
         int left = 0;
+        if (nh) { /* a held gripper's balance is no equation: its rows are identity */
+            memcpy(R_full, R, (size_t)(B * m) * sizeof(double));
+            for (Py_ssize_t c = 0; c < B; ++c)
+                for (Py_ssize_t k = 0; k < nh; ++k)
+                    R[c * m + held[k]] = 0.0;
+        }
         for (Py_ssize_t c = 0; c < B; ++c) {
             exits[0] += bad[c] && alive[c];
             if (bad[c])
@@ -1372,12 +1461,29 @@ static PyObject *py_joint_solve(PyObject *self, PyObject *args)
             conv[c] = alive[c] && !done[c] && rel[c] < 1e-11 && mom < tol_m;
             left |= alive[c] && !done[c] && !conv[c];
         }
-        if (!left) {
+        if (!left && !nh) {
             for (Py_ssize_t c = 0; c < B; ++c)
                 done[c] |= conv[c];
             break; /* nothing left to step: the Jacobian is not needed */
         }
         jacobian_core(&fj, scale, B, m, n1, H, oc, S, J);
+        if (nh) {
+            memcpy(J_full, J, (size_t)(B * m * m) * sizeof(double));
+            for (Py_ssize_t c = 0; c < B; ++c)
+                for (Py_ssize_t k = 0; k < nh; ++k) {
+                    double *row = J + (c * m + held[k]) * m;
+                    for (Py_ssize_t j = 0; j < m; ++j)
+                        row[j] = 0.0;
+                    row[held[k]] = 1.0;
+                }
+            for (Py_ssize_t c = 0; c < B; ++c)
+                if (conv[c] && releases(&u, J_full + c * m * m, R_full + c * m, c, tilt, held,
+                                        nh, xr, A, ipiv)) {
+                    conv[c] = 0;
+                    alive[c] = 0;
+                    exits[5] += 1;
+                }
+        }
         Py_ssize_t na = 0;
         for (Py_ssize_t c = 0; c < B; ++c) {
             done[c] |= conv[c];
@@ -1402,7 +1508,7 @@ static PyObject *py_joint_solve(PyObject *self, PyObject *args)
         memcpy(tilt_new, tilt, (size_t)nt * sizeof(double));
         memset(hit, 0, (size_t)B);
         update_core(&u, step, act, na, alive, H, H_new, tilt_new, went_over, small, hit,
-                    counts);
+                    counts, nh ? ex : NULL);
         exits[1] += counts[1];
         exits[2] += counts[2];
         exits[3] += counts[3];
@@ -1410,6 +1516,14 @@ static PyObject *py_joint_solve(PyObject *self, PyObject *args)
             break;
         memcpy(H, H_new, (size_t)ns * sizeof(double));
         memcpy(tilt, tilt_new, (size_t)nt * sizeof(double));
+        if (nh) /* a small step's hold checked again, at the new tilts */
+            for (Py_ssize_t c = 0; c < B; ++c)
+                if (small[c] && releases(&u, J_full + c * m * m, R_full + c * m, c, tilt, held,
+                                         nh, xr, A, ipiv)) {
+                    alive[c] = 0;
+                    small[c] = 0;
+                    exits[5] += 1;
+                }
         for (Py_ssize_t c = 0; c < B; ++c)
             done[c] |= small[c];
     }
@@ -1418,27 +1532,8 @@ static PyObject *py_joint_solve(PyObject *self, PyObject *args)
     PyMem_Free(flags);
     PyMem_Free(act);
     release_all(&b);
-    return Py_BuildValue("LLLLL", exits[0], exits[1], exits[2], exits[3], exits[4]);
-}
-
-/* ---- numpy's own elementwise loops (set_loops) ----
- *
- * numpy's float64 exp and log (its SIMD versions where the CPU has them, e.g. AVX-512)
- * differ from libm's in the last bit of some values (exp: 4,626 of 100,000 random
- * arguments on an AVX-512 machine). A kernel that replaces numpy code calling np.exp or
- * np.log calls numpy's own inner loops through these pointers (ply_model reads them from
- * the ufuncs and checks them against np.exp / np.log), so its values are numpy's bit for
- * bit and the optimizer's paths stay those of the numpy code. */
-typedef void (*loop_t)(char **args, const Py_ssize_t *dims, const Py_ssize_t *steps,
-                       void *data);
-static loop_t np_exp_fn = NULL, np_log_fn = NULL, np_cos_fn = NULL, np_sin_fn = NULL;
-static void *np_exp_data = NULL, *np_log_data = NULL, *np_cos_data = NULL, *np_sin_data = NULL;
-
-static void np_loop(loop_t f, void *data, const double *x, double *out, Py_ssize_t n)
-{
-    char *args[2] = {(char *)x, (char *)out};
-    Py_ssize_t dims[1] = {n}, steps[2] = {sizeof(double), sizeof(double)};
-    f(args, dims, steps, data);
+    return Py_BuildValue("LLLLLL", exits[0], exits[1], exits[2], exits[3], exits[4],
+                         exits[5]);
 }
 
 static PyObject *py_set_loops(PyObject *self, PyObject *args)
@@ -2372,8 +2467,9 @@ static PyMethodDef methods[] = {
     {"joint_solve", py_joint_solve, METH_VARARGS,
      "joint_solve(fixed_r, fixed_j, fixed_u, EI, scale, B, m, nc, N1, max_slope, "
      "max_log_step, max_tilt_step, accept_step, newton, tol_m, H, tilt, alive, done, "
-     "went_over) -> (not finite, H far, tilt far, over, singular)\n\nThe joint Newton "
-     "of PlyModel._solve_joint without held grippers, whole (joint_residual, the "
+     "went_over, held) -> (not finite, H far, tilt far, over, singular, released)\n\n"
+     "The joint Newton of PlyModel._solve_joint, whole, held grippers (local columns "
+     "held) included (joint_residual, the "
      "convergence test, joint_jacobian, each copy's solve by numpy's dgesv (set_dgesv), "
      "joint_update, up to newton steps): H, tilt, alive, done and went_over updated in "
      "place."},

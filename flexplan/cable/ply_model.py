@@ -76,11 +76,13 @@ JOINT_ACCEPT_STEP = 1e-7
 MAX_LOG_STEP = 1.0
 #: Largest Newton change of a gripper slope per step [-] (keeps Newton on one branch).
 MAX_TILT_STEP = 0.25
-#: The joint Newton without held grippers in one call of the kernel where it is built
-#: and numpy's own LAPACK solve is found for it (``_JointKernel.solve``, ``_numpy_dgesv``):
-#: the same steps bit for bit, ~250 us less per evaluation than the Python loop (three
-#: kernel calls and numpy's solve a step), which stays for held grippers, without the
-#: kernel, and as the reference the tests compare it with (False: the loop always).
+#: The joint Newton in one call of the kernel where it is built and numpy's own LAPACK
+#: solve is found for it (``_JointKernel.solve``, ``_numpy_dgesv``), with held grippers
+#: where numpy's own exp is found too (``beam.LOOPS_SET``: their update is the loop's
+#: ``_joint_update_numpy``, numpy's exp; without held grippers the loop's update is the
+#: kernel's, the C library's exp): the same steps bit for bit as the Python loop (three
+#: kernel calls and numpy's solve a step), which stays without the kernel and as the
+#: reference the tests compare it with (False: the loop always).
 FUSED_JOINT = True
 #: The diagonals' post-processing after the span samples in one call of the kernel
 #: (``_cbeam.diagonal_halves``) where it is built and numpy's own exp and log loops are
@@ -926,10 +928,13 @@ class PlyModel:
         kernel = (_JointKernel(self, lay, pat, span, rise, q, fe0, fe1, fabric, chord, taut,
                                log_excess, direction, d, pole, fresh_span, B)
                   if beam.USE_COMPILED else None)
-        if kernel is not None and not len(held_local) and FUSED_JOINT and _DGESV_SET:
-            # the whole loop in one call: the same steps and rules (the Python loop below
-            # holds grippers and is the reference the tests compare it with)
-            H, tilt = kernel.solve(H, tilt, alive, done, went_over, max_slope, tol_m, exits)
+        if (kernel is not None and FUSED_JOINT and _DGESV_SET
+                and (not len(held_local) or _LOOPS_SET)):
+            # the whole loop in one call, held grippers too (their update by numpy's own
+            # exp, as the loop's ``_joint_update_numpy``): the same steps and rules (the
+            # Python loop below is the reference the tests compare it with)
+            H, tilt = kernel.solve(H, tilt, alive, done, went_over, max_slope, tol_m, exits,
+                                   held_local)
         else:
             for _ in range(JOINT_NEWTON):
                 if kernel is not None:
@@ -1032,7 +1037,9 @@ class PlyModel:
                             H_new, tilt_new, went_over, small, max_slope, blocks
                             ) -> tuple[int, int, int, int]:
         """``_solve_joint``'s step after the stacked solve in numpy (``_JointKernel.update``
-        where built, without held grippers): the steps ``step`` ``(len(act), m)`` of the
+        where built, without held grippers: its exp is the C library's, which differs from
+        numpy's SIMD exp in the last bit of ~5% of values; the fused loop takes numpy's
+        exp where grippers are held): the steps ``step`` ``(len(act), m)`` of the
         copies ``act``; ``alive``, ``H_new`` / ``tilt_new`` (copies of ``H`` and the
         tilts), ``went_over`` and ``small`` (B,) in place. Returns (moving copies, H steps
         too long, tilt steps too long, copies over the tilt limit)."""
@@ -1852,8 +1859,8 @@ class _JointKernel:
     stacked residual and Jacobian (``_slopes``, ``joint_values``, the log length rows,
     ``_joint_residual``, ``_one_span_rows``, the sensitivities to the log variables,
     ``_joint_jacobian_numpy``) and, after the stacked solve, the step itself
-    (``_joint_update_numpy``), in its order, in three calls; without held grippers the
-    whole loop in one (``solve``). Holds the arrays fixed during one solve; the step's R,
+    (``_joint_update_numpy``), in its order, in three calls; or the whole loop in one
+    (``solve``). Holds the arrays fixed during one solve; the step's R,
     J and sensitivities are new arrays each step (the caller keeps or copies them)."""
 
     def __init__(self, model: PlyModel, lay: Layout, pat: _JointPattern, span, rise, q,
@@ -1904,10 +1911,10 @@ class _JointKernel:
                H_new: FloatArray, tilt_new: FloatArray, went_over: np.ndarray,
                small: np.ndarray, max_slope: float) -> tuple[int, int, int, int]:
         """The step after the stacked solve (``step`` ``(len(act), m)`` of the copies
-        ``act``), without held grippers: ``alive``, ``H_new`` / ``tilt_new`` (copies of
-        ``H`` and the tilts), ``went_over`` and ``small`` (B,) in place; ``max_slope``
-        the tilt limit's tangent [-]. Returns (moving copies, H steps too long, tilt
-        steps too long, copies over the tilt limit)."""
+        ``act``; a held gripper's step is that of its identity row): ``alive``, ``H_new`` /
+        ``tilt_new`` (copies of ``H`` and the tilts), ``went_over`` and ``small`` (B,) in
+        place; ``max_slope`` the tilt limit's tangent [-]. Returns (moving copies, H steps
+        too long, tilt steps too long, copies over the tilt limit)."""
         return _cbeam.joint_update(
             np.ascontiguousarray(step, dtype=float), np.ascontiguousarray(act, np.int64),
             alive, H, *self.fixed_u, H_new, tilt_new, went_over, small, self.m, self.n1,
@@ -1915,12 +1922,13 @@ class _JointKernel:
             JOINT_ACCEPT_STEP)
 
     def solve(self, H: FloatArray, tilt: FloatArray, alive: np.ndarray, done: np.ndarray,
-              went_over: np.ndarray, max_slope: float, tol_m: float, exits: Counter
-              ) -> tuple[FloatArray, FloatArray]:
-        """The joint Newton from ``H`` (n_s,) [N] and ``tilt`` (N, 2) [-], without held
-        grippers, whole (``_cbeam.joint_solve``: ``residual``, the convergence test,
-        ``jacobian``, each unfinished copy's solve, ``update``, up to ``JOINT_NEWTON``
-        steps, as ``_solve_joint``'s loop takes them; each copy's system by numpy's own
+              went_over: np.ndarray, max_slope: float, tol_m: float, exits: Counter,
+              held_local: np.ndarray) -> tuple[FloatArray, FloatArray]:
+        """The joint Newton from ``H`` (n_s,) [N] and ``tilt`` (N, 2) [-], whole
+        (``_cbeam.joint_solve``: ``residual``, the convergence test, ``jacobian``, each
+        unfinished copy's solve, ``update``, up to ``JOINT_NEWTON`` steps, as
+        ``_solve_joint``'s loop takes them, the held grippers' rows (local columns
+        ``held_local``) and ``_releases`` included; each copy's system by numpy's own
         dgesv, ``_numpy_dgesv``: the loop's steps bit for bit).
         ``alive``, ``done`` (B,) and ``went_over`` (N,) are updated in place, ``exits``
         counted; returns the last step's H and tilts (new arrays). ``tol_m``: the
@@ -1930,9 +1938,11 @@ class _JointKernel:
         counts = _cbeam.joint_solve(
             self.fixed_r, self.fixed_j, self.fixed_u, self.EI, self.scale, self.B, self.m,
             self.nc, self.N1, float(max_slope), MAX_LOG_STEP, MAX_TILT_STEP,
-            JOINT_ACCEPT_STEP, JOINT_NEWTON, float(tol_m), H, tilt, alive, done, went_over)
+            JOINT_ACCEPT_STEP, JOINT_NEWTON, float(tol_m), H, tilt, alive, done, went_over,
+            np.ascontiguousarray(held_local, dtype=np.int64))
         for name, n in zip(("not finite", "H step too long", "tilt step too long",
-                            "over the tilt limit", "singular"), counts, strict=True):
+                            "over the tilt limit", "singular", "hold released"), counts,
+                           strict=True):
             exits[name] += n
         return H, tilt
 

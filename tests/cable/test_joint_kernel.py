@@ -6,6 +6,7 @@ entries (numpy alone)."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -154,22 +155,32 @@ def test_the_kernels_step_is_numpys(monkeypatch, kit, cbeam):
         assert one_span, "Example 2's drape should meet grippers with one slack edge span"
 
 
-@pytest.mark.parametrize("kit", [("krogh2019-2d", "krogh2019-2d", 4),
-                                 ("krogh2019-3d", "krogh2019-ex2", 6)])
+@pytest.mark.parametrize("kit", [("krogh2019-2d", "krogh2019-2d", 4, None),
+                                 ("krogh2019-3d", "krogh2019-ex2", 6, None),
+                                 ("krogh2019-3d", "krogh2019-ex2", 3, 20.0)])
 def test_the_fused_joint_newton_takes_the_loops_steps_bit_for_bit(monkeypatch, kit, cbeam):
     """Along the same drapes, single evaluations and batches from the same warm starts:
     the joint Newton in one call (``_JointKernel.solve``, each copy's system by numpy's
     own dgesv) and the loop of the kernel's steps with numpy's solve give the same
-    evaluations, every bit, with the same exits."""
+    evaluations, every bit, with the same exits. With the bellows' tilt limit lowered to
+    20 deg, grippers are held at it: the fused loop's held update takes numpy's exp, as
+    the loop's ``_joint_update_numpy``."""
     if not pm._DGESV_SET:
         pytest.skip("numpy's dgesv not found: the joint Newton keeps its Python loop")
     monkeypatch.setattr(beam, "USE_COMPILED", True)
+    *kit, tilt_deg = kit
     problem, states = linear_states(*kit)
-    calls = []
+    if tilt_deg is not None:
+        if not pm._LOOPS_SET:
+            pytest.skip("numpy's exp loop not found: held grippers keep the Python loop")
+        grid = replace(problem.ply.grid, max_tilt=np.radians(tilt_deg))
+        problem = replace(problem, ply=replace(problem.ply, grid=grid))
+    calls, held = [], []
     solve = pm._JointKernel.solve
 
     def counting(self, *args):
         calls.append(self.B)
+        held.append(len(args[-1]))  # the held grippers' local columns
         return solve(self, *args)
 
     monkeypatch.setattr(pm._JointKernel, "solve", counting)
@@ -193,6 +204,8 @@ def test_the_fused_joint_newton_takes_the_loops_steps_bit_for_bit(monkeypatch, k
                 np.testing.assert_array_equal(getattr(e, name), getattr(r, name))
             compared += 1
     assert len(calls) > 10 and max(calls) > 1  # singles and batches went through it
+    if tilt_deg is not None:
+        assert sum(h > 0 for h in held) > 20  # with grippers held at the tilt limit
     assert compared > 20
 
 
@@ -239,11 +252,20 @@ def test_mismatched_arrays_are_refused(cbeam):
     jac = (f, b, f, i, i, f, i, i, i, np.zeros(0, dtype=np.int64),
            np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
     upd = (f, f, b, b, np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
-    state = (f.copy(), np.zeros(4), np.ones(1, bool), np.zeros(1, bool), np.zeros(2, bool))
+    none = np.zeros(0, dtype=np.int64)
+    state = (f.copy(), np.zeros(4), np.ones(1, bool), np.zeros(1, bool), np.zeros(2, bool),
+             none)
     with pytest.raises(ValueError, match="21 fixed arrays"):
         _cbeam.joint_solve((f,), jac, upd, 1.0, 1.0, 1, 3, 0, 2, 1.0, 1.0, 0.25, 1e-7, 10,
                            1e-9, *state)
-    state = (f.copy(), np.zeros(4), np.ones(2, bool), np.zeros(1, bool), np.zeros(2, bool))
+    state = (f.copy(), np.zeros(4), np.ones(2, bool), np.zeros(1, bool), np.zeros(2, bool),
+             none)
     with pytest.raises(ValueError, match="alive: 2 items, expected 1"):
+        _cbeam.joint_solve(fixed, jac, upd, 1.0, 1.0, 1, 3, 0, 2, 1.0, 1.0, 0.25, 1e-7, 10,
+                           1e-9, *state)
+    # a held column must be a tilt column of the copy's system (n1 <= column < m)
+    state = (f.copy(), np.zeros(4), np.ones(1, bool), np.zeros(1, bool), np.zeros(2, bool),
+             np.zeros(1, dtype=np.int64))
+    with pytest.raises(IndexError, match="held"):
         _cbeam.joint_solve(fixed, jac, upd, 1.0, 1.0, 1, 3, 0, 2, 1.0, 1.0, 0.25, 1e-7, 10,
                            1e-9, *state)
