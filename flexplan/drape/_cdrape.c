@@ -417,6 +417,142 @@ static PyObject *py_hinges(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+/* numpy's sum of a contiguous float64 row (``np.add.reduce``: pairwise, eight
+ * accumulators in blocks of up to 128, from 0.0 below 8 items) */
+static double pairwise_sum(const double *a, i64 n)
+{
+    if (n < 8) {
+        double res = 0.0;
+        for (i64 i = 0; i < n; ++i)
+            res += a[i];
+        return res;
+    }
+    if (n <= 128) {
+        double r[8];
+        for (int j = 0; j < 8; ++j)
+            r[j] = a[j];
+        i64 i = 8;
+        for (; i < n - (n % 8); i += 8)
+            for (int j = 0; j < 8; ++j)
+                r[j] += a[i + j];
+        double res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for (; i < n; ++i)
+            res += a[i];
+        return res;
+    }
+    i64 n2 = n / 2;
+    n2 -= n2 % 8;
+    return pairwise_sum(a, n2) + pairwise_sum(a + n2, n - n2);
+}
+
+/* linear_value(arrays, par, flags) -> f: ``_LinearDrapeObjective.value`` after its point
+ * (``_point``): the penetration, clearance, angle, compression, target and diagonal-sag
+ * terms in its order, each sum numpy's pairwise sum, with the front-alignment term
+ * (computed by the caller) added where it comes. arrays: (gap (K,), pts (K, 3), fronts
+ * (F, 3), cap (K,), angles (na,), compressed y (nc,), P (N, 3), free (nf,) int64, T_free
+ * (nf, 3), w (nf,), cross (ncr,)); par: (w_penetration, w_clearance, m, c_dist_mold,
+ * L_tol, smooth_length, smooth_angle^2, smooth_angle, w_compression, alignment term,
+ * w_diag_sag, c_diag_sag); flags: (clearance, compression, alignment, diagonals). */
+static PyObject *py_linear_value(PyObject *self, PyObject *args)
+{
+    PyObject *arr, *flg;
+    double par[12];
+    if (!PyArg_ParseTuple(args, "O!(dddddddddddd)O!", &PyTuple_Type, &arr, &par[0], &par[1],
+                          &par[2], &par[3], &par[4], &par[5], &par[6], &par[7], &par[8],
+                          &par[9], &par[10], &par[11], &PyTuple_Type, &flg))
+        return NULL;
+    if (PyTuple_GET_SIZE(arr) != 11 || PyTuple_GET_SIZE(flg) != 4) {
+        PyErr_SetString(PyExc_ValueError, "linear_value: 11 arrays and 4 flags");
+        return NULL;
+    }
+    int fl[4];
+    for (int j = 0; j < 4; ++j) {
+        fl[j] = PyObject_IsTrue(PyTuple_GET_ITEM(flg, j));
+        if (fl[j] < 0)
+            return NULL;
+    }
+    static const char *names[11] = {"gap", "pts", "fronts", "cap", "angles", "compressed",
+                                    "P", "free", "T_free", "w", "cross"};
+    Py_buffer v[11];
+    int got = 0;
+    for (; got < 11; ++got)
+        if (!get(PyTuple_GET_ITEM(arr, got), &v[got], 0, 8, names[got]))
+            break;
+    i64 K = got == 11 ? v[0].len / 8 : 0, F = got == 11 ? v[2].len / 24 : 0;
+    i64 na = got == 11 ? v[4].len / 8 : 0, nc = got == 11 ? v[5].len / 8 : 0;
+    i64 N = got == 11 ? v[6].len / 24 : 0, nf = got == 11 ? v[7].len / 8 : 0;
+    i64 ncr = got == 11 ? v[10].len / 8 : 0;
+    int ok = got == 11 && v[2].len % 24 == 0 && v[6].len % 24 == 0 && v[8].len == 24 * nf
+             && v[9].len == 8 * nf && (!fl[0] || (v[1].len == 24 * K && v[3].len == 8 * K));
+    const i64 *free = ok ? v[7].buf : NULL;
+    for (i64 i = 0; ok && i < nf; ++i)
+        if (free[i] < 0 || free[i] >= N)
+            ok = 0;
+    if (!ok) {
+        for (int i = 0; i < got; ++i)
+            PyBuffer_Release(&v[i]);
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "linear_value: sizes do not match");
+        return NULL;
+    }
+    const double *gap = v[0].buf, *pts = v[1].buf, *fronts = v[2].buf, *cap = v[3].buf;
+    const double *angles = v[4].buf, *comp = v[5].buf, *P = v[6].buf, *T = v[8].buf;
+    const double *w = v[9].buf, *cross = v[10].buf;
+    i64 nmax = K > na ? K : na;
+    nmax = nmax > nc ? nmax : nc;
+    nmax = nmax > nf ? nmax : nf;
+    nmax = nmax > ncr ? nmax : ncr;
+    double *t = PyMem_Malloc((size_t)(nmax + 1) * sizeof(double));
+    if (t == NULL) {
+        for (int i = 0; i < 11; ++i)
+            PyBuffer_Release(&v[i]);
+        return PyErr_NoMemory();
+    }
+    const double delta = par[5], two_delta = 2 * delta, half = 0.5 * delta;
+    double f;
+    Py_BEGIN_ALLOW_THREADS
+    for (i64 k = 0; k < K; ++k)
+        t[k] = hinge(0.0 + -1.0 * gap[k], delta, two_delta, half);
+    f = par[0] * pairwise_sum(t, K);
+    if (fl[0]) {
+        for (i64 k = 0; k < K; ++k) {
+            i64 at;
+            double d, raw, need = clearance_need(pts, fronts, F, k, cap[k], par[3], par[4], &d,
+                                                 &raw, &at);
+            t[k] = hinge(need - gap[k], delta, two_delta, half);
+        }
+        f += par[1] * (pairwise_sum(t, K) / par[2]);
+    }
+    for (i64 k = 0; k < na; ++k)
+        t[k] = sqrt(angles[k] * angles[k] + par[6]) - par[7];
+    f += pairwise_sum(t, na);
+    if (fl[1]) {
+        for (i64 k = 0; k < nc; ++k)
+            t[k] = np_max(-comp[k], 0.0);
+        f += par[8] * pairwise_sum(t, nc);
+    }
+    if (fl[2])
+        f += par[9];
+    for (i64 i = 0; i < nf; ++i) {
+        const double *p = P + 3 * free[i], *q = T + 3 * i;
+        double r0 = p[0] - q[0], r1 = p[1] - q[1], r2 = p[2] - q[2];
+        t[i] = w[i] * sqrt((r0 * r0 + r1 * r1) + r2 * r2);
+    }
+    f += pairwise_sum(t, nf);
+    if (fl[3]) {
+        i64 kept = 0;
+        for (i64 k = 0; k < ncr; ++k)
+            if (isfinite(cross[k]))
+                t[kept++] = hinge(par[11] + -1.0 * cross[k], delta, two_delta, half);
+        f += par[10] * pairwise_sum(t, kept);
+    }
+    Py_END_ALLOW_THREADS
+    PyMem_Free(t);
+    for (int i = 0; i < 11; ++i)
+        PyBuffer_Release(&v[i]);
+    return PyFloat_FromDouble(f);
+}
+
 /* constraint_rows(val, der, scale, lower, factor, own, two, other, axes, val_out,
  * jac_out): ``ConstraintSet.scaled`` from ``constraint_values``' val (m,) and der (m, 3):
  * val_out = val / scale (- lower where lower has m items), and the Jacobian (m, n) as
@@ -490,6 +626,12 @@ static PyObject *py_constraint_rows(PyObject *self, PyObject *args)
 }
 
 static PyMethodDef methods[] = {
+    {"linear_value", py_linear_value, METH_VARARGS,
+     "linear_value(arrays, par, flags) -> f\n\n_LinearDrapeObjective.value after its point: "
+     "arrays (gap, pts, fronts, cap, angles, compressed y, P, free, T_free, w, cross), par "
+     "(w_penetration, w_clearance, m, c_dist_mold, L_tol, smooth_length, smooth_angle^2, "
+     "smooth_angle, w_compression, alignment term, w_diag_sag, c_diag_sag), flags "
+     "(clearance, compression, alignment, diagonals)."},
     {"clearance_terms", py_clearance_terms, METH_VARARGS,
      "clearance_terms(points, gap, fronts, cap, out, c_dist, L_tol, delta): per sample the "
      "smoothed shortfall of the clearance rule (a), into out."},

@@ -94,6 +94,11 @@ UNCONVERGED_PENALTY = 10.0
 SMOOTH_LENGTH = 1e-4
 SMOOTH_SHEAR = 1e-3
 SMOOTH_ANGLE = 1e-3
+#: ``_LinearDrapeObjective.value``'s terms in one call of the drape kernel
+#: (``_cdrape.linear_value``: the same values bit for bit, numpy's pairwise sums; False:
+#: numpy and the kernel's pieces, the tests' reference).
+FUSED_LINEAR_VALUE = True
+_NO_VALUES = (np.zeros(0), np.zeros((0, 3)))
 
 
 #: Fabric [m] a landing gripper leaves beyond the mold section under each of its edge
@@ -441,6 +446,7 @@ class _LinearDrapeObjective:
         self.comp_idx = part["H"][0] + np.flatnonzero(lay.edge & ~ev0.taut[:n_e])
         self.cross_sl = slice(*part["crossover_gap"])
         self.free = cs.free
+        self.free_rows = np.ascontiguousarray(cs.free, dtype=np.int64)
         self.w = np.where(cs.active, s.w_target, s.w_target_near)
         self.T_free = drape.T[cs.free]
         self.lines = (drape._front_lines(ev0, cs.free)
@@ -472,6 +478,24 @@ class _LinearDrapeObjective:
         """``_Drape.objective`` of the linearized model at ``v`` [-]."""
         s = self.s
         P, y, gap, pts = self._point(v)
+        if FUSED_LINEAR_VALUE:  # the terms below in one kernel call, numpy's sums
+            align = 0.0
+            if self.lines:
+                total = 0.0
+                for g, o, d in self.lines:
+                    r = P[g, :2] - o
+                    total += math.hypot(r[0] * d[1] - r[1] * d[0], SMOOTH_LENGTH)
+                align = s.w_front_alignment * total
+            none = _NO_VALUES
+            return self.kernel.linear_value(
+                (gap, pts, self.fronts if self.clearance else none[1],
+                 self.cap if self.clearance else none[0], y[self.angle_sl],
+                 y[self.comp_idx] if s.w_compression else none[0], P, self.free_rows,
+                 self.T_free, self.w, none[0] if self.d.is_2d else y[self.cross_sl]),
+                (s.w_penetration, s.w_clearance, float(self.m), s.c_dist_mold, s.L_tol,
+                 SMOOTH_LENGTH, SMOOTH_ANGLE**2, SMOOTH_ANGLE, s.w_compression, align,
+                 s.w_diag_sag, s.c_diag_sag),
+                (self.clearance, bool(s.w_compression), bool(self.lines), not self.d.is_2d))
         f = s.w_penetration * float(self._hinges(gap, 0.0).sum())
         if self.clearance:  # (without samples the rule adds 0 to a sum that is >= 0)
             out = np.empty(len(gap))

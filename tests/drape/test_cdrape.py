@@ -264,3 +264,52 @@ def test_constraint_rows_refuses_sizes_that_do_not_match():
     bad[2] = np.ones(m + 1)
     with pytest.raises(ValueError, match="constraint_rows"):
         _cdrape.constraint_rows(*bad)
+
+
+def test_the_fused_linear_value_is_the_kernels_pieces(monkeypatch):
+    """``_cdrape.linear_value`` (``FUSED_LINEAR_VALUE``) against the value computed from
+    the kernel's pieces and numpy's sums at every call of Example 2's first iterations:
+    bit for bit."""
+    if inc.kernel_module() is None:
+        pytest.skip("built without a C compiler (or FLEXPLAN_COMPILED=0)")
+    problem = load_problem(ROOT / "molds/krogh2019-3d.yaml", ROOT / "plies/krogh2019-ex2.yaml")
+    problem = replace(problem, settings=replace(problem.settings, step_method="linearized",
+                                                max_iterations=25))
+    value = inc._LinearDrapeObjective.value
+    checked = [0]
+
+    def both(o, v):
+        monkeypatch.setattr(inc, "FUSED_LINEAR_VALUE", False)
+        want = value(o, v)
+        monkeypatch.setattr(inc, "FUSED_LINEAR_VALUE", True)
+        got = value(o, v)
+        assert got == want or (np.isnan(got) and np.isnan(want))
+        checked[0] += 1
+        return got
+
+    monkeypatch.setattr(inc._LinearDrapeObjective, "value", both)
+    inc.plan_drape(problem, workers=1)
+    assert checked[0] > 200
+
+
+def test_the_kernels_sums_are_numpys():
+    """The pairwise sum of ``linear_value`` (its target term alone: P = (x, 0, 0), targets
+    at 0, weights 1) equals numpy's ``sum`` for every length up to 600 and a few beyond."""
+    if inc.kernel_module() is None:
+        pytest.skip("built without a C compiler (or FLEXPLAN_COMPILED=0)")
+    k = inc.kernel_module()
+    rng = np.random.default_rng(8)
+    none, none3 = np.zeros(0), np.zeros((0, 3))
+    for n in [*range(1, 600), 1000, 4097]:
+        x = np.abs(rng.standard_normal(n)) * np.exp(rng.uniform(-20, 20, n))
+        P = np.zeros((n, 3))
+        P[:, 0] = x
+        f = k.linear_value((none, none3, none3, none, none, none, P,
+                            np.arange(n, dtype=np.int64), np.zeros((n, 3)), np.ones(n), none),
+                           (1.0, 1.0, 1.0, 0.0, 0.0, 1e-4, 1e-6, 1e-3, 0.0, 0.0, 1.0, 0.0),
+                           (False, False, False, False))
+        assert f == float(np.sum(x)), n
+    with pytest.raises(ValueError, match="sizes do not match"):
+        k.linear_value((none, none3, none3, none, none, none, np.zeros((2, 3)),
+                        np.array([5], dtype=np.int64), np.zeros((1, 3)), np.ones(1), none),
+                       (1.0,) * 12, (False,) * 4)
