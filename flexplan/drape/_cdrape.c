@@ -289,6 +289,25 @@ static double clearance_need(const double *pts, const double *fronts, i64 F, i64
     return (isnan(*raw) || *raw <= cap) ? *raw : cap; /* np.minimum */
 }
 
+/* The clearance rule's slopes at sample k (``_clearance_gradient``'s numpy, per sample):
+ * returns w h'(need - gap) / m, the derivative by the gap (with the sign the caller
+ * subtracts), and writes the derivative by the sample's point (3) */
+static double clearance_slope(const double *pts, const double *gap, const double *fronts,
+                              const double *cap, i64 F, i64 k, double c_dist, double L_tol,
+                              double delta, double w, double m, double *gp)
+{
+    i64 at;
+    double d, raw, need = clearance_need(pts, fronts, F, k, cap[k], c_dist, L_tol, &d, &raw,
+                                         &at);
+    double h = w * hinge_slope(need - gap[k], delta) / m;
+    double slope = (d > L_tol && raw < cap[k]) ? c_dist : 0.0;
+    double dd = d > 0.0 ? d : INFINITY, hs = h * slope;
+    const double *p = pts + 3 * k, *q = fronts + 3 * (at < 0 ? 0 : at);
+    for (int c = 0; c < 3; ++c)
+        gp[c] = at < 0 ? NAN : hs * ((p[c] - q[c]) / dd);
+    return h;
+}
+
 /* Buffers of the clearance calls: points (K, 3), gap (K,), fronts (F, 3), cap (K,), then
  * the outputs */
 static int clearance_buffers(PyObject *args, const char *name, int n_out, double *par,
@@ -363,18 +382,9 @@ static PyObject *py_clearance_slopes(PyObject *self, PyObject *args)
     double *h_out = view[4].buf, *gp = view[5].buf;
     const double c_dist = par[0], L_tol = par[1], delta = par[2], w = par[3], m = par[4];
     Py_BEGIN_ALLOW_THREADS
-    for (i64 k = 0; k < K; ++k) {
-        i64 at;
-        double d, raw, need = clearance_need(pts, fronts, F, k, cap[k], c_dist, L_tol, &d, &raw,
-                                             &at);
-        double h = w * hinge_slope(need - gap[k], delta) / m;
-        h_out[k] = h;
-        double slope = (d > L_tol && raw < cap[k]) ? c_dist : 0.0;
-        double dd = d > 0.0 ? d : INFINITY, hs = h * slope;
-        const double *p = pts + 3 * k, *q = fronts + 3 * (at < 0 ? 0 : at);
-        for (int c = 0; c < 3; ++c)
-            gp[3 * k + c] = at < 0 ? NAN : hs * ((p[c] - q[c]) / dd);
-    }
+    for (i64 k = 0; k < K; ++k)
+        h_out[k] = clearance_slope(pts, gap, fronts, cap, F, k, c_dist, L_tol, delta, w, m,
+                                   gp + 3 * k);
     Py_END_ALLOW_THREADS
     for (int i = 0; i < 6; ++i)
         PyBuffer_Release(&view[i]);
@@ -553,6 +563,111 @@ static PyObject *py_linear_value(PyObject *self, PyObject *args)
     return PyFloat_FromDouble(f);
 }
 
+/* linear_grad(arrays, index, par, flags): ``_LinearDrapeObjective.grad``'s derivatives
+ * by the model's outputs and by the positions, before the pull-back: gy (ny,) written
+ * (zeros, then the penetration and clearance slopes at the gaps, the clearance slopes at
+ * the points, the angle, compression and diagonal-sag slopes), the targets' term added
+ * to gP (N, 3) (which holds the alignment term already), numpy's arithmetic. arrays:
+ * (gap, pts, fronts, cap, angles, compressed y, cross, P, T_free, w, gy, gP); index:
+ * (gap rows, point rows (3 K), compressed rows, free grippers) int64; par: (w_penetration,
+ * smooth_length, c_dist_mold, L_tol, w_clearance, m, smooth_angle^2, -w_compression,
+ * -w_diag_sag, c_diag_sag, angle start, cross start); flags: (clearance, compression,
+ * diagonals). */
+static PyObject *py_linear_grad(PyObject *self, PyObject *args)
+{
+    PyObject *arr, *idx, *flg;
+    double par[12];
+    if (!PyArg_ParseTuple(args, "O!O!(dddddddddddd)O!", &PyTuple_Type, &arr, &PyTuple_Type,
+                          &idx, &par[0], &par[1], &par[2], &par[3], &par[4], &par[5], &par[6],
+                          &par[7], &par[8], &par[9], &par[10], &par[11], &PyTuple_Type, &flg))
+        return NULL;
+    if (PyTuple_GET_SIZE(arr) != 12 || PyTuple_GET_SIZE(idx) != 4
+            || PyTuple_GET_SIZE(flg) != 3) {
+        PyErr_SetString(PyExc_ValueError, "linear_grad: 12 arrays, 4 index arrays, 3 flags");
+        return NULL;
+    }
+    int fl[3];
+    for (int j = 0; j < 3; ++j) {
+        fl[j] = PyObject_IsTrue(PyTuple_GET_ITEM(flg, j));
+        if (fl[j] < 0)
+            return NULL;
+    }
+    Py_buffer v[16];
+    int got = 0;
+    for (; got < 16; ++got) {
+        PyObject *o = got < 12 ? PyTuple_GET_ITEM(arr, got) : PyTuple_GET_ITEM(idx, got - 12);
+        if (!get(o, &v[got], got == 10 || got == 11, 8, "linear_grad"))
+            break;
+    }
+    i64 K = 0, F = 0, na = 0, nc = 0, ncr = 0, N = 0, nf = 0, ny = 0;
+    int ok = got == 16;
+    if (ok) {
+        K = v[0].len / 8, F = v[2].len / 24, na = v[4].len / 8, nc = v[5].len / 8;
+        ncr = v[6].len / 8, N = v[7].len / 24, nf = v[15].len / 8, ny = v[10].len / 8;
+        i64 a0 = (i64)par[10], c0 = (i64)par[11];
+        ok = v[2].len % 24 == 0 && v[7].len % 24 == 0 && v[8].len == 24 * nf
+             && v[9].len == 8 * nf && v[11].len == 24 * N && v[12].len == 8 * K
+             && v[14].len == 8 * nc && a0 >= 0 && a0 + na <= ny && c0 >= 0 && c0 + ncr <= ny
+             && (!fl[0] || (v[1].len == 24 * K && v[3].len == 8 * K && v[13].len == 24 * K));
+        const i64 *rows[4] = {v[12].buf, v[13].buf, v[14].buf, v[15].buf};
+        i64 lens[4] = {K, fl[0] ? 3 * K : 0, nc, nf}, lims[4] = {ny, ny, ny, N};
+        for (int j = 0; ok && j < 4; ++j)
+            for (i64 i = 0; i < lens[j]; ++i)
+                if (rows[j][i] < 0 || rows[j][i] >= lims[j]) {
+                    ok = 0;
+                    break;
+                }
+    }
+    if (!ok) {
+        for (int i = 0; i < got; ++i)
+            PyBuffer_Release(&v[i]);
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "linear_grad: sizes do not match");
+        return NULL;
+    }
+    const double *gap = v[0].buf, *pts = v[1].buf, *fronts = v[2].buf, *cap = v[3].buf;
+    const double *angles = v[4].buf, *comp = v[5].buf, *cross = v[6].buf, *P = v[7].buf;
+    const double *T = v[8].buf, *w = v[9].buf;
+    double *gy = v[10].buf, *gP = v[11].buf;
+    const i64 *gi = v[12].buf, *pi = v[13].buf, *ci = v[14].buf, *free = v[15].buf;
+    const double delta = par[1];
+    const i64 a0 = (i64)par[10], c0 = (i64)par[11];
+    Py_BEGIN_ALLOW_THREADS
+    for (i64 j = 0; j < ny; ++j)
+        gy[j] = 0.0;
+    for (i64 k = 0; k < K; ++k)
+        gy[gi[k]] -= par[0] * hinge_slope(0.0 + -1.0 * gap[k], delta);
+    if (fl[0])
+        for (i64 k = 0; k < K; ++k) {
+            double dp[3];
+            gy[gi[k]] -= clearance_slope(pts, gap, fronts, cap, F, k, par[2], par[3], delta,
+                                         par[4], par[5], dp);
+            for (int c = 0; c < 3; ++c)
+                gy[pi[3 * k + c]] += dp[c];
+        }
+    for (i64 k = 0; k < na; ++k)
+        gy[a0 + k] = angles[k] / sqrt(angles[k] * angles[k] + par[6]);
+    if (fl[1])
+        for (i64 k = 0; k < nc; ++k)
+            gy[ci[k]] = comp[k] < 0.0 ? par[7] : 0.0;
+    for (i64 i = 0; i < nf; ++i) {
+        const double *p = P + 3 * free[i], *q = T + 3 * i;
+        double r[3] = {p[0] - q[0], p[1] - q[1], p[2] - q[2]};
+        double nr = sqrt((r[0] * r[0] + r[1] * r[1]) + r[2] * r[2]);
+        double coef = w[i] / (nr > 0.0 ? nr : INFINITY);
+        for (int c = 0; c < 3; ++c)
+            gP[3 * free[i] + c] += coef * r[c];
+    }
+    if (fl[2])
+        for (i64 k = 0; k < ncr; ++k)
+            gy[c0 + k] = isfinite(cross[k])
+                             ? par[8] * hinge_slope(par[9] + -1.0 * cross[k], delta) : 0.0;
+    Py_END_ALLOW_THREADS
+    for (int i = 0; i < 16; ++i)
+        PyBuffer_Release(&v[i]);
+    Py_RETURN_NONE;
+}
+
 /* constraint_rows(val, der, scale, lower, factor, own, two, other, axes, val_out,
  * jac_out): ``ConstraintSet.scaled`` from ``constraint_values``' val (m,) and der (m, 3):
  * val_out = val / scale (- lower where lower has m items), and the Jacobian (m, n) as
@@ -626,6 +741,10 @@ static PyObject *py_constraint_rows(PyObject *self, PyObject *args)
 }
 
 static PyMethodDef methods[] = {
+    {"linear_grad", py_linear_grad, METH_VARARGS,
+     "linear_grad(arrays, index, par, flags)\n\n_LinearDrapeObjective.grad's derivatives "
+     "by the model's outputs (gy, written) and the targets' term added to gP, before the "
+     "pull-back."},
     {"linear_value", py_linear_value, METH_VARARGS,
      "linear_value(arrays, par, flags) -> f\n\n_LinearDrapeObjective.value after its point: "
      "arrays (gap, pts, fronts, cap, angles, compressed y, P, free, T_free, w, cross), par "

@@ -94,11 +94,13 @@ UNCONVERGED_PENALTY = 10.0
 SMOOTH_LENGTH = 1e-4
 SMOOTH_SHEAR = 1e-3
 SMOOTH_ANGLE = 1e-3
-#: ``_LinearDrapeObjective.value``'s terms in one call of the drape kernel
-#: (``_cdrape.linear_value``: the same values bit for bit, numpy's pairwise sums; False:
-#: numpy and the kernel's pieces, the tests' reference).
+#: ``_LinearDrapeObjective.value``'s terms and ``grad``'s derivatives before the pull-back
+#: in one call of the drape kernel each (``_cdrape.linear_value``, ``linear_grad``: the
+#: same values bit for bit, numpy's pairwise sums; False: numpy and the kernel's pieces,
+#: the tests' reference).
 FUSED_LINEAR_VALUE = True
 _NO_VALUES = (np.zeros(0), np.zeros((0, 3)))
+_NO_ROWS = np.zeros(0, dtype=np.int64)
 
 
 #: Fabric [m] a landing gripper leaves beyond the mold section under each of its edge
@@ -447,6 +449,12 @@ class _LinearDrapeObjective:
         self.cross_sl = slice(*part["crossover_gap"])
         self.free = cs.free
         self.free_rows = np.ascontiguousarray(cs.free, dtype=np.int64)
+        # the rows of y the gradient kernel writes: the kept gaps, their points, the
+        # compressed spans' H (``linear_grad``)
+        at = np.arange(model.y0.size, dtype=np.int64)
+        self._rows = (np.ascontiguousarray(at[self.gap_at]),
+                      np.ascontiguousarray(at[self.pts_at]),
+                      np.ascontiguousarray(self.comp_idx, dtype=np.int64))
         self.w = np.where(cs.active, s.w_target, s.w_target_near)
         self.T_free = drape.T[cs.free]
         self.lines = (drape._front_lines(ev0, cs.free)
@@ -533,6 +541,25 @@ class _LinearDrapeObjective:
         back through the model (``_Linear.pullback``), times ``dg``."""
         s = self.s
         P, y, gap, pts = self._point(v)
+        if FUSED_LINEAR_VALUE:  # the derivatives below in one kernel call, then the same
+            gP = np.zeros_like(P, dtype=float)
+            for g, o, d in self.lines:
+                self.d._cross_gradient(P, g, o, d, s.w_front_alignment, gP)
+            gy = np.empty(self.model.y0.size)
+            none, rows = _NO_VALUES, self._rows
+            self.kernel.linear_grad(
+                (gap, pts, self.fronts if self.clearance else none[1],
+                 self.cap if self.clearance else none[0], y[self.angle_sl],
+                 y[self.comp_idx] if s.w_compression else none[0],
+                 none[0] if self.d.is_2d else y[self.cross_sl], P, self.T_free, self.w, gy,
+                 gP),
+                (rows[0], rows[1] if self.clearance else _NO_ROWS,
+                 rows[2] if s.w_compression else _NO_ROWS, self.free_rows),
+                (s.w_penetration, SMOOTH_LENGTH, s.c_dist_mold, s.L_tol, s.w_clearance,
+                 float(self.m), SMOOTH_ANGLE**2, -s.w_compression, -s.w_diag_sag,
+                 s.c_diag_sag, float(self.angle_sl.start), float(self.cross_sl.start)),
+                (self.clearance, bool(s.w_compression), not self.d.is_2d))
+            return self.dg * (self.model.J @ gy + self.cs.design(gP))
         gP = np.zeros_like(P, dtype=float)
         gy = np.zeros(self.model.y0.size)
         gi = self.gap_at

@@ -267,16 +267,16 @@ def test_constraint_rows_refuses_sizes_that_do_not_match():
 
 
 def test_the_fused_linear_value_is_the_kernels_pieces(monkeypatch):
-    """``_cdrape.linear_value`` (``FUSED_LINEAR_VALUE``) against the value computed from
-    the kernel's pieces and numpy's sums at every call of Example 2's first iterations:
-    bit for bit."""
+    """``_cdrape.linear_value`` and ``linear_grad`` (``FUSED_LINEAR_VALUE``) against the
+    value and gradient computed from the kernel's pieces and numpy at every call of
+    Example 2's first iterations: bit for bit."""
     if inc.kernel_module() is None:
         pytest.skip("built without a C compiler (or FLEXPLAN_COMPILED=0)")
     problem = load_problem(ROOT / "molds/krogh2019-3d.yaml", ROOT / "plies/krogh2019-ex2.yaml")
     problem = replace(problem, settings=replace(problem.settings, step_method="linearized",
                                                 max_iterations=25))
-    value = inc._LinearDrapeObjective.value
-    checked = [0]
+    value, grad = inc._LinearDrapeObjective.value, inc._LinearDrapeObjective.grad
+    checked = [0, 0]
 
     def both(o, v):
         monkeypatch.setattr(inc, "FUSED_LINEAR_VALUE", False)
@@ -287,9 +287,19 @@ def test_the_fused_linear_value_is_the_kernels_pieces(monkeypatch):
         checked[0] += 1
         return got
 
+    def both_grad(o, v):
+        monkeypatch.setattr(inc, "FUSED_LINEAR_VALUE", False)
+        want = grad(o, v)
+        monkeypatch.setattr(inc, "FUSED_LINEAR_VALUE", True)
+        got = grad(o, v)
+        np.testing.assert_array_equal(got, want)
+        checked[1] += 1
+        return got
+
     monkeypatch.setattr(inc._LinearDrapeObjective, "value", both)
+    monkeypatch.setattr(inc._LinearDrapeObjective, "grad", both_grad)
     inc.plan_drape(problem, workers=1)
-    assert checked[0] > 200
+    assert checked[0] > 200 and checked[1] > 100
 
 
 def test_the_kernels_sums_are_numpys():
@@ -313,3 +323,23 @@ def test_the_kernels_sums_are_numpys():
         k.linear_value((none, none3, none3, none, none, none, np.zeros((2, 3)),
                         np.array([5], dtype=np.int64), np.zeros((1, 3)), np.ones(1), none),
                        (1.0,) * 12, (False,) * 4)
+
+
+def test_the_gradient_kernel_refuses_mismatched_arrays():
+    if inc.kernel_module() is None:
+        pytest.skip("built without a C compiler (or FLEXPLAN_COMPILED=0)")
+    k = inc.kernel_module()
+    none, none3, rows = np.zeros(0), np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
+    P, gP, gy = np.zeros((2, 3)), np.zeros((2, 3)), np.zeros(4)
+    par = (1.0, 1e-4, 0.0, 0.0, 1.0, 1.0, 1e-6, -1.0, -1.0, 0.0, 0.0, 0.0)
+    arrays = (none, none3, none3, none, none, none, none, P, np.zeros((1, 3)), np.ones(1), gy,
+              gP)
+    k.linear_grad(arrays, (rows, rows, rows, np.array([1], dtype=np.int64)), par,
+                  (False, False, False))
+    np.testing.assert_array_equal(gy, 0.0)
+    for free in (np.array([2], dtype=np.int64), np.array([-1], dtype=np.int64)):
+        with pytest.raises(ValueError, match="sizes do not match"):  # a gripper past P
+            k.linear_grad(arrays, (rows, rows, rows, free), par, (False, False, False))
+    with pytest.raises(ValueError, match="sizes do not match"):  # angles past y
+        k.linear_grad(arrays, (rows, rows, rows, np.array([1], dtype=np.int64)),
+                      (*par[:10], 5.0, 0.0), (False, False, False))
