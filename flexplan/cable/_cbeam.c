@@ -2200,6 +2200,65 @@ static PyObject *py_general_shape(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+/* fit_samples((A, B, P, c1, c2, k, kl, span, t, ends, direction, s0, fabric), (points,
+ * s)): ``PlyModel._hang``'s samples and fabric coordinates of an all-tension shape from
+ * its own coefficients (``_tension_z``: numpy's exp by its loop), as ``span_samples``
+ * takes them. */
+static PyObject *py_fit_samples(PyObject *self, PyObject *args)
+{
+    PyObject *in, *outs;
+    if (!PyArg_ParseTuple(args, "O!O!", &PyTuple_Type, &in, &PyTuple_Type, &outs))
+        return NULL;
+    if (PyTuple_GET_SIZE(in) != 13 || PyTuple_GET_SIZE(outs) != 2) {
+        PyErr_SetString(PyExc_ValueError, "fit_samples: 13 input and 2 output arrays");
+        return NULL;
+    }
+    if (np_exp_fn == NULL) {
+        PyErr_SetString(PyExc_RuntimeError, "fit_samples: no loops (set_loops)");
+        return NULL;
+    }
+    static const char *names[8] = {"A", "B", "P", "c1", "c2", "k", "kl", "span"};
+    bufs_t b = {.got = 0};
+    const double *c[8], *tt, *ends, *dir, *s0, *fabric;
+    double *pts, *sv;
+    Py_ssize_t n, m;
+    int ok = take(&b, PyTuple_GET_ITEM(in, 0), 'd', -1, 0, names[0], &c[0], &n);
+    for (int j = 1; ok && j < 8; ++j)
+        ok = take(&b, PyTuple_GET_ITEM(in, j), 'd', n, 0, names[j], &c[j], NULL);
+    ok = ok && take(&b, PyTuple_GET_ITEM(in, 8), 'd', -1, 0, "t", &tt, &m) && m >= 2 &&
+         take(&b, PyTuple_GET_ITEM(in, 9), 'd', 6 * n, 0, "ends", &ends, NULL) &&
+         take(&b, PyTuple_GET_ITEM(in, 10), 'd', 2 * n, 0, "direction", &dir, NULL) &&
+         take(&b, PyTuple_GET_ITEM(in, 11), 'd', n, 0, "s0", &s0, NULL) &&
+         take(&b, PyTuple_GET_ITEM(in, 12), 'd', n, 0, "fabric", &fabric, NULL) &&
+         take(&b, PyTuple_GET_ITEM(outs, 0), 'd', 3 * m * n, 1, "points", &pts, NULL) &&
+         take(&b, PyTuple_GET_ITEM(outs, 1), 'd', m * n, 1, "s", &sv, NULL);
+    if (!ok) {
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "fit_samples: t needs 2 samples or more");
+        release_all(&b);
+        return NULL;
+    }
+    double *work = PyMem_Malloc((size_t)(4 * m * n + 1) * sizeof(double));
+    if (work == NULL) {
+        release_all(&b);
+        return PyErr_NoMemory();
+    }
+    double *ex = work, *eo = ex + 2 * m * n;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < n; ++i)
+        z_arguments(tt, m, c[7][i], c[5][i], c[6][i], ex + 2 * m * i);
+    np_loop(np_exp_fn, np_exp_data, ex, eo, 2 * m * n);
+    for (Py_ssize_t i = 0; i < n; ++i) {
+        const double co[6] = {c[0][i], c[1][i], c[2][i], c[3][i], c[4][i], c[5][i]};
+        span_samples(tt, m, c[7][i], co, eo + 2 * m * i, ends + 6 * i, dir + 2 * i, s0[i],
+                     fabric[i], pts + 3 * m * i, sv + m * i);
+    }
+    Py_END_ALLOW_THREADS
+    PyMem_Free(work);
+    release_all(&b);
+    Py_RETURN_NONE;
+}
+
 /* ---- the diagonals' post-processing of one evaluation (Fig. 11) ----
  *
  * ``PlyModel._postprocess_diagonals`` from its span samples to the re-hung halves, when
@@ -2434,6 +2493,10 @@ static PyMethodDef methods[] = {
     {"numpy_loop", py_numpy_loop, METH_VARARGS,
      "numpy_loop(which, x, out)\n\nout = exp(x) (which 0) or log(x) (1) by the loops of "
      "set_loops (their check)."},
+    {"fit_samples", py_fit_samples, METH_VARARGS,
+     "fit_samples((A, B, P, c1, c2, k, kl, span, t, ends, direction, s0, fabric), (points, "
+     "s))\n\nPlyModel._hang's samples and fabric coordinates of all-tension shapes from "
+     "their coefficients (_tension_z, numpy's exp)."},
     {"general_shape", py_general_shape, METH_VARARGS,
      "general_shape(inputs, outputs, any_compression, rtol)\n\nbeam._solve's general closed "
      "form of real cables of given regimes: inputs (regime, span, rise, q, EI, H, slope0, "

@@ -645,6 +645,24 @@ class PlyModel:
              lay.s0, fabric, self._t), out, float(self.material.mg), EI)
         return out if done else None
 
+    def _fit_samples(self, lay, ends, fabric, direction, shape):
+        """``_hang``'s samples, fabric coordinates, end slopes and shears of an all-tension
+        shape (its fit kept: ``_tension_z``) by ``_cbeam.fit_samples`` (numpy's exp), the
+        end values by numpy as before; None where it does not apply."""
+        if not (FUSED_GENERAL and shape._fit is not None and beam.USE_COMPILED
+                and beam.LOOPS_SET
+                and all(v.dtype == np.float64 for v in (shape.A, shape.B, shape.P, shape.c1,
+                                                         shape.c2, shape.k))):
+            return None
+        n, m = shape.n, self.samples
+        pts, s_abs = np.empty((n, m, 3)), np.empty((n, m))
+        f64 = np.ascontiguousarray
+        _cbeam.fit_samples(
+            (*(f64(v, dtype=float) for v in (shape.A, shape.B, shape.P, shape.c1, shape.c2,
+                                              shape.k, shape._fit.kl, shape.span)),
+             self._t, f64(ends), f64(direction), lay.s0, fabric), (pts, s_abs))
+        return pts, s_abs, shape.end_slopes(), shape.end_shears()
+
     def _general_samples(self, lay, ends, fabric, direction, shape):
         """``_hang``'s samples, fabric coordinates, end slopes and shears of a shape of the
         general closed form by ``_cbeam.general_values`` (the numpy expressions, numpy's
@@ -675,7 +693,8 @@ class PlyModel:
                 rise = ends[:, 1, 2] - ends[:, 0, 2]
                 shape = self._shape(lay, span, rise, fabric, direction, H, tilt, taut,
                                     lay.is_fixed)
-            sampled = self._general_samples(lay, ends, fabric, direction, shape)
+            sampled = (self._general_samples(lay, ends, fabric, direction, shape)
+                       or self._fit_samples(lay, ends, fabric, direction, shape))
         if sampled is not None:
             pts, s_abs, end_slopes, end_shears = sampled
         else:

@@ -409,3 +409,18 @@ def test_an_answer_out_of_tension_is_the_general_paths_own(monkeypatch, seed, cb
             np.testing.assert_array_equal(getattr(got.shape, f), getattr(want.shape, f),
                                           err_msg=f)
     assert shortcuts >= 2
+
+
+@pytest.mark.parametrize("kit", [("krogh2019-3d", "krogh2019-ex1", 4),
+                                 ("dome", "dome-3x3", 5)])
+def test_the_given_shapes_samples_are_numpys(monkeypatch, kit, cbeam):
+    """Shapes given by the nested solve or built after the joint Newton, of the general
+    closed form (``_cbeam.general_values``) or all in tension with their fit
+    (``_cbeam.fit_samples``): the evaluations equal numpy's sampling (``FUSED_GENERAL``
+    off), every bit, along two drapes, singles and batches."""
+    monkeypatch.setattr(beam, "USE_COMPILED", True)
+    problem, states = linear_states(*kit)
+    compared, answered = _compare(monkeypatch, problem, states, np.random.default_rng(13),
+                                  "FUSED_GENERAL", "_fit_samples")
+    assert compared > 40
+    assert sum(answered) >= 5  # fit shapes met and sampled by the kernel
