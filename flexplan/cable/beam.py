@@ -46,7 +46,6 @@ import ctypes
 import functools
 import logging
 import math
-import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -54,6 +53,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from flexplan.compiled import compiled_allowed
 from flexplan.constants import (
     BRANCH_MARGIN,
     CRITICAL_LOAD_RTOL,
@@ -1798,13 +1798,7 @@ except ImportError:  # an install without one: the numpy path, the same to ~1e-1
 #: read at import). Its round-off sends the optimizer down other paths than numpy's (the
 #: same model to ~1e-13), so a plan.json says which one made it
 #: (``diagnostics.compiled_kernel``); the default since session 22 (README, Performance).
-_SWITCHED_OFF = ("0", "false", "no", "off")
-
-
-def compiled_allowed() -> bool:
-    """Whether ``FLEXPLAN_COMPILED`` leaves the compiled kernels on (the cable model's
-    here, the drape constraints' in ``flexplan.drape.constraints``)."""
-    return os.environ.get("FLEXPLAN_COMPILED", "1").strip().lower() not in _SWITCHED_OFF
+#: The switch is ``flexplan.compiled.compiled_allowed``, shared with the other kernels.
 
 
 def _ufunc_loop(uf: np.ufunc) -> tuple[int, int] | None:

@@ -13,7 +13,7 @@ from functools import cached_property
 
 import numpy as np
 
-from flexplan.cable.beam import compiled_allowed
+from flexplan.compiled import compiled_allowed
 from flexplan.drape.settings import DrapeSettings
 from flexplan.geometry.polynomial import PolynomialSurface
 from flexplan.geometry.surface import FloatArray, Surface
@@ -358,9 +358,10 @@ class ConstraintSet:
         surf = self.surface
         if cdrape is None or not isinstance(surf, PolynomialSurface):
             return None
-        schemes = [surf.horner_rows(dx, dy) for dx, dy in ((0, 0), (1, 0), (0, 1))]
-        if schemes[0] is None:
+        packed = surf.packed_schemes(((0, 0), (1, 0), (0, 1)))
+        if packed is None:
             return None
+        h_int, h_coef = packed
         s = self.settings
         nf = len(self.free)
         segs = self.segments
@@ -371,8 +372,6 @@ class ConstraintSet:
             ga = b_grip = row_seg = row_kind = np.zeros(0, dtype=int)
             point = np.zeros((0, 3))
             length = c_max = c_min = np.zeros(0)
-        h_int = np.concatenate([[len(rows), *(len(r) for r in rows)] for rows in schemes])
-        h_coef = np.array([c for rows in schemes for r in rows for c in r], dtype=float)
         m = self._rows[-1][2].stop
         ints = np.concatenate([
             [len(self.base), nf, len(self.flat), len(self._cone_rows), len(segs),

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import os
 import re
 from collections.abc import Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from flexplan.compiled import compiled_allowed
 from flexplan.geometry.surface import FloatArray, Surface, as_xy
 
 #: The Horner kernel (``_cpoly.c``) where it is built, else None: the same values as
@@ -18,7 +18,7 @@ try:
     from flexplan.geometry import _cpoly
 except ImportError:  # an install without a C compiler: the numpy and Python schemes
     _cpoly = None
-if os.environ.get("FLEXPLAN_COMPILED", "1").strip().lower() in ("0", "false", "no", "off"):
+if not compiled_allowed():
     _cpoly = None
 
 _FACTOR = re.compile(r"^\s*([xy])\s*(?:(?:\^|\*\*)\s*(\d+))?\s*$")
@@ -119,14 +119,23 @@ class PolynomialSurface(Surface):
             h = self._horners[(dx, dy)] = _Horner(self.terms, dx, dy)
         return h
 
-    def _pack(self, orders: tuple[tuple[int, int], ...]) -> tuple[np.ndarray, np.ndarray]:
-        """The Horner schemes of ``orders`` as ``_cpoly.derivatives`` reads them: an int64
+    def packed_schemes(self, orders: tuple[tuple[int, int], ...]
+                       ) -> tuple[np.ndarray, np.ndarray] | None:
+        """The Horner schemes of ``orders`` ``((dx, dy), ...)`` as the compiled kernels read
+        them (``_cpoly``, and ``_cdrape`` through ``ConstraintSet._kernel``): an int64
         array (per scheme its number of rows, then each row's length) and the float64
-        coefficients in order."""
-        schemes = [self._horner(dx, dy).rows for dx, dy in orders]
-        ints = [v for rows in schemes for v in (len(rows), *(len(r) for r in rows))]
-        coef = [c for rows in schemes for r in rows for c in r]
-        return np.array(ints, dtype=np.int64), np.array(coef, dtype=float)
+        coefficients in order (``_Horner.rows`` flattened); cached; None for a polynomial
+        evaluated in general form (negative exponents)."""
+        if self._general:
+            return None
+        packed = self._packed.get(orders)
+        if packed is None:
+            schemes = [self._horner(dx, dy).rows for dx, dy in orders]
+            ints = [v for rows in schemes for v in (len(rows), *(len(r) for r in rows))]
+            coef = [c for rows in schemes for r in rows for c in r]
+            packed = self._packed[orders] = (np.array(ints, dtype=np.int64),
+                                             np.array(coef, dtype=float))
+        return packed
 
     def _derivatives(self, xy: ArrayLike, orders: tuple[tuple[int, int], ...]) -> FloatArray:
         """The partial derivatives d^(dx+dy) h / dx^dx dy^dy for ``orders`` ``((dx, dy), ...)``
@@ -135,9 +144,7 @@ class PolynomialSurface(Surface):
             return self._general_derivatives(xy, orders)
         p = as_xy(xy)
         if _cpoly is not None and p.shape[1] == 2:
-            packed = self._packed.get(orders)
-            if packed is None:
-                packed = self._packed[orders] = self._pack(orders)
+            packed = self.packed_schemes(orders)
             out = np.empty((len(p), len(orders)))
             _cpoly.derivatives(packed[0], packed[1], np.ascontiguousarray(p), out)
             return out
@@ -171,9 +178,7 @@ class PolynomialSurface(Surface):
         p = as_xy(xy)
         if _cpoly is None or self._general or p.shape[1] != 2:
             return super().normal(p)
-        packed = self._packed.get(_GRADIENT)
-        if packed is None:
-            packed = self._packed[_GRADIENT] = self._pack(_GRADIENT)
+        packed = self.packed_schemes(_GRADIENT)
         out = np.empty((len(p), 3))
         _cpoly.normals(packed[0], packed[1], np.ascontiguousarray(p), out)
         return out
