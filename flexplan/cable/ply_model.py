@@ -86,7 +86,7 @@ MAX_TILT_STEP = 0.25
 FUSED_JOINT = True
 #: The diagonals' post-processing after the span samples in one call of the kernel
 #: (``_cbeam.diagonal_halves``) where it is built and numpy's own exp and log loops are
-#: found for it (``_numpy_loops``): the same halves bit for bit, some 250 us less per
+#: found for it (``beam._numpy_loops``): the same halves bit for bit, some 250 us less per
 #: single evaluation of a 3x2 ply (False: the numpy code always, the tests' reference).
 FUSED_HALVES = True
 #: A joint Newton's answer sampled by the kernel (``_cbeam.tension_hang``) where it is
@@ -633,9 +633,9 @@ class PlyModel:
         end slopes and end shears ``(n_s, 2)`` of a joint Newton's answer ``sol`` (its
         shape deferred, ``_fused_hang``) by ``_cbeam.tension_hang``; None where a span is
         not in tension (the caller builds the shape, ``_shape``)."""
-        EI = self.material.EI
-        if not (isinstance(EI, float) and 0.0 < EI < np.inf):
-            return None  # (``_ready_cables``: the general input handling)
+        EI = self._kernel_EI()
+        if EI is None:
+            return None
         n, m = len(span), self.samples
         out = (np.empty((n, m, 3)), np.empty((n, m)), np.empty((n, 2)), np.empty((n, 2)))
         done = _cbeam.tension_hang(
@@ -948,7 +948,7 @@ class PlyModel:
                                log_excess, direction, d, pole, fresh_span, B)
                   if beam.USE_COMPILED else None)
         if (kernel is not None and FUSED_JOINT and _DGESV_SET
-                and (not len(held_local) or _LOOPS_SET)):
+                and (not len(held_local) or beam.LOOPS_SET)):
             # the whole loop in one call, held grippers too (their update by numpy's own
             # exp, as the loop's ``_joint_update_numpy``): the same steps and rules (the
             # Python loop below is the reference the tests compare it with)
@@ -1552,14 +1552,21 @@ class PlyModel:
             lay.cache["diagonals"] = out
         return out
 
+    def _kernel_EI(self) -> float | None:
+        """The material's EI [N m^2] for the sampling kernels, None where it is no finite
+        positive float (``beam._ready_cables`` would send it to the general input handling,
+        which the kernels do not repeat)."""
+        EI = self.material.EI
+        return EI if isinstance(EI, float) and 0.0 < EI < np.inf else None
+
     def _fused_halves(self, lay, P, tilt, pts, s_abs, fabric, i02, i13, guess):
         """``_postprocess_diagonals``'s answer by ``_cbeam.diagonal_halves`` from the
         halves' warm start ``guess`` [N], or None where the halves' length solve leaves
         ``solve_length``'s warm path (the numpy code then takes the general one)."""
         mat = self.material
-        EI = mat.EI
-        if not (isinstance(EI, float) and 0.0 < EI < np.inf):
-            return None  # (``_ready_cables``: the general input handling)
+        EI = self._kernel_EI()
+        if EI is None:
+            return None
         n_c, m = len(i02), self.samples
         n_add = 2 * n_c
         lo = np.empty(n_c, dtype=np.int64)
@@ -1605,7 +1612,7 @@ class PlyModel:
         guess = self._warm_halves.get(key)
         if guess is not None and len(guess) != 2 * n_c:
             guess = None
-        if guess is not None and FUSED_HALVES and _LOOPS_SET and beam.USE_COMPILED:
+        if guess is not None and FUSED_HALVES and beam.LOOPS_SET and beam.USE_COMPILED:
             out = self._fused_halves(lay, P, tilt, pts, s_abs, fabric, i02, i13, guess)
             if out is not None:
                 self._warm_halves[key] = out[3]["H"].copy()
@@ -1859,15 +1866,12 @@ if _DGESV is not None:
 _DGESV_SET = _DGESV is not None
 
 
-#: whether ``_cbeam`` calls numpy's own exp and log (``FUSED_HALVES``; ``beam._numpy_loops``)
-_LOOPS_SET = beam.LOOPS_SET
-_ufunc_loop = beam._ufunc_loop
 
 
 def _fused_hang() -> bool:
     """Whether a joint Newton's answer is left without its shape for ``_hang`` to sample
     by the kernel (``FUSED_HANG``)."""
-    return FUSED_HANG and _LOOPS_SET and beam.USE_COMPILED
+    return FUSED_HANG and beam.LOOPS_SET and beam.USE_COMPILED
 #: (k L)^2 of the first pole by the number of prescribed-slope ends (``beam._first_pole``)
 _BRANCH1_KL2 = tuple(float(v) for v in beam._BRANCH1_KL2)
 

@@ -2,7 +2,7 @@
 post-processing (``_cbeam.diagonal_halves``, ``PlyModel._fused_halves``; numpy:
 ``_postprocess_diagonals`` with ``FUSED_HALVES`` off), the samples of a joint Newton's
 answer (``_cbeam.tension_hang``, ``PlyModel._fused_samples``; numpy: ``_shape`` and
-``_hang`` with ``FUSED_HANG`` off), and the numpy loops they call (``_ufunc_loop``,
+``_hang`` with ``FUSED_HANG`` off), and the numpy loops they call (``beam._ufunc_loop``,
 ``_numpy_loops``): every bit, or the numpy code where a kernel declines."""
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from tests.cable.test_warm_and_batch import linear_states
 @pytest.fixture
 def cbeam():
     cb = pytest.importorskip("flexplan.cable._cbeam", reason="built without a C compiler")
-    if not pm._LOOPS_SET:
+    if not beam.LOOPS_SET:
         pytest.skip("numpy's exp and log loops not found: the numpy post-processing stays")
     return cb
 
@@ -176,8 +176,8 @@ def test_numpys_loops_are_read_from_the_ufuncs(cbeam):
         for v in arg[:300]:
             cbeam.numpy_loop(which, np.array([v]), one)
             assert one[0] == uf(v)
-    assert pm._ufunc_loop(np.add) is None  # two arguments
-    assert pm._ufunc_loop(np.exp) != pm._ufunc_loop(np.log)
+    assert beam._ufunc_loop(np.add) is None  # two arguments
+    assert beam._ufunc_loop(np.exp) != beam._ufunc_loop(np.log)
     with pytest.raises(ValueError, match="out: 3 items, expected 2"):
         cbeam.numpy_loop(0, np.zeros(2), np.zeros(3))
 

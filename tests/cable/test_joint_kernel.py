@@ -171,7 +171,7 @@ def test_the_fused_joint_newton_takes_the_loops_steps_bit_for_bit(monkeypatch, k
     *kit, tilt_deg = kit
     problem, states = linear_states(*kit)
     if tilt_deg is not None:
-        if not pm._LOOPS_SET:
+        if not beam.LOOPS_SET:
             pytest.skip("numpy's exp loop not found: held grippers keep the Python loop")
         grid = replace(problem.ply.grid, max_tilt=np.radians(tilt_deg))
         problem = replace(problem, ply=replace(problem.ply, grid=grid))
