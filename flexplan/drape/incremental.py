@@ -127,6 +127,17 @@ def _hinge(x: FloatArray, delta: float) -> FloatArray:
     return np.where(x <= 0.0, 0.0, np.where(x < delta, x * x / (2 * delta), x - 0.5 * delta))
 
 
+def _line_distances(P: FloatArray, lines) -> float:
+    """Sum of the plan-view distances [m] of grippers to lines, each smoothed at zero
+    (hypot with ``SMOOTH_LENGTH``): ``lines`` of (gripper, origin (2,), unit direction
+    (2,)) as ``_Drape._front_lines`` gives them, positions ``P`` ``(N, 3)`` [m]."""
+    total = 0.0
+    for g, o, d in lines:
+        r = P[g, :2] - o
+        total += math.hypot(r[0] * d[1] - r[1] * d[0], SMOOTH_LENGTH)
+    return total
+
+
 def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
     """``idx`` (1-D) as the slice it equals when it is a run of consecutive indices (a
     view, not a copy, where it indexes), else ``idx`` itself."""
@@ -487,19 +498,11 @@ class _LinearDrapeObjective:
         s = self.s
         P, y, gap, pts = self._point(v)
         if FUSED_LINEAR_VALUE:  # the terms below in one kernel call, numpy's sums
-            align = 0.0
-            if self.lines:
-                total = 0.0
-                for g, o, d in self.lines:
-                    r = P[g, :2] - o
-                    total += math.hypot(r[0] * d[1] - r[1] * d[0], SMOOTH_LENGTH)
-                align = s.w_front_alignment * total
-            none = _NO_VALUES
+            align = s.w_front_alignment * _line_distances(P, self.lines) if self.lines else 0.0
+            fronts, cap, angles, comp, cross = self._kernel_inputs(y)
             return self.kernel.linear_value(
-                (gap, pts, self.fronts if self.clearance else none[1],
-                 self.cap if self.clearance else none[0], y[self.angle_sl],
-                 y[self.comp_idx] if s.w_compression else none[0], P, self.free_rows,
-                 self.T_free, self.w, none[0] if self.d.is_2d else y[self.cross_sl]),
+                (gap, pts, fronts, cap, angles, comp, P, self.free_rows, self.T_free, self.w,
+                 cross),
                 (s.w_penetration, s.w_clearance, float(self.m), s.c_dist_mold, s.L_tol,
                  SMOOTH_LENGTH, SMOOTH_ANGLE**2, SMOOTH_ANGLE, s.w_compression, align,
                  s.w_diag_sag, s.c_diag_sag),
@@ -515,11 +518,7 @@ class _LinearDrapeObjective:
         if s.w_compression:
             f += s.w_compression * float(np.maximum(-y[self.comp_idx], 0.0).sum())
         if self.lines:
-            total = 0.0
-            for g, o, d in self.lines:
-                r = P[g, :2] - o
-                total += math.hypot(r[0] * d[1] - r[1] * d[0], SMOOTH_LENGTH)
-            f += s.w_front_alignment * total
+            f += s.w_front_alignment * _line_distances(P, self.lines)
         r = P[self.free] - self.T_free
         f += float((self.w * np.sqrt(np.add.reduce(r * r, axis=1))).sum())  # norm's sum
         if not self.d.is_2d:
@@ -527,6 +526,16 @@ class _LinearDrapeObjective:
             gaps = cross[np.isfinite(cross)]
             f += s.w_diag_sag * float(self._hinges(gaps, s.c_diag_sag).sum())
         return float(f)
+
+    def _kernel_inputs(self, y: FloatArray) -> tuple[FloatArray, ...]:
+        """What ``linear_value`` and ``linear_grad`` read of the model's outputs ``y`` besides
+        the gaps and points: the clearance rule's fronts and caps, the front angles, the
+        compressed spans' H, the crossover gaps (empty where a term is off)."""
+        none, s = _NO_VALUES, self.s
+        return (self.fronts if self.clearance else none[1],
+                self.cap if self.clearance else none[0], y[self.angle_sl],
+                y[self.comp_idx] if s.w_compression else none[0],
+                none[0] if self.d.is_2d else y[self.cross_sl])
 
     def _hinges(self, x: FloatArray, shift: float, slope: bool = False) -> FloatArray:
         """``_hinge(shift - x, SMOOTH_LENGTH)`` (or ``_hinge_slope``) by the kernel: the
@@ -546,13 +555,10 @@ class _LinearDrapeObjective:
             for g, o, d in self.lines:
                 self.d._cross_gradient(P, g, o, d, s.w_front_alignment, gP)
             gy = np.empty(self.model.y0.size)
-            none, rows = _NO_VALUES, self._rows
+            rows = self._rows
+            fronts, cap, angles, comp, cross = self._kernel_inputs(y)
             self.kernel.linear_grad(
-                (gap, pts, self.fronts if self.clearance else none[1],
-                 self.cap if self.clearance else none[0], y[self.angle_sl],
-                 y[self.comp_idx] if s.w_compression else none[0],
-                 none[0] if self.d.is_2d else y[self.cross_sl], P, self.T_free, self.w, gy,
-                 gP),
+                (gap, pts, fronts, cap, angles, comp, cross, P, self.T_free, self.w, gy, gP),
                 (rows[0], rows[1] if self.clearance else _NO_ROWS,
                  rows[2] if s.w_compression else _NO_ROWS, self.free_rows),
                 (s.w_penetration, SMOOTH_LENGTH, s.c_dist_mold, s.L_tol, s.w_clearance,
@@ -833,11 +839,7 @@ class _Drape:
         """Sum over the edge spans from a contact front to a free gripper of the plan-view
         distance of the gripper to the line from the front to its target [m], smoothed
         at zero (``SMOOTH_LENGTH``)."""
-        total = 0.0
-        for g, o, d in self._front_lines(ev, free):
-            r = P[g, :2] - o
-            total += math.hypot(r[0] * d[1] - r[1] * d[0], SMOOTH_LENGTH)
-        return total
+        return _line_distances(P, self._front_lines(ev, free))
 
     def _front_lines(self, ev: PlyEvaluation, free: np.ndarray
                      ) -> list[tuple[int, FloatArray, FloatArray]]:
