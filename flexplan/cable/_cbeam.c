@@ -49,6 +49,11 @@
 #define MAX_PANELS 1024.0       /* beam._MAX_PANELS */
 #define COMPLEX_STEP 1e-20      /* beam._COMPLEX_STEP */
 #define CRITICAL_LOAD_RTOL 1e-12 /* constants.CRITICAL_LOAD_RTOL */
+#define LENGTH_RTOL 1e-9        /* constants.LENGTH_RTOL */
+#define LENGTH_SOLVE_RTOL 1e-12 /* constants.LENGTH_SOLVE_RTOL */
+#define BRANCH_MARGIN 1e-3      /* constants.BRANCH_MARGIN */
+#define TAUT_GUESS 1e28         /* beam._TAUT_GUESS (0.01 TAUT_H) */
+#define WARM_NEWTON 12          /* beam._WARM_NEWTON */
 
 typedef double complex cplx;
 
@@ -1783,7 +1788,7 @@ static PyObject *py_tension_hang(PyObject *self, PyObject *args)
             system |= fe[2 * i + e];
         }
         const double a = 0.5 * L;
-        if (!(H[i] / EI * (a * a) > 1.0)) /* out of tension: the general closed form */
+        if (!(H[i] / EI * (a * a) > SERIES_KA2)) /* out of tension: the general closed form */
             handled = 0;
         kl[i] = sqrt(H[i] / EI) * L;
         arg[i] = -kl[i];
@@ -2426,17 +2431,17 @@ static PyObject *py_diagonal_halves(PyObject *self, PyObject *args)
     }
     for (Py_ssize_t i = 0; i < n_add && handled; ++i) {
         chord[i] = hypot(span[i], rise[i]);
-        if (chord[i] >= half[i] * (1.0 - 1e-9)) /* LENGTH_RTOL: a taut half */
+        if (chord[i] >= half[i] * (1.0 - LENGTH_RTOL)) /* a taut half */
             handled = 0;
     }
     for (Py_ssize_t i = 0; i < n_add && handled; ++i)
-        if (!(guess[i] < 1e28)) /* _TAUT_GUESS */
+        if (!(guess[i] < TAUT_GUESS))
             handled = 0;
     if (handled) {
         for (Py_ssize_t i = 0; i < n_add; ++i) {
             int n_fixed = !hfixed[2 * i] + !hfixed[2 * i + 1];
             pole[i] = -kl2[n_fixed] * (EI / (span[i] * span[i]));
-            tmp[i] = fabs(pole[i]) * 1e-3; /* BRANCH_MARGIN */
+            tmp[i] = fabs(pole[i]) * BRANCH_MARGIN;
         }
         np_loop(np_log_fn, np_log_data, tmp, w_lo, n_add);
         for (Py_ssize_t i = 0; i < n_add; ++i) {
@@ -2458,13 +2463,14 @@ static PyObject *py_diagonal_halves(PyObject *self, PyObject *args)
         long long its;
         newton_loop(span[i], rise[i], q[i], EI, half[i], sl[2 * i], sl[2 * i + 1],
                     hfixed[2 * i], hfixed[2 * i + 1], chord[i], half[i] - chord[i], pole[i],
-                    &w[i], &lo_i, &hi_i, &ok_i, &H[i], &its, 12, 0, 1e-12);
+                    &w[i], &lo_i, &hi_i, &ok_i, &H[i], &its, WARM_NEWTON, 0,
+                    LENGTH_SOLVE_RTOL);
         if (!ok_i)
             handled = 0; /* _WARM_NEWTON steps, LENGTH_SOLVE_RTOL */
     }
     for (Py_ssize_t i = 0; i < n_add && handled; ++i) {
         double a = 0.5 * span[i];
-        if (!(H[i] / EI * (a * a) > 1.0)) /* out of tension: _SERIES_KA ** 2 */
+        if (!(H[i] / EI * (a * a) > SERIES_KA2)) /* out of tension */
             handled = 0;
     }
     if (handled) { /* _fit_tension and _tension_shape's coefficients */
